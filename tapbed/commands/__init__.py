@@ -1,0 +1,1 @@
+"""Sub-commands of ``tapbed``; each module defines ``register(subparsers)``."""
