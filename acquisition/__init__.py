@@ -7,16 +7,51 @@ nu, and the cell and window geometry (the exact disk-rectangle area) that both
 tapbed package.
 """
 
+from ._config import (
+    AccelerometerConfig,
+    BeadsConfig,
+    CameraConfig,
+    CellConfig,
+    PulseConfig,
+    RunConfig,
+    WindowConfig,
+    read_run_config,
+    write_run_config,
+)
+from ._run import IMAGE_SUFFIXES, RunFolder, load_run, tap_number
+from ._trace import PULSE_COLUMNS, Pulse, analyze_trace, from_g, measure_pulses, read_trace, to_g
 from .errors import InputError
 from .geometry import disk_rectangle_area, window_packing_fraction
 from .protocol import Protocol, Segment, to_lab_nu, to_sim_nu
+from .synthetic import synthetic_trace
 
 __all__ = [
+    "IMAGE_SUFFIXES",
+    "PULSE_COLUMNS",
+    "AccelerometerConfig",
+    "BeadsConfig",
+    "CameraConfig",
+    "CellConfig",
     "InputError",
     "Protocol",
+    "Pulse",
+    "PulseConfig",
+    "RunConfig",
+    "RunFolder",
     "Segment",
+    "WindowConfig",
+    "analyze_trace",
     "disk_rectangle_area",
+    "from_g",
+    "load_run",
+    "measure_pulses",
+    "read_run_config",
+    "read_trace",
+    "synthetic_trace",
+    "tap_number",
+    "to_g",
     "to_lab_nu",
     "to_sim_nu",
     "window_packing_fraction",
+    "write_run_config",
 ]
