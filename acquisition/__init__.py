@@ -22,10 +22,21 @@ from ._run import IMAGE_SUFFIXES, RunFolder, load_run, tap_number
 from ._trace import PULSE_COLUMNS, Pulse, analyze_trace, from_g, measure_pulses, read_trace, to_g
 from .errors import InputError
 from .geometry import disk_rectangle_area, window_packing_fraction
-from .protocol import Protocol, Segment, to_lab_nu, to_sim_nu
+from .protocol import (
+    G_MM_PER_S2,
+    Protocol,
+    Segment,
+    amplitude,
+    gamma_from_amplitude,
+    to_lab_amplitude,
+    to_lab_nu,
+    to_sim_amplitude,
+    to_sim_nu,
+)
 from .synthetic import synthetic_trace
 
 __all__ = [
+    "G_MM_PER_S2",
     "IMAGE_SUFFIXES",
     "PULSE_COLUMNS",
     "AccelerometerConfig",
@@ -40,9 +51,11 @@ __all__ = [
     "RunFolder",
     "Segment",
     "WindowConfig",
+    "amplitude",
     "analyze_trace",
     "disk_rectangle_area",
     "from_g",
+    "gamma_from_amplitude",
     "load_run",
     "measure_pulses",
     "read_run_config",
@@ -50,7 +63,9 @@ __all__ = [
     "synthetic_trace",
     "tap_number",
     "to_g",
+    "to_lab_amplitude",
     "to_lab_nu",
+    "to_sim_amplitude",
     "to_sim_nu",
     "window_packing_fraction",
     "write_run_config",

@@ -88,8 +88,7 @@ def _integer(value, lo):
 def _choice(value, choices):
     want = "one of " + ", ".join(repr(c) for c in choices)
     if value not in choices or not isinstance(value, str):
-        hint = difflib.get_close_matches(str(value), choices, n=1, cutoff=0.3)
-        tip = f" (did you mean {hint[0]!r}?)" if hint else ""
+        tip = _hint(str(value), choices, cutoff=0.3)
         return None, f"expected {want}, got {_describe(value)}{tip}"
     return value, None
 
@@ -308,9 +307,11 @@ def _as_plain(table):
             if getattr(table, f.name) is not None}
 
 
-def _hint(key, known):
-    close = difflib.get_close_matches(key, known, n=1, cutoff=0.5)
-    return f" (did you mean {close[0]!r}?)" if close else ""
+def _hint(key, known, cutoff=0.5):
+    # Case-blind: "G" for "g" and "nu_Hz" for "nu_hz" are the usual slips.
+    lower = {k.lower(): k for k in known}
+    close = difflib.get_close_matches(key.lower(), list(lower), n=1, cutoff=cutoff)
+    return f" (did you mean {lower[close[0]]!r}?)" if close else ""
 
 
 def config_from_dict(data, source=None):

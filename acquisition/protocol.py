@@ -4,15 +4,30 @@ A protocol is a sequence of segments, each a number of identical half-sine
 taps of peak acceleration ``gamma`` (``Gamma = A (2 pi nu)^2 / g``,
 dimensionless) at frequency ``nu``. The same type describes what a rig did (nu
 in Hz) and what a simulation does (nu in ``sqrt(g/d)``); `to_sim_nu` and
-`to_lab_nu` convert between the two given the bead diameter.
+`to_lab_nu` convert between the two given the bead diameter. Gamma is the same
+number in both (a ratio of accelerations); the amplitude ``A`` is in mm in the
+lab and in ``d`` in a simulation (`to_sim_amplitude`, `to_lab_amplitude`).
+
+In TOML a protocol is a list of tables, e.g. the paper's Fig. 4 history::
+
+    [protocol]
+    segments = [{gamma = 4.9, nu = 0.5, taps = 200},
+                {gamma = 61.5, nu = 0.5, taps = 800},
+                {gamma = 4.9, nu = 0.5, taps = 200}]
 """
 
+import difflib
 import math
+import tomllib
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
-__all__ = ["Segment", "Protocol", "to_sim_nu", "to_lab_nu", "G_MM_PER_S2"]
+from .errors import InputError
+
+__all__ = ["Segment", "Protocol", "to_sim_nu", "to_lab_nu", "G_MM_PER_S2",
+           "amplitude", "gamma_from_amplitude", "to_sim_amplitude", "to_lab_amplitude"]
 
 G_MM_PER_S2 = 9806.65
 """Standard gravity in mm/s^2, the lab-unit g used for conversions."""
@@ -106,6 +121,106 @@ class Protocol:
         """Plain ``[{gamma, nu, taps}, ...]``, the TOML/JSON form."""
         return [{"gamma": s.gamma, "nu": s.nu, "taps": s.taps} for s in self.segments]
 
+    @classmethod
+    def from_list(cls, items, source=None, field="protocol.segments"):
+        """A protocol from its TOML/JSON form ``[{gamma, nu, taps}, ...]``.
+
+        Parameters
+        ----------
+        items : list of dict
+            Each with keys ``gamma``, ``nu`` and ``taps`` (see `Segment`).
+        source : str or path-like, optional
+            The file the list came from, named in errors.
+        field : str, optional
+            The list's place in that file, named in errors.
+
+        Raises
+        ------
+        InputError
+            Naming ``field[k].key`` for the first bad or unknown key.
+        """
+        if not isinstance(items, (list, tuple)) or not items:
+            raise InputError(source, field, "expected a non-empty list of "
+                                            "{gamma, nu, taps} tables")
+        keys = ("gamma", "nu", "taps")
+        segments = []
+        for k, item in enumerate(items):
+            where = f"{field}[{k}]"
+            if not isinstance(item, dict):
+                raise InputError(source, where, f"expected a table {{gamma, nu, taps}}, "
+                                                f"got {item!r}")
+            for key in item:
+                if key not in keys:
+                    close = difflib.get_close_matches(key, keys, n=1, cutoff=0.5)
+                    hint = f" (did you mean {close[0]!r}?)" if close else ""
+                    raise InputError(source, f"{where}.{key}",
+                                     f"unknown key{hint}; expected gamma, nu and taps")
+            for key in keys:
+                if key not in item:
+                    raise InputError(source, f"{where}.{key}", "missing; every segment "
+                                                               "needs gamma, nu and taps")
+                value = item[key]
+                if isinstance(value, bool) or not isinstance(value, (int, float)):
+                    raise InputError(source, f"{where}.{key}",
+                                     f"expected a number, got {value!r}")
+            try:
+                segments.append(Segment(item["gamma"], item["nu"], item["taps"]))
+            except ValueError as err:
+                raise InputError(source, where, str(err)) from None
+        return cls(tuple(segments))
+
+    @classmethod
+    def from_toml(cls, path, table="protocol"):
+        """Read ``[table] segments = [...]`` from a TOML file (see the module docstring).
+
+        Raises
+        ------
+        InputError
+            When the file is missing or not TOML, or the table or a segment is bad.
+        """
+        path = Path(path)
+        try:
+            with open(path, "rb") as fh:
+                data = tomllib.load(fh)
+        except FileNotFoundError:
+            raise InputError(path, None, "missing; expected a TOML file") from None
+        except tomllib.TOMLDecodeError as err:
+            raise InputError(path, None, f"not valid TOML ({err})") from None
+        section = data.get(table)
+        if not isinstance(section, dict) or "segments" not in section:
+            raise InputError(path, f"{table}.segments",
+                             "missing; expected [protocol] segments = [{gamma, nu, taps}, ...]")
+        return cls.from_list(section["segments"], source=path, field=f"{table}.segments")
+
+    @classmethod
+    def from_run_config(cls, config, taps, units="sim"):
+        """The protocol of an experiment's run: ``taps`` taps at its commanded pulse.
+
+        Parameters
+        ----------
+        config : RunConfig
+            A run's ``run.toml`` (see `acquisition.read_run_config`).
+        taps : int
+            Number of taps, >= 1.
+        units : {"sim", "lab"}
+            ``"sim"``: nu in ``sqrt(g/d)`` with d the run's bead diameter, ready
+            for a simulation of the experiment; ``"lab"``: nu in Hz.
+        """
+        if units not in ("sim", "lab"):
+            raise ValueError(f"units must be 'sim' or 'lab', got {units!r}")
+        lab = cls.constant(config.pulse.gamma, config.pulse.nu_hz, taps)
+        return lab.to_sim(config.beads.diameter_mm) if units == "sim" else lab
+
+    def to_sim(self, diameter_mm, g=G_MM_PER_S2):
+        """This lab protocol (nu in Hz) in simulation units (nu in ``sqrt(g/d)``)."""
+        return Protocol(tuple(Segment(s.gamma, float(to_sim_nu(s.nu, diameter_mm, g)), s.taps)
+                              for s in self.segments))
+
+    def to_lab(self, diameter_mm, g=G_MM_PER_S2):
+        """This simulation protocol (nu in ``sqrt(g/d)``) in lab units (nu in Hz)."""
+        return Protocol(tuple(Segment(s.gamma, float(to_lab_nu(s.nu, diameter_mm, g)), s.taps)
+                              for s in self.segments))
+
 
 def to_sim_nu(nu_hz, diameter_mm, g=G_MM_PER_S2):
     """Frequency in ``sqrt(g/d)`` from Hz: ``nu_sim = nu_hz * sqrt(d / g)``.
@@ -125,3 +240,34 @@ def to_sim_nu(nu_hz, diameter_mm, g=G_MM_PER_S2):
 def to_lab_nu(nu_sim, diameter_mm, g=G_MM_PER_S2):
     """Frequency in Hz from ``sqrt(g/d)``: the inverse of `to_sim_nu`."""
     return np.asarray(nu_sim) / math.sqrt(diameter_mm / g)
+
+
+def amplitude(gamma, nu, g=1.0):
+    """Pulse amplitude ``A = Gamma g / (2 pi nu)^2``.
+
+    Parameters
+    ----------
+    gamma : float or array_like
+        Peak acceleration in units of g.
+    nu : float or array_like
+        Frequency: Hz in the lab (then pass ``g=G_MM_PER_S2`` for A in mm), or
+        ``sqrt(g/d)`` in a simulation (``g=1``, A in d).
+    g : float, optional
+        Gravity in the length unit of A per the time unit of 1/nu, squared.
+    """
+    return np.asarray(gamma) * g / (2.0 * math.pi * np.asarray(nu)) ** 2
+
+
+def gamma_from_amplitude(amplitude_, nu, g=1.0):
+    """``Gamma = A (2 pi nu)^2 / g``, the inverse of `amplitude` (same units)."""
+    return np.asarray(amplitude_) * (2.0 * math.pi * np.asarray(nu)) ** 2 / g
+
+
+def to_sim_amplitude(amplitude_mm, diameter_mm):
+    """Amplitude in ``d`` from mm: ``A / d``."""
+    return np.asarray(amplitude_mm) / diameter_mm
+
+
+def to_lab_amplitude(amplitude_d, diameter_mm):
+    """Amplitude in mm from ``d``: the inverse of `to_sim_amplitude`."""
+    return np.asarray(amplitude_d) * diameter_mm
