@@ -48,6 +48,11 @@ def _quadrant(x, y, r):
     upper = 0.5 * (sy * abs(y) + r * r * math.asin(sy / r))
     lower = 0.5 * (x * sx + r * r * math.asin(x / r))
     corner = upper - lower - y * (sy - x)
+    if y < 0.0:
+        # Below the centre the line v = y cuts the lower arc too: for u from
+        # the arc's crossing sy to r, the whole chord (2 sqrt(r^2 - u^2)) lies
+        # above v = y, which the upper-arc integral above leaves out.
+        corner += 2.0 * (0.25 * math.pi * r * r - upper)
     return hx + hy - disk + corner
 
 
