@@ -56,30 +56,27 @@ def ar1(rng, n, a=AR):
 
 
 def sim_taps(rng, segments, measured_from=0, **changes):
-    """taps.csv rows for a protocol of (gamma, nu, taps) segments."""
-    rows = []
-    tap = 0
+    """taps.csv columns (a DataFrame) for a protocol of (gamma, nu, taps) segments."""
+    frames = []
     for seg, (gamma, nu, taps) in enumerate(segments):
         m = model(gamma, nu, **changes)
         k = np.arange(taps)
         relax = np.exp(-k / 8.0) if seg == 0 else np.exp(-k / 3.0)
         phi = m["phi"] - 0.02 * relax + m["dphi"] * ar1(rng, taps)
-        n_xx, n_yy = ar1(rng, taps), ar1(rng, taps)
-        sxx = m["sxx"] + 0.95 * m["dtr"] * n_xx
-        syy = m["syy"] + 0.2 * m["dtr"] * n_yy
+        sxx = m["sxx"] + 0.95 * m["dtr"] * ar1(rng, taps)
+        syy = m["syy"] + 0.2 * m["dtr"] * ar1(rng, taps)
         sxy = m["sxy"] + 0.05 * m["dtr"] * ar1(rng, taps)
         volume = N_PARTICLES * math.pi / 4 / phi
-        for i in range(taps):
-            tap += 1
-            rows.append({
-                "tap": tap, "segment": seg, "gamma": gamma, "nu": nu, "phi": phi[i],
-                "Sigma_xx": sxx[i], "Sigma_xy": sxy[i], "Sigma_yx": sxy[i] + 1e-3,
-                "Sigma_yy": syy[i], "sigma_xx": sxx[i] / volume[i],
-                "sigma_xy": sxy[i] / volume[i], "sigma_yx": sxy[i] / volume[i],
-                "sigma_yy": syy[i] / volume[i], "n_contacts": 1000, "z": 3.9 + phi[i] - 0.8,
-                "kinetic_energy": 1e-9, "settle_time": 20.0, "settled": True,
-                "measured": tap > measured_from})
-    return rows
+        frames.append(pd.DataFrame({
+            "segment": seg, "gamma": gamma, "nu": nu, "phi": phi,
+            "Sigma_xx": sxx, "Sigma_xy": sxy, "Sigma_yx": sxy + 1e-3, "Sigma_yy": syy,
+            "sigma_xx": sxx / volume, "sigma_xy": sxy / volume, "sigma_yx": sxy / volume,
+            "sigma_yy": syy / volume, "n_contacts": 1000, "z": 3.1 + phi,
+            "kinetic_energy": 1e-9, "settle_time": 20.0, "settled": True}))
+    df = pd.concat(frames, ignore_index=True)
+    df.insert(0, "tap", np.arange(1, len(df) + 1))
+    df["measured"] = df["tap"] > measured_from
+    return df
 
 
 GAMMAS = (2.0, 3.3, 5.3, 8.7, 14.0, 23.0, 38.0, 62.0, 100.0)
@@ -95,15 +92,14 @@ def make_sweep(tmp_path):
         for nu in nus:
             for gamma in gammas:
                 for r in range(replicas):
-                    rows = sim_taps(rng, [(gamma, nu, equilibration + measured)],
-                                    equilibration, **changes)
-                    df = pd.DataFrame(rows)
+                    df = sim_taps(rng, [(gamma, nu, equilibration + measured)], equilibration,
+                                  **changes)
                     df.insert(0, "run", f"g{gamma:g}_nu{nu:g}_r{r}")
                     df.insert(1, "replica", r)
                     frames.append(df)
         if history:
-            df = pd.DataFrame(sim_taps(rng, [(4.9, 0.5, 200), (61.5, 0.5, 800), (4.9, 0.5, 200)],
-                                       0, **changes))
+            df = sim_taps(rng, [(4.9, 0.5, 200), (61.5, 0.5, 800), (4.9, 0.5, 200)], 0,
+                          **changes)
             df.insert(0, "run", "history")
             df.insert(1, "replica", 0)
             frames.append(df)
