@@ -47,6 +47,10 @@ COLLAPSE_MAX = 0.3
 """Largest collapse ratio D called a collapse."""
 CHI2_NOISE = 2.0
 """chi^2 per point up to which differences between curves are taken as noise."""
+SEARCH_FACTOR = 4.0
+"""Delta phi's minimum is looked for within this factor of Gamma_min: wide enough
+for two grid steps of a sweep spaced by ~1.6 on each side, narrow enough to keep
+out the low-Gamma rise and the high-Gamma maximum of Delta phi the paper shows."""
 _TOO_FEW = "a minimum needs at least 3"
 XX_DOMINANCE = 2.0
 """Median Delta Sigma_xx / Delta Sigma_yy above which Sigma_xx dominates."""
@@ -225,7 +229,8 @@ def _ordered(minima, source, key, claim, unit, value):
 
 
 def _delta_minimum(states, source, minima, key, claim, unit):
-    rule = (f"local minimum of Delta phi within a factor 3 of Gamma_min, resolved, and near "
+    rule = (f"local minimum of Delta phi within a factor {SEARCH_FACTOR:g} of Gamma_min, resolved, "
+            f"and near "
             f"Gamma_min (|ln ratio| <= max({SIGNIFICANT:g} errors, one grid step))")
     if not minima:
         return _no_data(key, claim, source, f"no {source} data given")
@@ -237,10 +242,10 @@ def _delta_minimum(states, source, minima, key, claim, unit):
             missing.append(f"a resolved phi minimum at nu={nu:.3g}")
             continue
         fd = _fit(states, idx, "phi", "delta", nu=nu,
-                  search=(fm.gamma_min / 3.0, fm.gamma_min * 3.0))
+                  search=(fm.gamma_min / SEARCH_FACTOR, fm.gamma_min * SEARCH_FACTOR))
         if not fd.found:
             verdicts.append(NOT_SUPPORTED)
-            parts.append(f"nu={nu:.3g}{unit}: {fd.message} (within a factor 3 of "
+            parts.append(f"nu={nu:.3g}{unit}: {fd.message} (within a factor {SEARCH_FACTOR:g} of "
                          f"Gamma_min={fm.gamma_min:.3g})")
             continue
         near, d, tol = _near(fd.gamma_min, fd.log_gamma_min_err, fm.gamma_min,

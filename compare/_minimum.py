@@ -43,9 +43,9 @@ class MinimumFit:
     boot_found : float
         Fraction of bootstrap replicates that also had an interior minimum.
     z_low, z_high : float
-        How far, in combined error bars, the highest point below and above
-        ``gamma_min`` (within the searched range) lies above the minimum: the
-        evidence that the curve rises on both sides.
+        How far, in combined error bars, the first and the last point of the
+        searched range lie above the minimum: the evidence that the curve
+        rises on both sides.
     message : str
         Why no minimum was found, or notes on the fit; empty when clean.
     """
@@ -202,13 +202,12 @@ def fit_minimum(gamma, y, y_err=None, y_boot=None, *, quantity="phi", nu=math.na
     g_err = float(np.std(np.exp(xb), ddof=1)) if many else nan
     v_err = float(np.std(yb, ddof=1)) if many else nan
     if good_err:
-        # Evidence of a rise on each side: the highest point on that side (within
-        # the searched range), in combined error bars of it and of the minimum.
-        z = (y - ym) / np.hypot(err, v_err if many else 0.0)
+        # Evidence of a rise on each side: the first and the last point of the
+        # searched range, in combined error bars of that point and the minimum.
+        # (The highest point of each side would find "minima" in pure noise.)
         inside = np.flatnonzero(candidates)
-        low_side, high_side = inside[x[inside] < xm], inside[x[inside] > xm]
-        z_low = float(np.max(z[low_side])) if len(low_side) else nan
-        z_high = float(np.max(z[high_side])) if len(high_side) else nan
+        z = (y - ym) / np.hypot(err, v_err if many else 0.0)
+        z_low, z_high = float(z[inside[0]]), float(z[inside[-1]])
     else:
         z_low = z_high = nan
     notes = []

@@ -152,3 +152,9 @@ def make_experiment(tmp_path):
         (out / "process.json").write_text(json.dumps({"version": "test"}))
         return out
     return make
+
+
+@pytest.fixture
+def ar1_series():
+    """Factory: unit-variance AR(1) series ``(rng, n, a)``."""
+    return ar1

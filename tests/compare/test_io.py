@@ -1,0 +1,55 @@
+"""Loaders: the column contract and one-line errors."""
+
+import pandas as pd
+import pytest
+
+from acquisition import InputError
+from compare import load_experiment, load_simulation, simulation_series
+
+
+def test_sweep_splits_constant_and_protocol_runs(make_sweep):
+    data = load_simulation(make_sweep(nus=(0.5,), gammas=(5.0, 20.0), replicas=2))
+    assert data.kind == "sweep"
+    assert (data.taps["Tr_Sigma"] == data.taps["Sigma_xx"] + data.taps["Sigma_yy"]).all()
+    constant, protocols = simulation_series(data)
+    assert len(constant) == 4 and len(protocols) == 1
+    assert [s.gamma for s in protocols[0]] == [4.9, 61.5, 4.9]
+    assert all(s.n_equilibration == 40 for s in constant)
+
+
+def test_single_run_folder(make_sweep, tmp_path):
+    table = pd.read_csv(make_sweep(nus=(0.5,), gammas=(5.0,), replicas=1, history=False)
+                        / "sweep.csv")
+    run = tmp_path / "run"
+    run.mkdir()
+    table.drop(columns=["run", "replica", "measured"]).to_csv(run / "taps.csv", index=False)
+    data = load_simulation(run)
+    assert data.kind == "run" and data.taps["run"].unique().tolist() == ["run"]
+    constant, protocols = simulation_series(data)
+    assert len(constant) == 1 and not protocols
+
+
+def test_missing_column_names_file_and_field(make_sweep):
+    sweep = make_sweep(nus=(0.5,), gammas=(5.0,), replicas=1, history=False)
+    pd.read_csv(sweep / "sweep.csv").drop(columns=["Sigma_xy"]).to_csv(sweep / "sweep.csv",
+                                                                       index=False)
+    with pytest.raises(InputError) as err:
+        load_simulation(sweep)
+    assert err.value.field == "Sigma_xy" and str(sweep / "sweep.csv") in str(err.value)
+
+
+def test_not_a_simulation_folder(tmp_path):
+    with pytest.raises(InputError, match="sweep.csv"):
+        load_simulation(tmp_path)
+
+
+def test_experiment_keeps_ok_rows_and_finds_thumbnails(make_experiment):
+    data = load_experiment(make_experiment(nus=(30.0,), gammas=(5.0, 15.0), taps=20))
+    assert data.n_rows == 40 and data.n_rejected == 2
+    assert (data.taps["status"] == "ok").all()
+    assert set(data.thumbnails) == {"run_30Hz_G5", "run_30Hz_G15"}
+
+
+def test_experiment_without_overlays(make_experiment):
+    data = load_experiment(make_experiment(nus=(30.0,), gammas=(5.0,), taps=10, overlays=False))
+    assert data.thumbnails == {}
