@@ -14,6 +14,7 @@ import numpy as np
 import pandas as pd
 from matplotlib import colormaps
 from matplotlib.figure import Figure
+from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 from PIL import Image
 
 __all__ = ["FigureFile", "UNITS", "experiment_figures", "simulation_figures", "comparison_figure",
@@ -100,7 +101,11 @@ def _finish(ax, xlabel, ylabel, logx=False, legend=True):
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     if logx:
+        # Plain numbers at 1-2-5 steps: "20" reads better than "2 x 10^1".
         ax.set_xscale("log")
+        ax.xaxis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
+        ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+        ax.xaxis.set_minor_formatter(NullFormatter())
     ax.grid(True, alpha=0.3)
     if legend and ax.get_legend_handles_labels()[0]:
         ax.legend(fontsize=8)
