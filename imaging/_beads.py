@@ -1,0 +1,614 @@
+"""Bead centres with subpixel accuracy.
+
+Two stages:
+
+1. Candidates on a copy downsampled to ~12 px per bead: the radial gradient
+   summed on a ring of the bead radius (the silhouette, whatever the shading
+   inside it), a peak per bead; the sign of the dominant peaks tells bright
+   beads on dark from dark on bright.
+2. Refinement at full resolution against the photo's own mean bead: an
+   empirical template stacked from all beads on a grid 4x finer than the
+   pixels (each bead lands at a different subpixel phase, so the stack fills
+   the fine grid and no interpolation kernel imprints the pixel grid), then a
+   Gauss-Newton fit per bead of position, gain and offset (the gain and
+   offset absorb illumination gradients). Each bead uses only the pixels
+   nearer its centre than any neighbour's, so touching and overlapping
+   neighbours do not pull it. The template's own centre is anchored on its
+   silhouette (a circle fitted to the steepest edge on 120 rays), so
+   highlights and shading, common to all beads, cannot shift every centre.
+"""
+
+import math
+
+import cv2
+import numpy as np
+from numba import njit
+from scipy import ndimage
+from scipy.spatial import cKDTree
+
+__all__ = ["find_candidates", "refine_centres"]
+
+# Fine template grid: samples per pixel along each axis.
+OVERSAMPLE = 4
+# Template and fit footprint, in bead radii: beyond the silhouette by enough
+# to see the edge through the blur.
+FOOTPRINT_R = 1.3
+
+
+def find_candidates(grey, d_px, bounds):
+    """Candidate bead centres, to about 0.05 d.
+
+    Parameters
+    ----------
+    grey : (H, W) float32 ndarray
+        The photo.
+    d_px : float, [px]
+        Expected bead diameter.
+    bounds : tuple of 4 float, [px]
+        ``(left, right, top, bottom)`` region beads may lie in (the cell's
+        interior).
+
+    Returns
+    -------
+    x, y : (N,) float ndarray, [px]
+        Candidate centres.
+    strength : (N,) float ndarray
+        Ring response relative to the typical bead's (1 = typical).
+    polarity : int
+        +1 for beads darker than their surroundings, -1 for brighter.
+    """
+    f = max(1, int(d_px // 12))
+    # Crop to whole blocks so INTER_AREA averages exact f x f blocks (any
+    # other ratio would stretch the grid and shift every candidate).
+    hs, ws = grey.shape[0] // f, grey.shape[1] // f
+    small = grey if f == 1 else cv2.resize(
+        grey[:hs * f, :ws * f], (ws, hs), interpolation=cv2.INTER_AREA)
+    small = cv2.GaussianBlur(small, (0, 0), 1.0)
+    gx = cv2.Sobel(small, cv2.CV_32F, 1, 0, ksize=3) / 8.0
+    gy = cv2.Sobel(small, cv2.CV_32F, 0, 1, ksize=3) / 8.0
+    r = 0.5 * d_px / f
+    half = int(math.ceil(r + 3))
+    ky, kx = np.mgrid[-half:half + 1, -half:half + 1].astype(np.float32)
+    rho = np.hypot(kx, ky)
+    ring = np.exp(-0.5 * (rho - 0.9 * r) ** 2 / max(1.0, 0.15 * r) ** 2)
+    rho[half, half] = 1.0
+    response = (cv2.filter2D(gx, -1, ring * kx / rho, borderType=cv2.BORDER_REPLICATE)
+                + cv2.filter2D(gy, -1, ring * ky / rho, borderType=cv2.BORDER_REPLICATE))
+    size = max(3, int(0.5 * d_px / f) | 1)
+    footprint = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (size, size))
+    left, right, top, bottom = (b / f for b in bounds)
+    rows, cols = np.mgrid[0:small.shape[0], 0:small.shape[1]]
+    inside = (cols >= left) & (cols <= right) & (rows >= top) & (rows <= bottom)
+    peaks_hi = (response == cv2.dilate(response, footprint)) & inside
+    peaks_lo = (response == cv2.erode(response, footprint)) & inside
+    hi = response[peaks_hi]
+    lo = -response[peaks_lo]
+    if hi.size == 0 and lo.size == 0:
+        return np.empty(0), np.empty(0), np.empty(0), 1
+    top_hi = np.sort(hi)[-50:].sum() if hi.size else 0.0
+    top_lo = np.sort(lo)[-50:].sum() if lo.size else 0.0
+    polarity = 1 if top_hi >= top_lo else -1
+    mask = peaks_hi if polarity == 1 else peaks_lo
+    values = polarity * response[mask]
+    py, px = np.nonzero(mask)
+    typical = np.percentile(values, 95) if values.size else 1.0
+    keep = values > 0.3 * typical
+    py, px, values = py[keep], px[keep], values[keep]
+    # Subpixel peak by a parabola through the neighbours (good enough as a
+    # start; the template fit does the real work).
+    h, w = response.shape
+    pyc = np.clip(py, 1, h - 2)
+    pxc = np.clip(px, 1, w - 2)
+    s = polarity * response
+    dx = _parabola(s[pyc, pxc - 1], s[pyc, pxc], s[pyc, pxc + 1])
+    dy = _parabola(s[pyc - 1, pxc], s[pyc, pxc], s[pyc + 1, pxc])
+    x = (pxc + dx + 0.5) * f - 0.5
+    y = (pyc + dy + 0.5) * f - 0.5
+    order = np.argsort(-values, kind="stable")
+    keep = _suppress(x[order], y[order], 0.6 * d_px)
+    idx = order[keep]
+    return x[idx], y[idx], values[idx] / typical, polarity
+
+
+def _parabola(a, b, c):
+    denom = a - 2.0 * b + c
+    with np.errstate(divide="ignore", invalid="ignore"):
+        off = np.where(denom < 0, 0.5 * (a - c) / denom, 0.0)
+    return np.clip(off, -0.5, 0.5)
+
+
+def _suppress(x, y, min_dist):
+    # Greedy non-maximum suppression: inputs sorted strongest first.
+    keep = np.ones(x.size, dtype=bool)
+    if x.size == 0:
+        return keep
+    tree = cKDTree(np.column_stack([x, y]))
+    for i, j in sorted(tree.query_pairs(min_dist)):
+        if keep[i]:
+            keep[j] = False
+    return keep
+
+
+@njit(cache=True)
+def _label_pixels(xs, ys, rt, r_excl, bounds, label, best, inside):
+    # label[p] = the bead that owns pixel p, or -1: the nearest centre within
+    # rt, provided p lies inside no other bead's disc grown by the blur
+    # (r_excl). Pixels where two beads meet belong to neither, so a
+    # neighbour's edge never enters a bead's template or fit.
+    h, w = label.shape
+    left, right, top, bottom = bounds[0], bounds[1], bounds[2], bounds[3]
+    for row in range(h):
+        for col in range(w):
+            label[row, col] = -1
+            best[row, col] = np.inf
+            inside[row, col] = 0
+    for i in range(xs.shape[0]):
+        x0 = max(0, int(math.ceil(max(xs[i] - rt, left))))
+        x1 = min(w - 1, int(math.floor(min(xs[i] + rt, right))))
+        y0 = max(0, int(math.ceil(max(ys[i] - rt, top))))
+        y1 = min(h - 1, int(math.floor(min(ys[i] + rt, bottom))))
+        for row in range(y0, y1 + 1):
+            for col in range(x0, x1 + 1):
+                ux = col - xs[i]
+                uy = row - ys[i]
+                d2 = ux * ux + uy * uy
+                if d2 > rt * rt:
+                    continue
+                if d2 < r_excl * r_excl:
+                    inside[row, col] += 1
+                if d2 < best[row, col]:
+                    best[row, col] = d2
+                    label[row, col] = i
+    for row in range(h):
+        for col in range(w):
+            i = label[row, col]
+            if i < 0:
+                continue
+            own = 1 if best[row, col] < r_excl * r_excl else 0
+            if inside[row, col] - own > 0:
+                label[row, col] = -1
+
+
+@njit(cache=True)
+def _stack_template(img, xs, ys, gain, offset, label, rt, o, acc, cnt):
+    # Accumulate every owned pixel of every bead, normalised by the bead's
+    # gain and offset, into the nearest cell of the fine grid.
+    h, w = img.shape
+    c = (acc.shape[0] - 1) // 2
+    for i in range(xs.shape[0]):
+        x0 = max(0, int(math.ceil(xs[i] - rt)))
+        x1 = min(w - 1, int(math.floor(xs[i] + rt)))
+        y0 = max(0, int(math.ceil(ys[i] - rt)))
+        y1 = min(h - 1, int(math.floor(ys[i] + rt)))
+        for row in range(y0, y1 + 1):
+            for col in range(x0, x1 + 1):
+                if label[row, col] != i:
+                    continue
+                ux = col - xs[i]
+                uy = row - ys[i]
+                fx = int(math.floor(ux * o + 0.5)) + c
+                fy = int(math.floor(uy * o + 0.5)) + c
+                acc[fy, fx] += (img[row, col] - offset[i]) / gain[i]
+                cnt[fy, fx] += 1.0
+
+
+@njit(cache=True)
+def _bilinear3(tpl, qx, qy):
+    # Template value and gradient at fine-grid coordinate (qx, qy); tpl holds
+    # (value, d/dx, d/dy, use) interleaved per cell so one lookup touches one
+    # cache line. The fourth channel is 0 where the pixel carries no position
+    # information.
+    n = tpl.shape[0]
+    ix = int(qx)
+    iy = int(qy)
+    if ix < 0 or iy < 0 or ix >= n - 1 or iy >= n - 1:
+        return 0.0, 0.0, 0.0, False
+    if tpl[iy, ix, 3] == 0.0:
+        return 0.0, 0.0, 0.0, False
+    ax = qx - ix
+    ay = qy - iy
+    w00 = (1 - ax) * (1 - ay)
+    w01 = ax * (1 - ay)
+    w10 = (1 - ax) * ay
+    w11 = ax * ay
+    v = w00 * tpl[iy, ix, 0] + w01 * tpl[iy, ix + 1, 0] + w10 * tpl[iy + 1, ix, 0] + w11 * tpl[iy + 1, ix + 1, 0]
+    gx = w00 * tpl[iy, ix, 1] + w01 * tpl[iy, ix + 1, 1] + w10 * tpl[iy + 1, ix, 1] + w11 * tpl[iy + 1, ix + 1, 1]
+    gy = w00 * tpl[iy, ix, 2] + w01 * tpl[iy, ix + 1, 2] + w10 * tpl[iy + 1, ix, 2] + w11 * tpl[iy + 1, ix + 1, 2]
+    return v, gx, gy, True
+
+
+@njit(cache=True)
+def _solve4(a, b, out):
+    # Gaussian elimination with partial pivoting of the 4x4 system a x = b,
+    # in place (a and b are per-call work buffers). False when singular.
+    n = 4
+    for k in range(n):
+        p = k
+        for r in range(k + 1, n):
+            if abs(a[r, k]) > abs(a[p, k]):
+                p = r
+        if abs(a[p, k]) < 1e-30:
+            return False
+        if p != k:
+            for c in range(n):
+                a[k, c], a[p, c] = a[p, c], a[k, c]
+            b[k], b[p] = b[p], b[k]
+        for r in range(k + 1, n):
+            f = a[r, k] / a[k, k]
+            for c in range(k, n):
+                a[r, c] -= f * a[k, c]
+            b[r] -= f * b[k]
+    for k in range(n - 1, -1, -1):
+        s = b[k]
+        for c in range(k + 1, n):
+            s -= a[k, c] * out[c]
+        out[k] = s / a[k, k]
+    return True
+
+
+@njit(cache=True)
+def _fit_beads(img, xs, ys, gain, offset, label, tpl, rt, o, iters, max_step, tol, quality):
+    # Gauss-Newton on (x, y, gain, offset) of each bead against the template,
+    # over the pixels it owns where the template has a gradient. Updates xs,
+    # ys, gain, offset and quality in place; stops a bead once its step is
+    # below tol [px].
+    h, w = img.shape
+    c = (tpl.shape[0] - 1) // 2
+    a = np.empty((4, 4))
+    b = np.empty(4)
+    step = np.empty(4)
+    for i in range(xs.shape[0]):
+        for it in range(iters):
+            a00 = a01 = a02 = a03 = a11 = a12 = a13 = a22 = a23 = a33 = 0.0
+            b0 = b1 = b2 = b3 = 0.0
+            ssr = 0.0
+            sum_i = 0.0
+            sum_i2 = 0.0
+            npx = 0
+            xi = xs[i]
+            yi = ys[i]
+            gi = gain[i]
+            oi = offset[i]
+            x0 = max(0, int(math.ceil(xi - rt)))
+            x1 = min(w - 1, int(math.floor(xi + rt)))
+            y0 = max(0, int(math.ceil(yi - rt)))
+            y1 = min(h - 1, int(math.floor(yi + rt)))
+            for row in range(y0, y1 + 1):
+                qy = (row - yi) * o + c
+                for col in range(x0, x1 + 1):
+                    if label[row, col] != i:
+                        continue
+                    v, gx, gy, ok = _bilinear3(tpl, (col - xi) * o + c, qy)
+                    if not ok:
+                        continue
+                    val = img[row, col]
+                    res = val - (gi * v + oi)
+                    j0 = -gi * gx
+                    j1 = -gi * gy
+                    a00 += j0 * j0
+                    a01 += j0 * j1
+                    a02 += j0 * v
+                    a03 += j0
+                    a11 += j1 * j1
+                    a12 += j1 * v
+                    a13 += j1
+                    a22 += v * v
+                    a23 += v
+                    a33 += 1.0
+                    b0 += j0 * res
+                    b1 += j1 * res
+                    b2 += v * res
+                    b3 += res
+                    ssr += res * res
+                    sum_i += val
+                    sum_i2 += val * val
+                    npx += 1
+            if npx < 8:
+                quality[i] = 0.0
+                break
+            sst = sum_i2 - sum_i * sum_i / npx
+            quality[i] = 1.0 - ssr / sst if sst > 0 else 0.0
+            a[0, 0] = a00
+            a[0, 1] = a[1, 0] = a01
+            a[0, 2] = a[2, 0] = a02
+            a[0, 3] = a[3, 0] = a03
+            a[1, 1] = a11
+            a[1, 2] = a[2, 1] = a12
+            a[1, 3] = a[3, 1] = a13
+            a[2, 2] = a22
+            a[2, 3] = a[3, 2] = a23
+            a[3, 3] = a33
+            b[0] = b0
+            b[1] = b1
+            b[2] = b2
+            b[3] = b3
+            if not _solve4(a, b, step):
+                break
+            sx = step[0]
+            sy = step[1]
+            norm = math.sqrt(sx * sx + sy * sy)
+            if norm > max_step:
+                sx *= max_step / norm
+                sy *= max_step / norm
+            xs[i] = xi + sx
+            ys[i] = yi + sy
+            gain[i] = gi + step[2]
+            offset[i] = oi + step[3]
+            if norm < tol:
+                break
+
+
+def _template(grey, x, y, gain, offset, label, rt):
+    n = 2 * int(math.ceil(rt * OVERSAMPLE)) + 5
+    acc = np.zeros((n, n))
+    cnt = np.zeros((n, n))
+    _stack_template(grey, x, y, gain, offset, label, rt, float(OVERSAMPLE), acc, cnt)
+    # Normalised smoothing (0.35 px): fills fine cells no pixel landed in and
+    # averages the stack's noise; symmetric, so it moves no centre.
+    sigma = 0.35 * OVERSAMPLE
+    acc = ndimage.gaussian_filter(acc, sigma, mode="constant")
+    cnt_s = ndimage.gaussian_filter(cnt, sigma, mode="constant")
+    with np.errstate(invalid="ignore", divide="ignore"):
+        t = np.where(cnt_s > 1e-3, acc / cnt_s, np.nan)
+    fill = np.nanmedian(t[0]) if np.isfinite(t[0]).any() else np.nanmedian(t)
+    t = np.where(np.isfinite(t), t, fill)
+    return t
+
+
+def _packed(t, informative=0.05):
+    # (value, d/dx, d/dy, use) per fine cell, gradients per px. Pixels where
+    # the template is flat (|grad| under `informative` of its largest) carry
+    # no position information and are skipped by the fit.
+    ty, tx = np.gradient(t)
+    mag = np.hypot(tx, ty)
+    use = mag >= informative * mag.max()
+    # Grow the mask by one pixel so a bilinear lookup near its border still
+    # counts, and keep the inside of the disc for the gain and offset.
+    use = ndimage.binary_dilation(use, iterations=OVERSAMPLE)
+    return np.ascontiguousarray(
+        np.stack([t, tx * OVERSAMPLE, ty * OVERSAMPLE, use.astype(float)], axis=-1))
+
+
+def template_centre(t, r_px, symmetric_below=0.05):
+    """Where the bead's centre lies in its template, and the apparent radius.
+
+    A bead that looks the same from opposite sides (back light, ring light)
+    has its centre at its point of symmetry, found from the well-sampled
+    inside of the template. Lighting from one side breaks that symmetry and
+    moves it toward the highlight; then only the silhouette defines the
+    centre (`_silhouette`).
+
+    Parameters
+    ----------
+    t : (M, M) float ndarray
+        The template, ``OVERSAMPLE`` cells per px, nominal centre in the
+        middle.
+    r_px : float, [px]
+        Expected bead radius.
+    symmetric_below : float
+        Largest relative point asymmetry (rms of T(u) - T(-u) over rms
+        contrast) for which the template counts as symmetric.
+
+    Returns
+    -------
+    dx, dy : float, [px]
+        Offset of the bead's centre from the template's middle.
+    radius : float, [px]
+        Apparent bead radius (steepest silhouette edge).
+    asymmetry : float
+        The relative point asymmetry about the centre of symmetry.
+    """
+    sx, sy, asym = _symmetry_centre(t, 0.9 * r_px)
+    ax, ay, radius = _silhouette(t, r_px)
+    if asym < symmetric_below:
+        return sx, sy, radius, asym
+    return ax, ay, radius, asym
+
+
+def _symmetry_centre(t, r_px, reach=0.6):
+    # Minimise the mean of (T(s + u) - T(s - u))^2 over |u| < r_px, u on a
+    # grid of ~1500 points (the template is smooth at that spacing): a 5x5
+    # grid of shifts s up to `reach` px, then a finer one, each refined by a
+    # quadratic fit through the best shift and its neighbours.
+    c = (t.shape[0] - 1) / 2.0
+    o = OVERSAMPLE
+    spacing = max(0.25, r_px * math.sqrt(math.pi / 1500.0))
+    g = np.arange(-r_px, r_px + 0.5 * spacing, spacing)
+    ux, uy = np.meshgrid(g, g)
+    keep = ux ** 2 + uy ** 2 < r_px ** 2
+    ux, uy = ux[keep], uy[keep]
+    spread = ndimage.map_coordinates(t, [c + o * uy, c + o * ux], order=1).std() + 1e-12
+
+    def cost(sx, sy):
+        p = ndimage.map_coordinates(t, [c + o * (sy + uy), c + o * (sx + ux)], order=1)
+        m = ndimage.map_coordinates(t, [c + o * (sy - uy), c + o * (sx - ux)], order=1)
+        return np.mean((p - m) ** 2)
+
+    best = (0.0, 0.0)
+    for step in (reach / 2.0, reach / 10.0):
+        offs = np.arange(-2, 3) * step
+        grid = np.array([[cost(best[0] + dx, best[1] + dy) for dx in offs] for dy in offs])
+        iy, ix = np.unravel_index(np.argmin(grid), grid.shape)
+        iy = min(max(iy, 1), len(offs) - 2)
+        ix = min(max(ix, 1), len(offs) - 2)
+        # The cost has a minimum; _parabola locates maxima.
+        fx = _parabola(-grid[iy, ix - 1], -grid[iy, ix], -grid[iy, ix + 1])
+        fy = _parabola(-grid[iy - 1, ix], -grid[iy, ix], -grid[iy + 1, ix])
+        best = (best[0] + (offs[ix] + fx * step), best[1] + (offs[iy] + fy * step))
+    # 0 for a point-symmetric template, ~1 for an unrelated pair of halves.
+    return best[0], best[1], float(math.sqrt(cost(*best) / 2.0) / spread)
+
+
+def _silhouette(t, r_px):
+    """Centre and radius of a template's silhouette, on the fine grid.
+
+    Parameters
+    ----------
+    t : (M, M) float ndarray
+        The template (``OVERSAMPLE`` cells per px), nominal centre in the
+        middle.
+    r_px : float, [px]
+        Expected bead radius.
+
+    Returns
+    -------
+    dx, dy : float, [px]
+        Offset of the silhouette's centre from the template's middle.
+    radius : float, [px]
+        Radius of the steepest edge (the apparent bead radius).
+    """
+    c = (t.shape[0] - 1) / 2.0
+    o = OVERSAMPLE
+    theta = np.linspace(0.0, 2 * np.pi, 120, endpoint=False)
+    # Outside the inner structure (the ring light's annulus ends by 0.75 R).
+    radii = np.arange(0.85 * r_px, (FOOTPRINT_R - 0.05) * r_px, 0.05)
+    qx = c + o * radii[None, :] * np.cos(theta)[:, None]
+    qy = c + o * radii[None, :] * np.sin(theta)[:, None]
+    prof = ndimage.map_coordinates(t, [qy.ravel(), qx.ravel()], order=1).reshape(qx.shape)
+    contrast = np.sign(np.median(prof[:, 0]) - np.median(prof[:, -1])) or 1.0
+    slope = -contrast * np.gradient(prof, axis=1)
+    k = np.argmax(np.where(radii <= 1.15 * r_px, slope, -np.inf), axis=1)
+    rows = np.arange(len(theta))
+    peak = slope[rows, k]
+    # The edge is read on the outer flank of the gradient peak, where it falls
+    # to half: that flank is the blurred step alone, while shading inside
+    # the bead (a dark limb on the side away from the lamp) moves the peak
+    # itself by different amounts on different sides.
+    edge = np.full(len(theta), np.nan)
+    for ray in range(len(theta)):
+        half = 0.5 * peak[ray]
+        j = k[ray]
+        while j + 1 < len(radii) and slope[ray, j + 1] > half:
+            j += 1
+        if j + 1 < len(radii):
+            lo, hi = slope[ray, j], slope[ray, j + 1]
+            edge[ray] = radii[j] + 0.05 * (lo - half) / (lo - hi)
+    ok = np.isfinite(edge)
+    edge = np.where(ok, edge, 0.0)
+    ex = edge * np.cos(theta)
+    ey = edge * np.sin(theta)
+    # Rays with a weak edge (where the stack saw few void-facing beads) and
+    # outliers of a first fit do not vote.
+    use = ok & (peak > 0.5 * np.median(peak))
+    for _ in range(2):
+        a, b, rad = _circle(ex[use], ey[use])
+        resid = np.hypot(ex - a, ey - b) - rad
+        mad = np.median(np.abs(resid[use])) + 1e-6
+        use = use & (np.abs(resid) < 4.0 * mad)
+    a, b, _ = _circle(ex[use], ey[use])
+    # The apparent radius is read at the peak (the flank's half-height point
+    # lies ~1.2 blur sigma beyond the edge).
+    return a, b, float(np.median(radii[k[use]]))
+
+
+def _circle(x, y):
+    # Algebraic circle fit (Kasa): x^2 + y^2 = 2 a x + 2 b y + c.
+    m = np.column_stack([2 * x, 2 * y, np.ones_like(x)])
+    (a, b, c), *_ = np.linalg.lstsq(m, x * x + y * y, rcond=None)
+    return float(a), float(b), float(math.sqrt(c + a * a + b * b))
+
+
+def _poly_terms(u, v, degree=3):
+    return [u ** i * v ** j for i in range(degree + 1) for j in range(degree + 1 - i)]
+
+
+def _light_field(x, y, gain, shape):
+    # Smooth illumination from per-bead gains: a cubic surface fitted with
+    # outliers (beads in odd surroundings) dropped; None if it looks unsafe.
+    h, w = shape
+    u, v = x / w - 0.5, y / h - 0.5
+    a = np.column_stack(_poly_terms(u, v))
+    use = np.isfinite(gain) & (gain > 0)
+    for _ in range(3):
+        if use.sum() < 3 * a.shape[1]:
+            return None
+        coef, *_ = np.linalg.lstsq(a[use], gain[use], rcond=None)
+        resid = gain - a @ coef
+        mad = np.median(np.abs(resid[use])) + 1e-12
+        use &= np.abs(resid) < 4.0 * 1.4826 * mad
+    # Evaluated on a grid 16x coarser and interpolated: the field is smooth.
+    gh, gw = max(2, h // 16), max(2, w // 16)
+    cols = ((np.arange(gw) + 0.5) * w / gw - 0.5) / w - 0.5
+    rows = ((np.arange(gh) + 0.5) * h / gh - 0.5) / h - 0.5
+    coarse = np.zeros((gh, gw))
+    k = 0
+    for i in range(4):
+        for j in range(4 - i):
+            coarse += coef[k] * np.outer(rows ** j, cols ** i)
+            k += 1
+    field = cv2.resize(coarse.astype(np.float32), (w, h), interpolation=cv2.INTER_LINEAR)
+    field /= np.float32(np.median(gain[use]))
+    if not (np.isfinite(field).all() and field.min() > 0.2):
+        return None
+    return field
+
+
+def _poly_eval(field, x, y):
+    # The field at bead centres (nearest pixel is plenty: it varies slowly).
+    h, w = field.shape
+    return field[np.clip(np.rint(y).astype(int), 0, h - 1), np.clip(np.rint(x).astype(int), 0, w - 1)]
+
+
+def refine_centres(grey, x, y, d_px, bounds, rounds=2, iters=4):
+    """Refine candidate centres against the photo's own mean bead.
+
+    Parameters
+    ----------
+    grey : (H, W) float32 ndarray
+        The photo.
+    x, y : (N,) float ndarray, [px]
+        Starting centres (within ~0.2 d).
+    d_px : float, [px]
+        Expected bead diameter.
+    bounds : tuple of 4 float, [px]
+        ``(left, right, top, bottom)``: pixels outside are not used.
+    rounds, iters : int
+        Template rebuilds, and Gauss-Newton iterations per rebuild.
+
+    Returns
+    -------
+    x, y : (N,) float ndarray, [px]
+        Refined centres.
+    quality : (N,) float ndarray
+        Fraction of each bead's pixel variance the template explains (1 is
+        a perfect match).
+    d_apparent : float, [px]
+        Diameter of the template's silhouette.
+    """
+    x = np.array(x, dtype=np.float64)
+    y = np.array(y, dtype=np.float64)
+    n = x.size
+    quality = np.zeros(n)
+    if n == 0:
+        return x, y, quality, float("nan")
+    grey = np.ascontiguousarray(grey, dtype=np.float32)
+    rt = FOOTPRINT_R * 0.5 * d_px
+    # A neighbour's blurred edge reaches ~1 px + 2% of d beyond its disc.
+    r_excl = 0.5 * d_px + 1.0 + 0.02 * d_px
+    bnd = np.asarray(bounds, dtype=np.float64)
+    label = np.empty(grey.shape, dtype=np.int32)
+    best = np.empty(grey.shape, dtype=np.float32)
+    inside = np.empty(grey.shape, dtype=np.uint8)
+    gain = np.ones(n)
+    offset = np.zeros(n)
+    radius = 0.5 * d_px
+    for round_ in range(rounds):
+        _label_pixels(x, y, rt, r_excl, bnd, label, best, inside)
+        t = _template(grey, x, y, gain, offset, label, rt)
+        dx, dy, radius, asymmetry = template_centre(t, 0.5 * d_px)
+        # Move the template, not the beads: the fit then carries the centres
+        # onto the anchored template in the same pass.
+        t = ndimage.shift(t, (-dy * OVERSAMPLE, -dx * OVERSAMPLE), order=3, mode="nearest")
+        _fit_beads(grey, x, y, gain, offset, label, _packed(t), rt, float(OVERSAMPLE),
+                   iters, 0.1 * d_px, 1e-3, quality)
+        if round_ == 0 and n >= 30:
+            # Light falls off across the photo (vignetting, a lamp to one
+            # side); across one bead that slope would pull the fit toward the
+            # brighter side. The beads' gains map the light: divide it out.
+            light = _light_field(x, y, gain, grey.shape)
+            if light is not None:
+                grey = grey / light
+                at = _poly_eval(light, x, y)
+                gain = gain / at
+                offset = offset / at
+    return x, y, quality, 2.0 * radius

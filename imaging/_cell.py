@@ -1,0 +1,183 @@
+"""The cell in the photo: inner side walls, floor, and the optical blur.
+
+A wall's inner face is a straight edge running the whole height of the photo,
+so the horizontal gradient summed down every column is large and of one sign
+there and nowhere else; the floor likewise for the vertical gradient summed
+along rows. The summed edge profile gives the edge to a few hundredths of a
+pixel (its centroid) and its width gives the blur.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ._load import PhotoError
+
+__all__ = ["CellEdges", "find_cell", "refine_edges"]
+
+# An edge is coherent when at least this fraction of its summed absolute
+# gradient has one sign (a random texture gives ~0).
+MIN_COHERENCE = 0.5
+# Half-width of the window the edge centroid is taken over, [px]; covers a
+# blur of up to ~2.5 px standard deviation.
+EDGE_HALF_WIDTH = 7
+
+
+@dataclass(frozen=True)
+class CellEdges:
+    """Inner edges of the cell in a photo.
+
+    Attributes
+    ----------
+    left_px, right_px : float, [px]
+        Columns of the inner faces of the left and right walls.
+    floor_px : float, [px]
+        Row of the floor's top face.
+    blur_px : float, [px]
+        Standard deviation of the optical blur, from the wall edges' width.
+    coherence : float
+        The weakest of the three edges' coherence (1 = perfectly straight
+        and of one sign).
+    """
+
+    left_px: float
+    right_px: float
+    floor_px: float
+    blur_px: float
+    coherence: float
+
+    def __post_init__(self):
+        if not self.right_px > self.left_px:
+            raise ValueError(f"right wall ({self.right_px}) must lie right of the left "
+                             f"wall ({self.left_px})")
+
+    def px_per_mm(self, cell_width_mm):
+        """Scale from the known distance between the inner walls, [px/mm]."""
+        return (self.right_px - self.left_px) / cell_width_mm
+
+
+def _edge(profile, absolute, lo, hi, half_width=EDGE_HALF_WIDTH):
+    # Strongest coherent edge of a summed gradient profile in [lo, hi): its
+    # subpixel position (gradient samples sit half-way between pixels), its
+    # width, and its coherence.
+    coherence = np.abs(profile) / np.maximum(absolute, 1e-12)
+    score = np.where(coherence >= MIN_COHERENCE, np.abs(profile), 0.0)
+    score[:lo] = 0.0
+    score[hi:] = 0.0
+    k = int(np.argmax(score))
+    if score[k] <= 0.0:
+        return None
+    sign = np.sign(profile[k])
+    a, b = max(0, k - half_width), min(profile.size, k + half_width + 1)
+    w = np.clip(sign * profile[a:b], 0.0, None)
+    pos = np.arange(a, b) + 0.5
+    centre = float((w * pos).sum() / w.sum())
+    # The difference of a blurred step is the blur kernel integrated over a
+    # pixel: subtract the pixel's own variance (1/12).
+    var = float((w * (pos - centre) ** 2).sum() / w.sum()) - 1.0 / 12.0
+    return centre, float(np.sqrt(max(var, 0.0))), float(coherence[k])
+
+
+def find_cell(grey):
+    """Find the inner walls and the floor of the cell.
+
+    Parameters
+    ----------
+    grey : (H, W) float32 ndarray
+        The photo.
+
+    Returns
+    -------
+    CellEdges
+
+    Raises
+    ------
+    PhotoError
+        If no straight wall or floor edge is visible.
+    """
+    h, w = grey.shape
+    gx = np.diff(grey, axis=1)
+    left = _edge(gx.sum(0, dtype=np.float64), np.abs(gx).sum(0, dtype=np.float64),
+                 0, int(0.45 * w))
+    right = _edge(gx.sum(0, dtype=np.float64), np.abs(gx).sum(0, dtype=np.float64),
+                  int(0.55 * w), w - 1)
+    if left is None or right is None:
+        raise PhotoError("no cell walls found: expected a straight vertical edge in each "
+                         "half of the photo (the inner faces of the side walls)")
+    c0, c1 = int(np.ceil(left[0])) + 1, int(np.floor(right[0])) - 1
+    gy = np.diff(grey[:, c0:c1], axis=0)
+    floor = _edge(gy.sum(1, dtype=np.float64), np.abs(gy).sum(1, dtype=np.float64),
+                  h // 2, h - 1)
+    if floor is None:
+        raise PhotoError("no cell floor found: expected a straight horizontal edge in the "
+                         "lower half of the photo between the walls")
+    return CellEdges(left_px=left[0], right_px=right[0], floor_px=floor[0],
+                     blur_px=0.5 * (left[1] + right[1]),
+                     coherence=min(left[2], right[2], floor[2]))
+
+
+def refine_edges(grey, cell, x_px, y_px, d_px):
+    """Re-measure the walls and the floor where no bead comes near them.
+
+    Beads touching a wall or the floor add their own edges next to it; the
+    rows between wall-touching beads and above the bed show the wall alone,
+    and the columns under the gaps between floor-touching beads the floor.
+
+    Parameters
+    ----------
+    grey : (H, W) float32 ndarray
+        The photo.
+    cell : CellEdges
+        The first estimate.
+    x_px, y_px : (N,) float ndarray, [px]
+        Bead centres found.
+    d_px : float, [px]
+        Bead diameter.
+
+    Returns
+    -------
+    CellEdges
+        The refined edges; an edge keeps its first estimate when fewer than
+        20 rows or columns are clean or the new one is more than 2 px away.
+    """
+    h, w = grey.shape
+    half = int(np.ceil(3.0 * cell.blur_px)) + 2
+    r = 0.5 * d_px
+    # A bead within `reach` of an edge puts its own gradient into the window.
+    reach = half + 1.0
+    rows = np.arange(h)
+    walls = []
+    for wall, lo, hi in ((cell.left_px, 0, int(0.45 * w)), (cell.right_px, int(0.55 * w), w - 1)):
+        near = np.abs(x_px - wall) < r + reach
+        blocked = np.zeros(h + 1, dtype=np.int64)
+        np.add.at(blocked, np.clip(np.floor(y_px[near] - r - reach).astype(np.int64), 0, h), 1)
+        np.add.at(blocked, np.clip(np.ceil(y_px[near] + r + reach).astype(np.int64) + 1, 0, h),
+                  -1)
+        clean = (np.cumsum(blocked[:h]) == 0) & (rows < cell.floor_px - r - reach)
+        walls.append(_refined(grey[clean], 1, wall, lo, hi, half) if clean.sum() >= 20 else None)
+    cols = np.arange(w)
+    clean = (cols > cell.left_px + reach) & (cols < cell.right_px - reach)
+    for xb, yb in zip(x_px, y_px):
+        lift = cell.floor_px - yb
+        if lift - r > reach:
+            continue
+        u = cols[max(0, int(xb - r)):min(w, int(xb + r) + 2)]
+        bottom = lift - np.sqrt(np.clip(r * r - (u - xb) ** 2, 0.0, None))
+        clean[u[bottom < reach]] = False
+    floor = (_refined(grey[:, clean].T, 1, cell.floor_px, h // 2, h - 1, half)
+             if clean.sum() >= 20 else None)
+    left, right = walls
+    return CellEdges(
+        left_px=cell.left_px if left is None else left[0],
+        right_px=cell.right_px if right is None else right[0],
+        floor_px=cell.floor_px if floor is None else floor[0],
+        blur_px=cell.blur_px if left is None or right is None else 0.5 * (left[1] + right[1]),
+        coherence=cell.coherence)
+
+
+def _refined(strips, axis, previous, lo, hi, half):
+    # The edge across ``strips`` (one line per row), if it stays near the
+    # previous estimate.
+    g = np.diff(strips, axis=axis)
+    edge = _edge(g.sum(0, dtype=np.float64), np.abs(g).sum(0, dtype=np.float64), lo, hi, half)
+    return edge if edge is not None and abs(edge[0] - previous) < 2.0 else None

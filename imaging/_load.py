@@ -1,0 +1,85 @@
+"""Reading photos: PNG, TIFF (8/16-bit), JPEG; colour to grey."""
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+__all__ = ["PhotoError", "load_photo", "to_grey"]
+
+
+class PhotoError(ValueError):
+    """A photo that cannot be used: unreadable, empty, or without a cell.
+
+    The message says which photo and why; `tapbed process` records it in the
+    photo's row of ``phi.csv`` and goes on with the next photo.
+    """
+
+
+def to_grey(image):
+    """Grey image as float32 in [0, 1] from any 8/16-bit grey or colour array.
+
+    Parameters
+    ----------
+    image : (H, W) or (H, W, 3|4) uint8 or uint16 ndarray
+        Colour channels in OpenCV order (BGR[A]); float input is taken as
+        already in [0, 1].
+
+    Returns
+    -------
+    grey : (H, W) float32 ndarray
+        Luma (Rec. 601 weights), 0 black to 1 white.
+    """
+    image = np.asarray(image)
+    if image.dtype == np.uint8:
+        scale = 1.0 / 255.0
+    elif image.dtype == np.uint16:
+        scale = 1.0 / 65535.0
+    elif np.issubdtype(image.dtype, np.floating):
+        scale = 1.0
+    else:
+        raise PhotoError(f"unsupported pixel type {image.dtype}, expected 8- or 16-bit")
+    grey = image.astype(np.float32) * np.float32(scale)
+    if grey.ndim == 3:
+        if grey.shape[2] not in (3, 4):
+            raise PhotoError(f"unsupported channel count {grey.shape[2]}, expected 1, 3 or 4")
+        b, g, r = grey[..., 0], grey[..., 1], grey[..., 2]
+        grey = 0.114 * b + 0.587 * g + 0.299 * r
+    elif grey.ndim != 2:
+        raise PhotoError(f"expected a 2-D image, got shape {image.shape}")
+    return np.ascontiguousarray(grey, dtype=np.float32)
+
+
+def load_photo(path):
+    """Read a photo as a grey float32 image in [0, 1].
+
+    Parameters
+    ----------
+    path : path-like
+        PNG, TIFF (8- or 16-bit) or JPEG file.
+
+    Returns
+    -------
+    grey : (H, W) float32 ndarray
+    bit_depth : int
+        8 or 16, as stored.
+
+    Raises
+    ------
+    PhotoError
+        If the file is missing, corrupt or of an unsupported kind.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise PhotoError(f"{path}: no such photo")
+    data = np.fromfile(path, dtype=np.uint8)
+    image = cv2.imdecode(data, cv2.IMREAD_UNCHANGED) if data.size else None
+    if image is None:
+        raise PhotoError(f"{path}: not a readable PNG, TIFF or JPEG image (corrupt or empty file)")
+    if min(image.shape[:2]) < 16:
+        raise PhotoError(f"{path}: image is {image.shape[1]}x{image.shape[0]} px, too small")
+    try:
+        grey = to_grey(image)
+    except PhotoError as err:
+        raise PhotoError(f"{path}: {err}") from None
+    return grey, 16 if image.dtype == np.uint16 else 8

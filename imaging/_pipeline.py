@@ -1,0 +1,265 @@
+"""One photo -> bead centroids (px and mm) -> packing fraction in the window."""
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from ._beads import find_candidates, refine_centres
+from ._cell import find_cell, refine_edges
+from ._load import PhotoError, load_photo, to_grey
+from ._window import measurement_window, packing_fraction
+
+__all__ = ["PhotoResult", "ProcessConfig", "process_image", "process_photo"]
+
+
+@dataclass(frozen=True)
+class ProcessConfig:
+    """How to read photos of one cell.
+
+    Attributes
+    ----------
+    cell_width_mm : float, [mm]
+        Distance between the inner walls (28 mm in the lab's cell); sets the
+        scale.
+    bead_d_mm : float, [mm]
+        Bead diameter phi is counted with (the paper's d = 1 mm).
+    margin_mm : float, [mm]
+        Distance of the window from the walls, the floor and the free
+        surface (the paper's 4 mm).
+    px_per_mm : float or None, [px/mm]
+        The camera's calibrated scale, if known; the scale from the walls
+        must agree with it within `scale_tolerance`.
+    scale_tolerance : float
+        Largest relative disagreement between the wall scale and
+        `px_per_mm` (default 1%: a wall found one bead off in a 28 mm cell is
+        3.6% off; a few pixels of lens distortion stay well inside 1%).
+    bead_size_tolerance : float
+        Largest relative disagreement between the median nearest-neighbour
+        distance of the beads found and `bead_d_mm` (default 6%: in a settled
+        bed most beads touch a neighbour, so the median sits within ~2% of
+        d; a wrong cell width or bead size moves it by more).
+    min_quality : float
+        Smallest fraction of a bead's pixel variance the mean bead must
+        explain for a candidate to count as a bead.
+    """
+
+    cell_width_mm: float
+    bead_d_mm: float = 1.0
+    margin_mm: float = 4.0
+    px_per_mm: float | None = None
+    scale_tolerance: float = 0.01
+    bead_size_tolerance: float = 0.06
+    min_quality: float = 0.5
+
+    def __post_init__(self):
+        for name in ("cell_width_mm", "bead_d_mm"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ValueError(f"{name} must be a length > 0 mm, got {value!r}")
+        if not (math.isfinite(self.margin_mm) and self.margin_mm >= 0):
+            raise ValueError(f"margin_mm must be >= 0 mm, got {self.margin_mm!r}")
+        if self.px_per_mm is not None and not (self.px_per_mm > 0):
+            raise ValueError(f"px_per_mm must be > 0 or None, got {self.px_per_mm!r}")
+        for name in ("scale_tolerance", "bead_size_tolerance"):
+            if not 0 < getattr(self, name) < 1:
+                raise ValueError(f"{name} must lie in (0, 1), got {getattr(self, name)!r}")
+        if not 0 <= self.min_quality < 1:
+            raise ValueError(f"min_quality must lie in [0, 1), got {self.min_quality!r}")
+
+
+@dataclass(frozen=True)
+class PhotoResult:
+    """What one photo gave.
+
+    Attributes
+    ----------
+    status : str
+        ``"ok"`` or ``"error"``.
+    error : str
+        Why the photo failed ("" when ok).
+    x_px, y_px : (N,) float ndarray, [px]
+        Bead centroids, x = column, y = row, pixel (0, 0) centred at 0.
+    x_mm, y_mm : (N,) float ndarray, [mm]
+        The same from the left inner wall, y up from the floor.
+    quality : (N,) float ndarray
+        Fraction of each bead's pixel variance the mean bead explains.
+    px_per_mm : float, [px/mm]
+        Scale from the walls (NaN when unknown).
+    window_mm : tuple of 4 float or None, [mm]
+        ``(xmin, xmax, ymin, ymax)``.
+    phi : float
+        Packing fraction in the window (NaN on error).
+    diagnostics : dict
+        Cell edges, blur, candidates and rejections by reason, apparent bead
+        size, timings; JSON-ready.
+    """
+
+    status: str
+    error: str = ""
+    x_px: np.ndarray = field(default_factory=lambda: np.empty(0))
+    y_px: np.ndarray = field(default_factory=lambda: np.empty(0))
+    x_mm: np.ndarray = field(default_factory=lambda: np.empty(0))
+    y_mm: np.ndarray = field(default_factory=lambda: np.empty(0))
+    quality: np.ndarray = field(default_factory=lambda: np.empty(0))
+    px_per_mm: float = float("nan")
+    window_mm: tuple | None = None
+    phi: float = float("nan")
+    diagnostics: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        if self.status not in ("ok", "error"):
+            raise ValueError(f"status must be 'ok' or 'error', got {self.status!r}")
+        n = len(self.x_px)
+        for name in ("y_px", "x_mm", "y_mm", "quality"):
+            if len(getattr(self, name)) != n:
+                raise ValueError(f"{name} has {len(getattr(self, name))} entries, x_px {n}")
+
+    @property
+    def n_beads(self):
+        """Number of beads found in the whole photo."""
+        return len(self.x_px)
+
+
+def _reject_duplicates(x, y, quality, min_dist):
+    # Two candidates that converged onto one bead: keep the better match.
+    keep = np.ones(x.size, dtype=bool)
+    for i, j in cKDTree(np.column_stack([x, y])).query_pairs(min_dist):
+        if keep[i] and keep[j]:
+            keep[j if quality[i] >= quality[j] else i] = False
+    return keep
+
+
+def process_image(image, config):
+    """Find the beads in one photo and measure phi in the window.
+
+    Parameters
+    ----------
+    image : (H, W) or (H, W, 3) ndarray
+        The photo: uint8/uint16 (any channels) or grey float in [0, 1].
+    config : ProcessConfig
+        The cell and the tolerances.
+
+    Returns
+    -------
+    PhotoResult
+        With ``status == "ok"``.
+
+    Raises
+    ------
+    PhotoError
+        When the photo cannot give phi: no cell, no beads, a scale or bead
+        size that disagrees with the configuration, no room for the window.
+    """
+    clock = {"start": time.perf_counter()}
+    grey = to_grey(image)
+    cell = find_cell(grey)
+    scale = cell.px_per_mm(config.cell_width_mm)
+    d_px = scale * config.bead_d_mm
+    if d_px < 8:
+        raise PhotoError(f"beads would be {d_px:.1f} px across at the scale the walls give "
+                         f"({scale:.2f} px/mm); expected at least 8 px per bead")
+    clock["cell"] = time.perf_counter()
+    # Pixels a blurred wall edge reaches belong to no bead.
+    guard = 1.0 + 2.5 * cell.blur_px
+    bounds = (cell.left_px + guard, cell.right_px - guard, 0.0, cell.floor_px - guard)
+    centre_bounds = (cell.left_px + 0.3 * d_px, cell.right_px - 0.3 * d_px,
+                     0.0, cell.floor_px - 0.3 * d_px)
+    x0, y0, strength, polarity = find_candidates(grey, d_px, centre_bounds)
+    clock["candidates"] = time.perf_counter()
+    if x0.size == 0:
+        raise PhotoError("no beads found in the cell")
+    x, y, quality, d_silhouette = refine_centres(grey, x0, y0, d_px, bounds)
+    clock["refine"] = time.perf_counter()
+
+    rejected = {}
+    weak = quality < config.min_quality
+    drifted = np.hypot(x - x0, y - y0) > 0.3 * d_px
+    outside = ((x < centre_bounds[0]) | (x > centre_bounds[1]) | (y > centre_bounds[3])
+               | (y < -0.5 * d_px))
+    rejected["weak_match"] = int(weak.sum())
+    rejected["drifted"] = int((drifted & ~weak).sum())
+    rejected["outside_cell"] = int((outside & ~weak & ~drifted).sum())
+    keep = ~(weak | drifted | outside)
+    x, y, quality = x[keep], y[keep], quality[keep]
+    unique = _reject_duplicates(x, y, quality, 0.5 * d_px)
+    rejected["duplicate"] = int((~unique).sum())
+    x, y, quality = x[unique], y[unique], quality[unique]
+    if x.size < 3:
+        raise PhotoError(f"no beads found in the cell ({x0.size} candidates, none matched "
+                         "the mean bead)")
+
+    cell = refine_edges(grey, cell, x, y, d_px)
+    scale = cell.px_per_mm(config.cell_width_mm)
+    diagnostics = {
+        "image_shape": list(grey.shape),
+        "cell_left_px": cell.left_px, "cell_right_px": cell.right_px,
+        "floor_px": cell.floor_px, "blur_px": cell.blur_px,
+        "edge_coherence": cell.coherence,
+        "polarity": "dark beads" if polarity > 0 else "bright beads",
+        "n_candidates": int(x0.size), "rejected": rejected,
+        "silhouette_d_mm": d_silhouette / scale,
+    }
+    if config.px_per_mm is not None:
+        mismatch = scale / config.px_per_mm - 1.0
+        diagnostics["camera_px_per_mm"] = config.px_per_mm
+        if abs(mismatch) > config.scale_tolerance:
+            raise PhotoError(
+                f"scale from the walls, {scale:.3f} px/mm for a {config.cell_width_mm} mm cell, "
+                f"disagrees with camera.px_per_mm = {config.px_per_mm} by {100 * mismatch:+.2f}% "
+                f"(tolerance {100 * config.scale_tolerance:g}%)")
+    nn, _ = cKDTree(np.column_stack([x, y])).query(np.column_stack([x, y]), 2)
+    d_apparent = float(np.median(nn[:, 1])) / scale
+    diagnostics["bead_d_apparent_mm"] = d_apparent
+    if abs(d_apparent / config.bead_d_mm - 1.0) > config.bead_size_tolerance:
+        raise PhotoError(
+            f"beads look {d_apparent:.3f} mm across (median neighbour distance) at the scale "
+            f"of a {config.cell_width_mm} mm cell, expected {config.bead_d_mm} mm within "
+            f"{100 * config.bead_size_tolerance:g}%: check cell.width_mm and beads.diameter_mm")
+
+    x_mm = (x - cell.left_px) / scale
+    y_mm = (cell.floor_px - y) / scale
+    try:
+        window = measurement_window(x_mm, y_mm, config.bead_d_mm, config.cell_width_mm,
+                                    config.margin_mm)
+    except ValueError as err:
+        raise PhotoError(str(err)) from None
+    phi = packing_fraction(x_mm, y_mm, config.bead_d_mm, window)
+    clock["end"] = time.perf_counter()
+    diagnostics["seconds"] = {
+        "cell": clock["cell"] - clock["start"],
+        "candidates": clock["candidates"] - clock["cell"],
+        "refine": clock["refine"] - clock["candidates"],
+        "total": clock["end"] - clock["start"],
+    }
+    return PhotoResult(status="ok", x_px=x, y_px=y, x_mm=x_mm, y_mm=y_mm, quality=quality,
+                       px_per_mm=scale, window_mm=window, phi=phi, diagnostics=diagnostics)
+
+
+def process_photo(path, config):
+    """Read and process one photo; a photo that fails gives an error result.
+
+    Parameters
+    ----------
+    path : path-like
+        PNG, TIFF (8/16-bit) or JPEG.
+    config : ProcessConfig
+
+    Returns
+    -------
+    PhotoResult
+        ``status == "error"`` with the reason in ``error`` when the photo
+        is unreadable or gives no phi; never raises for a bad photo.
+    """
+    try:
+        grey, bit_depth = load_photo(path)
+        result = process_image(grey, config)
+    except PhotoError as err:
+        message = str(err)
+        if str(path) not in message:
+            message = f"{path}: {message}"
+        return PhotoResult(status="error", error=message)
+    result.diagnostics["bit_depth"] = bit_depth
+    return result
