@@ -1,0 +1,150 @@
+"""The time loop: velocity Verlet with the tapping box, in one compiled function.
+
+One step (paper: velocity Verlet): half kick with the old forces, drift,
+forces evaluated at the new positions with the half-step velocities (the
+damping terms see those), second half kick. The whole box follows
+``y_box(t) = A sin(2 pi nu t)`` for ``0 <= t <= 1 / (2 nu)`` and rests at 0
+otherwise; its velocity, sampled at the middle of each step, jumps from 0 to
+``A 2 pi nu`` as the pulse starts and from ``-A 2 pi nu`` back to 0 as it ends,
+the kinks of the trajectory.
+
+Mechanical equilibrium ends a call: once the pulse is over, the contact
+network (which disk-disk and disk-wall contacts exist) has not changed for
+``hold_steps`` steps and every disk's speed is below ``speed_tol``.
+"""
+
+import math
+
+from numba import njit
+
+from .forces import compute_forces
+from .neighbours import rebuild
+
+__all__ = ["RUNNING", "SETTLED", "NOT_FINITE", "OVERLAP", "OVERFLOW", "advance", "box_motion"]
+
+RUNNING, SETTLED, NOT_FINITE, OVERLAP, OVERFLOW = 0, 1, 2, 3, 4
+
+# The speed criterion is checked every this many steps once the contact network
+# has held long enough: a speed scan costs as much as a drift.
+_SPEED_CHECK_EVERY = 16
+
+
+@njit(cache=True)
+def box_motion(t, amp, nu):
+    """Height [d] and velocity [sqrt(g d)] of the box at time ``t`` [sqrt(d/g)] into a tap."""
+    if amp > 0.0 and 0.0 <= t <= 0.5 / nu:
+        omega = 2.0 * math.pi * nu
+        return amp * math.sin(omega * t), amp * omega * math.cos(omega * t)
+    return 0.0, 0.0
+
+
+@njit(cache=True)
+def advance(x, y, vx, vy, w, fx, fy, tq, d, mass, inv_m, inv_i, gx, gy,
+            nb_j, nb_n, nb_zeta, nb_touch, wall_zeta, wall_touch,
+            old_j, old_n, old_zeta, old_touch, x_ref, y_ref, clock,
+            width, walls, k_n, gamma_n, k_s, gamma_s, mu, truncated, dt,
+            amp, nu, skin, max_overlap, hold_steps, speed_tol, max_steps):
+    """Advance the state by at most ``max_steps`` steps, stopping at equilibrium.
+
+    All state is in the arrays passed in, so consecutive calls continue
+    exactly where the last stopped: splitting a run into calls does not change
+    its result.
+
+    Parameters
+    ----------
+    x, y, vx, vy, w, fx, fy, tq : (N,) float
+        State, updated in place: positions [d], velocities [sqrt(g d)],
+        angular velocities [sqrt(g/d)], and the forces [m g] and torques
+        [m g d] of the last evaluation (the next half kick needs them).
+    d, mass, inv_m, inv_i : (N,) float
+        Diameters [d], masses [m], inverse masses and inverse moments of
+        inertia [1 / (m d^2)].
+    gx, gy : float
+        Gravity, [g].
+    nb_j ... y_ref
+        Neighbour list, wall contacts and their scratch (see `sim.neighbours`).
+    clock : (3,) int64
+        ``[step in this tap, steps since the contact network last changed,
+        neighbour-list rebuilds]``, updated.
+    width, walls
+        Box width [d] and wall bit mask (see `sim.forces`).
+    k_n, gamma_n, k_s, gamma_s, mu, truncated
+        The contact law (see `sim.contact`).
+    dt : float
+        Time step, [sqrt(d/g)].
+    amp, nu : float
+        Pulse amplitude [d] and frequency [sqrt(g/d)] of this tap; ``amp = 0``
+        for none.
+    skin : float
+        Neighbour-list skin, [d].
+    max_overlap : float
+        Overlap as a fraction of ``d_ij`` that counts as a blown-up state.
+    hold_steps : int
+        Steps the contact network must hold; a negative value disables the
+        equilibrium stop (the call then runs all ``max_steps``).
+    speed_tol : float
+        Largest disk speed at equilibrium, [sqrt(g d)].
+    max_steps : int
+        Steps to run at most in this call.
+
+    Returns
+    -------
+    status : int
+        `RUNNING` (steps used up), `SETTLED`, or an error: `NOT_FINITE`,
+        `OVERLAP`, `OVERFLOW` (neighbour row full).
+    steps : int
+        Steps done in this call.
+    bad : int
+        The disk at fault for an error, else -1.
+    """
+    n = x.shape[0]
+    half = 0.5 * dt
+    trigger = (0.5 * skin) ** 2
+    t_end = 0.5 / nu if amp > 0.0 else 0.0
+    dummy_pair = nb_zeta[:1, :1]
+    dummy_wall = wall_zeta[:1, :1]
+    for step in range(max_steps):
+        moved = 0.0
+        for i in range(n):
+            vx[i] += half * fx[i] * inv_m[i]
+            vy[i] += half * fy[i] * inv_m[i]
+            w[i] += half * tq[i] * inv_i[i]
+            x[i] += dt * vx[i]
+            y[i] += dt * vy[i]
+            if not (math.isfinite(x[i]) and math.isfinite(y[i])):
+                return NOT_FINITE, step + 1, i
+            ddx = x[i] - x_ref[i]
+            ddy = y[i] - y_ref[i]
+            moved = max(moved, ddx * ddx + ddy * ddy)
+        clock[0] += 1
+        t = clock[0] * dt
+        y_floor, _ = box_motion(t, amp, nu)
+        _, v_box = box_motion(t - half, amp, nu)
+        if moved > trigger:
+            if not rebuild(x, y, d, width, skin, nb_j, nb_n, nb_zeta, nb_touch,
+                           old_j, old_n, old_zeta, old_touch, x_ref, y_ref):
+                return OVERFLOW, step + 1, -1
+            clock[2] += 1
+        changed, bad = compute_forces(
+            x, y, vx, vy, w, fx, fy, tq, d, mass, gx, gy,
+            nb_j, nb_n, nb_zeta, nb_touch, wall_zeta, wall_touch,
+            width, walls, y_floor, v_box, k_n, gamma_n, k_s, gamma_s, mu, truncated,
+            dt, True, max_overlap, False, dummy_pair, dummy_pair, dummy_wall, dummy_wall)
+        if bad >= 0:
+            return OVERLAP, step + 1, bad
+        for i in range(n):
+            vx[i] += half * fx[i] * inv_m[i]
+            vy[i] += half * fy[i] * inv_m[i]
+            w[i] += half * tq[i] * inv_i[i]
+        if changed:
+            clock[1] = 0
+        else:
+            clock[1] += 1
+        if (hold_steps >= 0 and t > t_end and clock[1] >= hold_steps
+                and clock[0] % _SPEED_CHECK_EVERY == 0):
+            fastest = 0.0
+            for i in range(n):
+                fastest = max(fastest, vx[i] * vx[i] + vy[i] * vy[i])
+            if fastest < speed_tol * speed_tol:
+                return SETTLED, step + 1, -1
+    return RUNNING, max_steps, -1

@@ -1,0 +1,185 @@
+"""A simulation run on disk: deposition, the protocol's taps, and the files they leave.
+
+``OUT/`` receives (DESIGN section 7):
+
+- ``taps.csv``: one row per tap (the contract columns first, then extras);
+- ``run.json``: the full resolved config, seed, package version, steps and
+  wall-clock seconds, status;
+- ``snapshots/tap_NNNNNN.npz``: ``x, y, d, box_y`` and the contact list with
+  forces, after the taps `Output.snapshots` selects (tap 0 is the deposit);
+- ``checkpoint.npz``: the full state after the last finished tap.
+
+Every file is replaced atomically after each tap, so a run killed at any
+point continues with ``resume=True`` from its last finished tap and ends with
+the same ``taps.csv``, byte for byte, as a run never interrupted.
+"""
+
+import json
+import math
+import os
+import platform
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from tqdm.auto import tqdm
+
+from acquisition import InputError
+
+from .config import SimConfig
+from .measure import contact_forces, measure
+from .state import State
+from .tap import deposit, run_tap
+
+__all__ = ["TAPS_COLUMNS", "simulate"]
+
+TAPS_COLUMNS = ("tap", "segment", "gamma", "nu", "phi", "Sigma_xx", "Sigma_xy", "Sigma_yx",
+                "Sigma_yy", "sigma_xx", "sigma_xy", "sigma_yx", "sigma_yy", "n_contacts", "z",
+                "kinetic_energy", "settle_time", "settled")
+"""The contract columns of ``taps.csv``, in order; extras follow them."""
+
+EXTRA_COLUMNS = ("steps", "volume", "height", "n_wall_contacts", "floor_fy", "left_fx",
+                 "left_fy", "right_fx", "right_fy", "max_speed")
+
+
+def _version():
+    from tapbed import __version__
+    return __version__
+
+
+def _atomic_text(path, text):
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "w") as fh:
+        fh.write(text)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+
+
+def _taps_csv(rows):
+    frame = pd.DataFrame(rows, columns=list(TAPS_COLUMNS + EXTRA_COLUMNS))
+    return frame.to_csv(index=False, lineterminator="\n")
+
+
+def _snapshot(path, state, cfg):
+    c = contact_forces(state, cfg)
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "wb") as fh:
+        np.savez_compressed(
+            fh, x=state.x, y=state.y, d=state.d, box_y=np.float64(0.0), width=cfg.system.width,
+            vx=state.vx, vy=state.vy, w=state.w, contact_i=c["i"], contact_j=c["j"],
+            contact_fx=c["fx"], contact_fy=c["fy"], wall_fx=c["wall_fx"], wall_fy=c["wall_fy"])
+    os.replace(tmp, path)
+
+
+def simulate(cfg, out_dir, resume=False, progress=True):
+    """Run a simulation: deposit, then every tap of ``cfg.protocol``, writing ``out_dir``.
+
+    Parameters
+    ----------
+    cfg : SimConfig
+        The run.
+    out_dir : path-like
+        Output folder; created if missing. It must not hold another run
+        unless ``resume``.
+    resume : bool
+        Continue the run in ``out_dir`` from its checkpoint (its config must
+        equal ``cfg``). A finished run is left as it is.
+    progress : bool
+        Show a progress bar (taps done, simulated time of the current tap).
+
+    Returns
+    -------
+    pandas.DataFrame
+        The ``taps.csv`` table.
+
+    Raises
+    ------
+    acquisition.InputError
+        ``out_dir`` holds another run, or a run with a different config.
+    sim.BlowUpError
+        The integration broke down; the last checkpoint is kept.
+    """
+    if not isinstance(cfg, SimConfig):
+        raise TypeError(f"cfg must be a SimConfig, got {type(cfg).__name__}")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    ckpt, run_json, taps_path = out / "checkpoint.npz", out / "run.json", out / "taps.csv"
+    config = cfg.to_dict()
+    segments, gammas, nus = cfg.protocol.schedule()
+    n_taps = cfg.protocol.n_taps
+    meta = {"config": config, "seed": cfg.seed, "version": _version(), "steps_total": 0,
+            "wall_seconds": 0.0, "taps_done": 0, "n_taps": n_taps, "status": "running",
+            "deposition": None, "platform": platform.platform(), "python": platform.python_version()}
+    rows = []
+    state = None
+    if ckpt.exists() or run_json.exists():
+        if not resume:
+            raise InputError(out, None, "already holds a run: pass --resume to continue it, "
+                                        "or choose another output folder")
+        old = json.loads(run_json.read_text()) if run_json.exists() else None
+        if old is None or old.get("config") != json.loads(json.dumps(config)):
+            raise InputError(run_json, "config", "the run in this folder has a different config; "
+                                                 "resume it with its own config or use another folder")
+        if ckpt.exists():
+            state, extra = State.load(ckpt)
+            rows = json.loads(str(extra["rows"]))
+            meta.update({k: old[k] for k in ("steps_total", "wall_seconds", "deposition")})
+            meta["taps_done"] = len(rows)
+    snap_dir = out / "snapshots"
+    if cfg.output.snapshots != "none":
+        snap_dir.mkdir(exist_ok=True)
+
+    def checkpoint():
+        meta["taps_done"] = len(rows)
+        state.save(ckpt, rows=np.array(json.dumps(rows)))
+        _atomic_text(taps_path, _taps_csv(rows))
+        _atomic_text(run_json, json.dumps(meta, indent=2) + "\n")
+
+    bar = tqdm(total=n_taps, initial=len(rows), unit="tap", disable=not progress,
+               desc=out.name or "simulate", dynamic_ncols=True)
+    dt = cfg.integration.dt
+    started = time.perf_counter()
+    wall_before = meta["wall_seconds"]
+
+    def tick(label):
+        def on_chunk(steps):
+            bar.set_postfix_str(f"{label} t={steps * dt:.1f}", refresh=True)
+        return on_chunk
+
+    try:
+        if state is None:
+            state, result = deposit(cfg, on_chunk=tick("deposit"))
+            meta["deposition"] = {"steps": result.steps, "settled": result.settled,
+                                  "time": result.settle_time}
+            meta["steps_total"] += result.steps
+            meta["wall_seconds"] = wall_before + time.perf_counter() - started
+            if cfg.output.snapshots != "none":
+                _snapshot(snap_dir / "tap_000000.npz", state, cfg)
+            checkpoint()
+        for k in range(len(rows), n_taps):
+            tap = k + 1
+            gamma, nu = float(gammas[k]), float(nus[k])
+            result = run_tap(state, cfg, gamma, nu, on_chunk=tick(f"tap {tap}"), label=f"tap {tap}")
+            m = measure(state, cfg)
+            row = {"tap": tap, "segment": int(segments[k]), "gamma": gamma, "nu": nu,
+                   "settle_time": result.settle_time, "settled": bool(result.settled),
+                   "steps": result.steps, **m}
+            rows.append([row[c] for c in TAPS_COLUMNS + EXTRA_COLUMNS])
+            meta["steps_total"] += result.steps
+            meta["wall_seconds"] = wall_before + time.perf_counter() - started
+            if cfg.output.wants(tap, n_taps):
+                _snapshot(snap_dir / f"tap_{tap:06d}.npz", state, cfg)
+            checkpoint()
+            bar.update(1)
+            bar.set_postfix_str(f"phi={m['phi']:.4f}", refresh=False)
+    finally:
+        bar.close()
+    meta["status"] = "finished"
+    meta["wall_seconds"] = wall_before + time.perf_counter() - started
+    steps = meta["steps_total"]
+    meta["particle_steps_per_second"] = (cfg.system.n_particles * steps / meta["wall_seconds"]
+                                         if meta["wall_seconds"] > 0 else math.nan)
+    _atomic_text(run_json, json.dumps(meta, indent=2) + "\n")
+    return pd.read_csv(taps_path)

@@ -1,0 +1,165 @@
+"""One tap: the half-sine pulse, then integration until mechanical equilibrium.
+
+Also the deposition that makes the initial state: disks dropped from a dilute
+random configuration, all in the air, and left to settle.
+"""
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .forces import ALL_WALLS
+from .integrate import NOT_FINITE, OVERFLOW, OVERLAP, SETTLED, advance
+from .state import State
+
+__all__ = ["BlowUpError", "TapResult", "deposit", "run_tap"]
+
+# Steps per call into the compiled loop: long enough that the Python call is
+# free, short enough for a live progress display (0.5 sqrt(d/g) at dt = 1e-4).
+CHUNK_STEPS = 5000
+
+
+class BlowUpError(RuntimeError):
+    """The integration broke down (a non-finite value or an impossible overlap)."""
+
+
+@dataclass(frozen=True)
+class TapResult:
+    """How a tap (or the deposition) ended.
+
+    Attributes
+    ----------
+    settled : bool
+        Mechanical equilibrium was reached before the cap.
+    steps : int
+        Time steps the tap took.
+    settle_time : float
+        Time from the end of the pulse to equilibrium (or to the cap),
+        [sqrt(d/g)].
+    """
+
+    settled: bool
+    steps: int
+    settle_time: float
+
+
+def integrate(state, cfg, amp, nu, max_steps, hold_steps, gravity=(0.0, -1.0),
+              walls=ALL_WALLS, on_chunk=None, label="deposition"):
+    """Advance ``state`` in chunks until equilibrium or ``max_steps``.
+
+    Parameters
+    ----------
+    state : State
+        Updated in place.
+    cfg : SimConfig
+        Contact law, time step and equilibrium tolerances.
+    amp, nu : float
+        Pulse amplitude [d] and frequency [sqrt(g/d)]; ``amp = 0`` for none.
+    max_steps : int
+        Cap on the steps.
+    hold_steps : int
+        Steps the contact network must hold for equilibrium; negative to run
+        all ``max_steps``.
+    gravity : (float, float)
+        Gravity vector, [g].
+    walls : int
+        Wall bit mask (see `sim.forces`).
+    on_chunk : callable, optional
+        Called with the steps done so far after every chunk.
+    label : str
+        Names the tap in a blow-up message.
+
+    Returns
+    -------
+    status : int
+        The kernel's final status (`sim.integrate.SETTLED` or ``RUNNING``).
+    steps : int
+        Steps done.
+    """
+    e, i = cfg.equilibrium, cfg.integration
+    done = 0
+    status = 0
+    while done < max_steps:
+        status, steps, bad = advance(
+            state.x, state.y, state.vx, state.vy, state.w, state.fx, state.fy, state.tq,
+            state.d, state.mass, state.inv_m, state.inv_i, gravity[0], gravity[1],
+            state.nb_j, state.nb_n, state.nb_zeta, state.nb_touch, state.wall_zeta,
+            state.wall_touch, state.old_j, state.old_n, state.old_zeta, state.old_touch,
+            state.x_ref, state.y_ref, state.clock, cfg.system.width, walls, *cfg.material.kernel_args(),
+            i.dt, amp, nu, i.skin, i.max_overlap, hold_steps, e.speed_tol,
+            min(CHUNK_STEPS, max_steps - done))
+        done += steps
+        if status in (NOT_FINITE, OVERLAP, OVERFLOW):
+            what = {NOT_FINITE: "a non-finite position",
+                    OVERLAP: f"an overlap above {i.max_overlap:g} d",
+                    OVERFLOW: "a neighbour-list overflow"}[status]
+            who = f", particle {bad}" if bad >= 0 else ""
+            raise BlowUpError(f"{label}, step {int(state.clock[0])}{who}: {what}; "
+                              f"reduce dt or check the parameters")
+        if on_chunk is not None:
+            on_chunk(done)
+        if status == SETTLED:
+            break
+    return status, done
+
+
+def run_tap(state, cfg, gamma, nu, on_chunk=None, label="tap"):
+    """Apply one half-sine tap of peak acceleration ``gamma`` [g] and frequency ``nu``
+    [sqrt(g/d)], then integrate until mechanical equilibrium or the cap.
+
+    Returns
+    -------
+    TapResult
+    """
+    dt = cfg.integration.dt
+    amp = gamma / (2.0 * math.pi * nu) ** 2
+    t_pulse = 0.5 / nu if amp > 0 else 0.0
+    state.clock[0] = 0
+    hold = int(math.ceil(cfg.equilibrium.hold_time / dt))
+    max_steps = int(math.ceil((t_pulse + cfg.equilibrium.max_settle_time) / dt))
+    status, steps = integrate(state, cfg, amp, nu, max_steps, hold, on_chunk=on_chunk, label=label)
+    return TapResult(settled=status == SETTLED, steps=steps,
+                     settle_time=max(steps * dt - t_pulse, 0.0))
+
+
+def deposit(cfg, on_chunk=None):
+    """The initial state: disks on a jittered dilute grid, all in the air, dropped to rest.
+
+    Diameters (with `System.polydispersity`), slots and velocities come from
+    ``numpy.random.default_rng(cfg.seed)``.
+
+    Returns
+    -------
+    state : State
+    result : TapResult
+        How the deposition ended (``settle_time`` is its whole duration).
+    """
+    rng = np.random.default_rng(cfg.seed)
+    s, dep = cfg.system, cfg.deposition
+    n = s.n_particles
+    d = s.diameter * (1.0 + s.polydispersity * rng.uniform(-1.0, 1.0, n))
+    d_max = s.diameter * (1.0 + s.polydispersity)
+    cols = int((s.width - d_max) / dep.spacing) + 1
+    rows = -(-n // cols)
+    # Leave one spare row so the choice of slots is random everywhere.
+    slots = rng.choice((rows + 1) * cols, size=n, replace=False)
+    slots.sort()
+    row, col = np.divmod(slots, cols)
+    x0 = 0.5 * (s.width - (cols - 1) * dep.spacing)
+    jitter = 0.5 * (dep.spacing - d_max) * 0.9
+    x = np.clip(x0 + col * dep.spacing + rng.uniform(-jitter, jitter, n),
+                0.5 * d_max, s.width - 0.5 * d_max)
+    y = 0.5 * d_max + 1.0 + row * dep.spacing + rng.uniform(-jitter, jitter, n)
+    speed = dep.max_speed * np.sqrt(rng.uniform(0.0, 1.0, n))
+    angle = rng.uniform(0.0, 2.0 * np.pi, n)
+    mass = (d / s.diameter) ** 2
+    state = State.new(x, y, d, mass, s.width, cfg.integration.skin, cfg.integration.max_overlap,
+                      vx=speed * np.cos(angle), vy=speed * np.sin(angle))
+    # Free fall from the top row plus the time to come to rest.
+    fall = math.sqrt(2.0 * y.max()) + cfg.equilibrium.max_settle_time
+    dt = cfg.integration.dt
+    hold = int(math.ceil(cfg.equilibrium.hold_time / dt))
+    status, steps = integrate(state, cfg, 0.0, 1.0, int(math.ceil(fall / dt)), hold,
+                              on_chunk=on_chunk, label="deposition")
+    return state, TapResult(settled=status == SETTLED, steps=steps, settle_time=steps * dt)

@@ -1,0 +1,112 @@
+"""Run folders: determinism, resume after SIGKILL, snapshots, refusal to overwrite."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import tomli_w
+
+from acquisition import InputError
+from sim import TAPS_COLUMNS, load_config, simulate
+
+SMALL = {
+    "seed": 7,
+    "system": {"n_particles": 40, "width": 6.39},
+    # Short settle cap: these tests are about files and bits, not about equilibrium.
+    "equilibrium": {"max_settle_time": 8.0},
+    "protocol": {"segments": [{"gamma": 4.9, "nu": 0.5, "taps": 3},
+                              {"gamma": 10.0, "nu": 1.0, "taps": 2}]},
+    "output": {"snapshots": 2},
+}
+
+
+@pytest.fixture
+def small_config(tmp_path):
+    path = tmp_path / "sim.toml"
+    path.write_text(tomli_w.dumps(SMALL))
+    return path
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    out = tmp_path_factory.mktemp("ref")
+    path = out / "sim.toml"
+    path.write_text(tomli_w.dumps(SMALL))
+    simulate(load_config(path), out / "run", progress=False)
+    return out / "run"
+
+
+def test_taps_table_has_contract_columns(reference):
+    import pandas as pd
+    table = pd.read_csv(reference / "taps.csv")
+    assert list(table.columns[:len(TAPS_COLUMNS)]) == list(TAPS_COLUMNS)
+    assert table["tap"].tolist() == [1, 2, 3, 4, 5]
+    assert table["segment"].tolist() == [0, 0, 0, 1, 1]
+    assert table["gamma"].tolist() == [4.9, 4.9, 4.9, 10.0, 10.0]
+    np.testing.assert_allclose(table["sigma_xx"], table["Sigma_xx"] * table["phi"]
+                               / (40 * np.pi / 4), rtol=1e-12)
+    meta = json.loads((reference / "run.json").read_text())
+    assert meta["status"] == "finished" and meta["seed"] == 7
+    assert meta["steps_total"] == meta["deposition"]["steps"] + table["steps"].sum()
+    assert meta["config"]["system"]["n_particles"] == 40 and meta["version"]
+
+
+def test_snapshots_redraw_the_packing(reference):
+    names = sorted(p.name for p in (reference / "snapshots").iterdir())
+    assert names == ["tap_000000.npz", "tap_000002.npz", "tap_000004.npz", "tap_000005.npz"]
+    with np.load(reference / "snapshots" / "tap_000005.npz") as snap:
+        assert snap["x"].shape == (40,) and float(snap["box_y"]) == 0.0
+        i, j = snap["contact_i"], snap["contact_j"]
+        gap = np.hypot(snap["x"][i] - snap["x"][j], snap["y"][i] - snap["y"][j])
+        assert np.all(gap < 0.5 * (snap["d"][i] + snap["d"][j]))
+        assert snap["contact_fx"].shape == i.shape
+
+
+def test_same_seed_same_bytes(reference, small_config, tmp_path):
+    simulate(load_config(small_config), tmp_path / "again", progress=False)
+    assert (tmp_path / "again" / "taps.csv").read_bytes() == (reference / "taps.csv").read_bytes()
+
+
+def test_refuses_to_overwrite_a_run(reference, small_config):
+    with pytest.raises(InputError, match="--resume"):
+        simulate(load_config(small_config), reference, progress=False)
+
+
+def test_resume_refuses_a_different_config(reference, small_config):
+    cfg = load_config(small_config).replace(material={"mu": 0.3})
+    with pytest.raises(InputError, match="different config"):
+        simulate(cfg, reference, resume=True, progress=False)
+
+
+def test_resume_after_sigkill_gives_the_same_table(reference, small_config, tmp_path):
+    out = tmp_path / "killed"
+    code = ("import sys, sim; sim.simulate(sim.load_config(sys.argv[1]), sys.argv[2], "
+            "resume=True, progress=False)")
+    proc = subprocess.Popen([sys.executable, "-c", code, str(small_config), str(out)])
+    deadline = time.time() + 300
+    try:
+        while time.time() < deadline:
+            run_json = out / "run.json"
+            if run_json.exists() and json.loads(run_json.read_text())["taps_done"] >= 2:
+                break
+            if proc.poll() is not None:
+                pytest.fail("the run finished before it could be killed")
+            time.sleep(0.02)
+        os.kill(proc.pid, signal.SIGKILL)
+    finally:
+        proc.wait()
+    done = json.loads((out / "run.json").read_text())["taps_done"]
+    assert 2 <= done < 5
+    simulate(load_config(small_config), out, resume=True, progress=False)
+    assert (out / "taps.csv").read_bytes() == (reference / "taps.csv").read_bytes()
+
+
+def test_resume_of_a_finished_run_changes_nothing(reference, small_config):
+    before = (reference / "taps.csv").read_bytes()
+    simulate(load_config(small_config), reference, resume=True, progress=False)
+    assert (reference / "taps.csv").read_bytes() == before
