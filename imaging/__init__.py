@@ -1,7 +1,57 @@
 """imaging: tap photos -> subpixel bead centroids -> packing fraction in a window.
 
-Also renders synthetic photos of any packing (`imaging.synthetic`) for tests,
-sample data and virtual experiments.
+Conventions (DESIGN section 3): x = column, y = row, the centre of the
+top-left pixel at (0, 0); millimetre coordinates have x from the left inner
+wall and y pointing up from the cell floor.
+
+Detection
+---------
+``process_photo(path, config) -> PhotoResult``
+    Read a PNG / TIFF (8/16-bit) / JPEG and process it; a photo that fails
+    gives ``status == "error"`` and the reason, never an exception.
+``process_image(image, config) -> PhotoResult``
+    The same on an array; raises `PhotoError` when the photo gives no phi.
+``ProcessConfig(cell_width_mm, bead_d_mm=1.0, margin_mm=4.0, px_per_mm=None,
+scale_tolerance=0.01, bead_size_tolerance=0.06, min_quality=0.5)``
+    The cell and the tolerances of the scale checks.
+``load_photo(path) -> (grey float32 in [0, 1], bit_depth)``
+``draw_overlay(image, result, max_width=1600)`` / ``write_overlay(path, ...)``
+    Centroids, window and cell edges over the photo.
+``measurement_window(x_mm, y_mm, d_mm, cell_width_mm, margin_mm)`` and
+``packing_fraction(x_mm, y_mm, d_mm, window)``
+    The window rule and phi (exact disc-rectangle areas from `acquisition`),
+    shared by the detector and the synthetic ground truth.
+
+Synthetic photos (`imaging.synthetic`, public)
+----------------------------------------------
+``synthetic.render(x_mm, y_mm, d_mm, cell_width_mm, *, cell_height_mm=150.0,
+z_mm=None, style="front", px_per_mm=26.0, bit_depth=8, seed=0, margin_mm=4.0,
+nominal_d_mm=None, blur_px=None, noise=1.0, n_dust=None, gradient=0.12,
+vignetting=0.15, jpeg_quality=None, border_mm=2.5, headroom_mm=5.0)
+-> (image ndarray, truth dict)``
+``synthetic.write_photo(path, image, truth, truth_path=None) -> Path``
+``synthetic.dense_packing(n_beads, cell_width_mm, d_mm=1.0, *, gap_mm=None,
+crystal_fraction=0.5, vacancy_fraction=0.02, seed=0) -> (x_mm, y_mm, z_mm)``
+``synthetic.score_detection(x_px, y_px, truth, match_d=0.25) -> dict``
 """
 
-__all__ = []
+from . import synthetic
+from ._load import PhotoError, load_photo, to_grey
+from ._overlay import draw_overlay, write_overlay
+from ._pipeline import PhotoResult, ProcessConfig, process_image, process_photo
+from ._window import measurement_window, packing_fraction
+
+__all__ = [
+    "PhotoError",
+    "PhotoResult",
+    "ProcessConfig",
+    "draw_overlay",
+    "load_photo",
+    "measurement_window",
+    "packing_fraction",
+    "process_image",
+    "process_photo",
+    "synthetic",
+    "to_grey",
+    "write_overlay",
+]

@@ -23,7 +23,7 @@ import math
 import cv2
 import numpy as np
 from numba import njit
-from scipy import ndimage
+from scipy import ndimage, special
 from scipy.spatial import cKDTree
 
 __all__ = ["find_candidates", "refine_centres"]
@@ -399,8 +399,9 @@ def template_centre(t, r_px, symmetric_below=0.05):
         The relative point asymmetry about the centre of symmetry.
     """
     sx, sy, asym = _symmetry_centre(t, 0.9 * r_px)
-    ax, ay, radius = _silhouette(t, r_px)
-    if asym < symmetric_below:
+    symmetric = asym < symmetric_below
+    ax, ay, radius = _silhouette(t, r_px, fit=not symmetric)
+    if symmetric:
         return sx, sy, radius, asym
     return ax, ay, radius, asym
 
@@ -439,7 +440,7 @@ def _symmetry_centre(t, r_px, reach=0.6):
     return best[0], best[1], float(math.sqrt(cost(*best) / 2.0) / spread)
 
 
-def _silhouette(t, r_px):
+def _silhouette(t, r_px, fit=True):
     """Centre and radius of a template's silhouette, on the fine grid.
 
     Parameters
@@ -484,6 +485,10 @@ def _silhouette(t, r_px):
             lo, hi = slope[ray, j], slope[ray, j + 1]
             edge[ray] = radii[j] + 0.05 * (lo - half) / (lo - hi)
     ok = np.isfinite(edge)
+    edge = np.where(ok, edge, radii[k])
+    if fit:
+        edge = _fit_edges(t, theta, edge, c)
+        ok &= np.isfinite(edge)
     edge = np.where(ok, edge, 0.0)
     ex = edge * np.cos(theta)
     ey = edge * np.sin(theta)
@@ -499,6 +504,45 @@ def _silhouette(t, r_px):
     # The apparent radius is read at the peak (the flank's half-height point
     # lies ~1.2 blur sigma beyond the edge).
     return a, b, float(np.median(radii[k[use]]))
+
+
+def _fit_edges(t, theta, start, c):
+    # Edge radius on each ray by fitting the blurred image of a step whose
+    # inside slopes linearly: p(r) = bg + A Phi(z) + B sigma (z Phi(z) +
+    # phi(z)), z = (edge - r) / sigma. Shading inside the bead (the bright
+    # side's limb falls steeply, the dark side's does not) then moves the
+    # slope term, not the edge. bg, A, B are linear (solved exactly for
+    # every trial edge); the blur sigma is shared by all rays; the edge is
+    # searched within 1.5 px of ``start`` and refined by a parabola.
+    o = OVERSAMPLE
+    offsets = np.arange(-4.0, 4.0001, 0.1)
+    r = start[:, None] + offsets[None, :]
+    prof = ndimage.map_coordinates(
+        t, [(c + o * r * np.sin(theta)[:, None]).ravel(),
+            (c + o * r * np.cos(theta)[:, None]).ravel()], order=1).reshape(r.shape).T
+    shifts = np.arange(-1.5, 1.5001, 0.05)
+    energy = (prof ** 2).sum(0)
+    best_total, best = np.inf, None
+    for sigma in np.arange(0.5, 3.01, 0.25):
+        z = (shifts[:, None] - offsets[None, :]) / sigma
+        cdf = special.ndtr(z)
+        ramp = sigma * (z * cdf + np.exp(-0.5 * z * z) / math.sqrt(2.0 * math.pi))
+        x = np.stack([np.ones_like(z), cdf, ramp], axis=-1)
+        # Residual sum of squares of every (trial edge, ray) least-squares
+        # fit at once, from the normal equations.
+        xtx = np.einsum("dsk,dsl->dkl", x, x)
+        xtp = np.einsum("dsk,sr->dkr", x, prof)
+        coef = np.linalg.solve(xtx, xtp)
+        cost = energy[None, :] - np.einsum("dkr,dkr->dr", coef, xtp)
+        total = cost.min(0).sum()
+        if total < best_total:
+            best_total, best = total, cost
+    i = np.clip(np.argmin(best, axis=0), 1, shifts.size - 2)
+    rays = np.arange(theta.size)
+    frac = _parabola(-best[i - 1, rays], -best[i, rays], -best[i + 1, rays])
+    edge = start + shifts[i] + frac * 0.05
+    edge[(np.argmin(best, axis=0) == 0) | (np.argmin(best, axis=0) == shifts.size - 1)] = np.nan
+    return edge
 
 
 def _circle(x, y):

@@ -38,6 +38,9 @@ class CellEdges:
     coherence : float
         The weakest of the three edges' coherence (1 = perfectly straight
         and of one sign).
+    frame_sign : int
+        Sign of the left wall's edge (+1: the inside is brighter than the
+        frame).
     """
 
     left_px: float
@@ -45,6 +48,7 @@ class CellEdges:
     floor_px: float
     blur_px: float
     coherence: float
+    frame_sign: int = 1
 
     def __post_init__(self):
         if not self.right_px > self.left_px:
@@ -56,12 +60,14 @@ class CellEdges:
         return (self.right_px - self.left_px) / cell_width_mm
 
 
-def _edge(profile, absolute, lo, hi, half_width=EDGE_HALF_WIDTH):
-    # Strongest coherent edge of a summed gradient profile in [lo, hi): its
-    # subpixel position (gradient samples sit half-way between pixels), its
-    # width, and its coherence.
+def _edge(profile, absolute, lo, hi, half_width=EDGE_HALF_WIDTH, sign=0):
+    # Strongest coherent edge of a summed gradient profile in [lo, hi), of
+    # the given sign if not 0: its subpixel position (gradient samples sit
+    # half-way between pixels), its width, its coherence and its sign.
     coherence = np.abs(profile) / np.maximum(absolute, 1e-12)
     score = np.where(coherence >= MIN_COHERENCE, np.abs(profile), 0.0)
+    if sign:
+        score[np.sign(profile) != sign] = 0.0
     score[:lo] = 0.0
     score[hi:] = 0.0
     k = int(np.argmax(score))
@@ -75,7 +81,7 @@ def _edge(profile, absolute, lo, hi, half_width=EDGE_HALF_WIDTH):
     # The difference of a blurred step is the blur kernel integrated over a
     # pixel: subtract the pixel's own variance (1/12).
     var = float((w * (pos - centre) ** 2).sum() / w.sum()) - 1.0 / 12.0
-    return centre, float(np.sqrt(max(var, 0.0))), float(coherence[k])
+    return centre, float(np.sqrt(max(var, 0.0))), float(coherence[k]), int(sign)
 
 
 def find_cell(grey):
@@ -97,23 +103,29 @@ def find_cell(grey):
     """
     h, w = grey.shape
     gx = np.diff(grey, axis=1)
-    left = _edge(gx.sum(0, dtype=np.float64), np.abs(gx).sum(0, dtype=np.float64),
-                 0, int(0.45 * w))
-    right = _edge(gx.sum(0, dtype=np.float64), np.abs(gx).sum(0, dtype=np.float64),
-                  int(0.55 * w), w - 1)
+    profile = gx.sum(0, dtype=np.float64)
+    absolute = np.abs(gx).sum(0, dtype=np.float64)
+    left = _edge(profile, absolute, 0, int(0.45 * w))
+    # Frame -> inside on the left is inside -> frame on the right: the right
+    # wall's edge has the opposite sign, and so (looking down) has the floor.
+    right = None if left is None else _edge(profile, absolute, int(0.55 * w), w - 1,
+                                            sign=-left[3])
     if left is None or right is None:
         raise PhotoError("no cell walls found: expected a straight vertical edge in each "
                          "half of the photo (the inner faces of the side walls)")
     c0, c1 = int(np.ceil(left[0])) + 1, int(np.floor(right[0])) - 1
     gy = np.diff(grey[:, c0:c1], axis=0)
+    # The bottom row of beads can draw a coherent scalloped edge of its own
+    # just above the floor; it has the other sign (bead -> gap, not gap ->
+    # frame).
     floor = _edge(gy.sum(1, dtype=np.float64), np.abs(gy).sum(1, dtype=np.float64),
-                  h // 2, h - 1)
+                  h // 2, h - 1, sign=-left[3])
     if floor is None:
         raise PhotoError("no cell floor found: expected a straight horizontal edge in the "
                          "lower half of the photo between the walls")
     return CellEdges(left_px=left[0], right_px=right[0], floor_px=floor[0],
                      blur_px=0.5 * (left[1] + right[1]),
-                     coherence=min(left[2], right[2], floor[2]))
+                     coherence=min(left[2], right[2], floor[2]), frame_sign=left[3])
 
 
 def refine_edges(grey, cell, x_px, y_px, d_px):
@@ -141,20 +153,23 @@ def refine_edges(grey, cell, x_px, y_px, d_px):
         20 rows or columns are clean or the new one is more than 2 px away.
     """
     h, w = grey.shape
-    half = int(np.ceil(3.0 * cell.blur_px)) + 2
+    # Window the edge is read over: the blurred step out to 2.5 sigma.
+    half = int(np.ceil(2.5 * cell.blur_px)) + 1
     r = 0.5 * d_px
     # A bead within `reach` of an edge puts its own gradient into the window.
     reach = half + 1.0
     rows = np.arange(h)
     walls = []
-    for wall, lo, hi in ((cell.left_px, 0, int(0.45 * w)), (cell.right_px, int(0.55 * w), w - 1)):
+    for wall, lo, hi, sign in ((cell.left_px, 0, int(0.45 * w), cell.frame_sign),
+                               (cell.right_px, int(0.55 * w), w - 1, -cell.frame_sign)):
         near = np.abs(x_px - wall) < r + reach
         blocked = np.zeros(h + 1, dtype=np.int64)
         np.add.at(blocked, np.clip(np.floor(y_px[near] - r - reach).astype(np.int64), 0, h), 1)
         np.add.at(blocked, np.clip(np.ceil(y_px[near] + r + reach).astype(np.int64) + 1, 0, h),
                   -1)
         clean = (np.cumsum(blocked[:h]) == 0) & (rows < cell.floor_px - r - reach)
-        walls.append(_refined(grey[clean], 1, wall, lo, hi, half) if clean.sum() >= 20 else None)
+        walls.append(_refined(grey[clean], 1, wall, lo, hi, half, sign)
+                     if clean.sum() >= 20 else None)
     cols = np.arange(w)
     clean = (cols > cell.left_px + reach) & (cols < cell.right_px - reach)
     for xb, yb in zip(x_px, y_px):
@@ -164,7 +179,7 @@ def refine_edges(grey, cell, x_px, y_px, d_px):
         u = cols[max(0, int(xb - r)):min(w, int(xb + r) + 2)]
         bottom = lift - np.sqrt(np.clip(r * r - (u - xb) ** 2, 0.0, None))
         clean[u[bottom < reach]] = False
-    floor = (_refined(grey[:, clean].T, 1, cell.floor_px, h // 2, h - 1, half)
+    floor = (_refined(grey[:, clean].T, 1, cell.floor_px, h // 2, h - 1, half, -cell.frame_sign)
              if clean.sum() >= 20 else None)
     left, right = walls
     return CellEdges(
@@ -172,12 +187,16 @@ def refine_edges(grey, cell, x_px, y_px, d_px):
         right_px=cell.right_px if right is None else right[0],
         floor_px=cell.floor_px if floor is None else floor[0],
         blur_px=cell.blur_px if left is None or right is None else 0.5 * (left[1] + right[1]),
-        coherence=cell.coherence)
+        coherence=cell.coherence, frame_sign=cell.frame_sign)
 
 
-def _refined(strips, axis, previous, lo, hi, half):
-    # The edge across ``strips`` (one line per row), if it stays near the
-    # previous estimate.
+def _refined(strips, axis, previous, lo, hi, half, sign):
+    # The edge across ``strips`` (one line per row), searched near the
+    # previous estimate only: other coherent edges (a crystalline row of
+    # beads) may be stronger on these lines than elsewhere.
+    lo = max(lo, int(previous) - half)
+    hi = min(hi, int(previous) + half + 1)
     g = np.diff(strips, axis=axis)
-    edge = _edge(g.sum(0, dtype=np.float64), np.abs(g).sum(0, dtype=np.float64), lo, hi, half)
+    edge = _edge(g.sum(0, dtype=np.float64), np.abs(g).sum(0, dtype=np.float64), lo, hi, half,
+                 sign)
     return edge if edge is not None and abs(edge[0] - previous) < 2.0 else None
