@@ -159,9 +159,12 @@ class Equilibrium:
     ----------
     hold_time : float
         The contact network must not change for this long, [sqrt(d/g)].
-        0.5 sqrt(d/g) is about 70 contact durations (``pi sqrt(m / 2 k_n)`` =
-        0.007) and the time a disk needs to fall 0.125 d from rest, so a disk
-        still falling or a contact still rearranging breaks the hold.
+        0.1 sqrt(d/g) (1000 steps at the paper's dt) is 14 contact durations
+        (``pi sqrt(m / 2 k_n)`` = 0.007): a contact still bouncing or
+        rearranging breaks it, and a disk that is not supported falls 0.005 d,
+        enough to open or close a contact. Longer holds mostly wait on the slow
+        creep of contacts that have slid under the paper's untruncated
+        tangential law (see `sim.contact`).
     speed_tol : float
         Every disk's speed must be below this, [sqrt(g d)]. At 1e-3 a disk
         moves less than 1e-3 d over the hold time: far below the 1e-3
@@ -173,7 +176,7 @@ class Equilibrium:
         nu 0.5 lifts the bed ~ 200 d: ~ 40 sqrt(d/g) up and down).
     """
 
-    hold_time: float = 0.5
+    hold_time: float = 0.1
     speed_tol: float = 1.0e-3
     max_settle_time: float = 200.0
 

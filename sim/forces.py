@@ -95,41 +95,48 @@ def compute_forces(x, y, vx, vy, w, fx, fy, tq, d, mass, gx, gy,
         tq[i] = 0.0
     for i in range(n):
         half_d = 0.5 * d[i]
-        for k in range(3):
-            bit = 1 << k
-            if walls & bit:
-                if k == 0:
-                    xi = half_d - (y[i] - y_floor)
-                    nx, ny = 0.0, 1.0
-                    v_n = vy[i] - v_box
-                    v_t = vx[i] + half_d * w[i]
-                elif k == 1:
-                    xi = half_d - x[i]
-                    nx, ny = 1.0, 0.0
-                    v_n = vx[i]
-                    v_t = -(vy[i] - v_box) + half_d * w[i]
-                else:
-                    xi = half_d - (width - x[i])
-                    nx, ny = -1.0, 0.0
-                    v_n = -vx[i]
-                    v_t = (vy[i] - v_box) + half_d * w[i]
-                if xi > 0.0:
-                    if xi > max_overlap * d[i]:
-                        return changed, i
-                    ffx, ffy, torque, formed = _wall(
-                        k, i, xi, v_n, v_t, nx, ny, half_d, wall_zeta, wall_touch, dt, update,
-                        k_n, gamma_n, k_s, gamma_s, mu, truncated)
-                    changed = changed or formed
-                    fx[i] += ffx
-                    fy[i] += ffy
-                    tq[i] += torque
-                    if record:
-                        wall_fx[i, k] = ffx
-                        wall_fy[i, k] = ffy
-                elif wall_touch[i, k] != 0 and update:
+        # Most disks touch no wall and had none: skip the wall checks for them.
+        near = (y[i] - y_floor < half_d or x[i] < half_d or width - x[i] < half_d
+                or wall_touch[i, 0] | wall_touch[i, 1] | wall_touch[i, 2])
+        for k in range(3 if near else 0):
+            if not walls & (1 << k):
+                continue
+            if k == 0:
+                xi = half_d - (y[i] - y_floor)
+            elif k == 1:
+                xi = half_d - x[i]
+            else:
+                xi = half_d - (width - x[i])
+            if xi <= 0.0:
+                if wall_touch[i, k] != 0 and update:
                     wall_touch[i, k] = 0
                     wall_zeta[i, k] = 0.0
                     changed = True
+                continue
+            if xi > max_overlap * d[i]:
+                return changed, i
+            if k == 0:
+                nx, ny = 0.0, 1.0
+                v_n = vy[i] - v_box
+                v_t = vx[i] + half_d * w[i]
+            elif k == 1:
+                nx, ny = 1.0, 0.0
+                v_n = vx[i]
+                v_t = -(vy[i] - v_box) + half_d * w[i]
+            else:
+                nx, ny = -1.0, 0.0
+                v_n = -vx[i]
+                v_t = (vy[i] - v_box) + half_d * w[i]
+            ffx, ffy, torque, formed = _wall(
+                k, i, xi, v_n, v_t, nx, ny, half_d, wall_zeta, wall_touch, dt, update,
+                k_n, gamma_n, k_s, gamma_s, mu, truncated)
+            changed = changed or formed
+            fx[i] += ffx
+            fy[i] += ffy
+            tq[i] += torque
+            if record:
+                wall_fx[i, k] = ffx
+                wall_fy[i, k] = ffy
 
         xi_, yi_, vxi, vyi, wi, di = x[i], y[i], vx[i], vy[i], w[i], d[i]
         for k in range(nb_n[i]):
@@ -143,8 +150,9 @@ def compute_forces(x, y, vx, vy, w, fx, fy, tq, d, mass, gx, gy,
                 xi = dij - r
                 if xi > max_overlap * dij:
                     return changed, i
-                nx = dx / r
-                ny = dy / r
+                inv_r = 1.0 / r
+                nx = dx * inv_r
+                ny = dy * inv_r
                 dvx = vxi - vx[j]
                 dvy = vyi - vy[j]
                 v_n = dvx * nx + dvy * ny

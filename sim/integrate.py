@@ -48,7 +48,10 @@ def advance(x, y, vx, vy, w, fx, fy, tq, d, mass, inv_m, inv_i, gx, gy,
 
     All state is in the arrays passed in, so consecutive calls continue
     exactly where the last stopped: splitting a run into calls does not change
-    its result.
+    its result. No fast-math: contracting or reassociating floating-point
+    operations would depend on how LLVM inlines the force loop, so a freshly
+    compiled kernel and a cached one could disagree in the last bit, and a
+    tapped bed is chaotic.
 
     Parameters
     ----------

@@ -83,7 +83,13 @@ def test_resume_refuses_a_different_config(reference, small_config):
         simulate(cfg, reference, resume=True, progress=False)
 
 
-def test_resume_after_sigkill_gives_the_same_table(reference, small_config, tmp_path):
+def test_resume_after_sigkill_gives_the_same_table(tmp_path):
+    # Enough taps that the run is still going when the kill lands.
+    config = dict(SMALL, protocol={"segments": [{"gamma": 4.9, "nu": 0.5, "taps": 12}]})
+    small_config = tmp_path / "sim.toml"
+    small_config.write_text(tomli_w.dumps(config))
+    reference = tmp_path / "reference"
+    simulate(load_config(small_config), reference, progress=False)
     out = tmp_path / "killed"
     code = ("import sys, sim; sim.simulate(sim.load_config(sys.argv[1]), sys.argv[2], "
             "resume=True, progress=False)")
@@ -96,12 +102,12 @@ def test_resume_after_sigkill_gives_the_same_table(reference, small_config, tmp_
                 break
             if proc.poll() is not None:
                 pytest.fail("the run finished before it could be killed")
-            time.sleep(0.02)
+            time.sleep(0.005)
         os.kill(proc.pid, signal.SIGKILL)
     finally:
         proc.wait()
     done = json.loads((out / "run.json").read_text())["taps_done"]
-    assert 2 <= done < 5
+    assert 2 <= done < 12
     simulate(load_config(small_config), out, resume=True, progress=False)
     assert (out / "taps.csv").read_bytes() == (reference / "taps.csv").read_bytes()
 
