@@ -10,6 +10,8 @@ from .measure import measure
 from .run import TAPS_COLUMNS, simulate
 from .state import State
 from .tap import BlowUpError, deposit, run_tap
+from .sweep import SweepConfig, load_sweep, run_sweep
 
-__all__ = ["BlowUpError", "SimConfig", "State", "TAPS_COLUMNS", "deposit", "load_config",
-           "measure", "run_tap", "simulate", "stable_dt"]
+__all__ = ["BlowUpError", "SimConfig", "State", "SweepConfig", "TAPS_COLUMNS", "deposit",
+           "load_config", "load_sweep", "measure", "run_sweep", "run_tap", "simulate",
+           "stable_dt"]
