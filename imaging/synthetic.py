@@ -139,7 +139,8 @@ def render(x_mm, y_mm, d_mm, cell_width_mm, *, cell_height_mm=150.0, z_mm=None,
     rng = np.random.default_rng(seed)
     gap_depth = 0.15 * float(np.mean(d)) if n else 0.0
     z = rng.uniform(0.0, gap_depth, n) if z_mm is None else _as_array(z_mm, n, "z_mm")
-    nominal = float(np.mean(d)) if nominal_d_mm is None else float(nominal_d_mm)
+    # The mean of what was given (a scalar d_mm serves an empty packing too).
+    nominal = float(np.mean(d_mm)) if nominal_d_mm is None else float(nominal_d_mm)
     s = float(px_per_mm)
     d_px = nominal * s
     if blur_px is None:
@@ -188,7 +189,8 @@ def render(x_mm, y_mm, d_mm, cell_width_mm, *, cell_height_mm=150.0, z_mm=None,
         # Dust sits on the front plate, a little out of focus.
         dust = cv2.GaussianBlur(dust, (0, 0), blur_px + 0.5)
         img = img * (1.0 - 0.8 * dust) + 0.8 * dust * _DUST[style]
-    img = cv2.GaussianBlur(img, (0, 0), blur_px)
+    if blur_px > 0:
+        img = cv2.GaussianBlur(img, (0, 0), blur_px)
 
     u = cols / max(width - 1, 1) - 0.5
     v = rows / max(height - 1, 1) - 0.5

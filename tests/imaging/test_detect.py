@@ -1,0 +1,150 @@
+"""Photos -> centroids -> phi, round trips through imaging.synthetic.
+
+Tolerances. The issue's goals (centroid rms <= 0.003 d, |phi error| <=
+2e-4) are for the full 28 mm, 900-bead cell and are measured by
+benchmarks/imaging_accuracy.py. These scenes hold ~150 beads, so the mean
+bead the fit uses is stacked from 6x fewer beads (its noise sqrt(6) = 2.4x
+larger) and the walls are 6x shorter; the tests ask for
+- centroid rms <= 0.005 d (0.13 px at 26 px per bead),
+- |phi error| <= 1e-3, the paper's stated resolution (a wall found 0.05 px
+  off over the 260 px between walls already moves phi by ~4e-4),
+- recall = precision = 1 (a match within d/4).
+"""
+
+import cv2
+import numpy as np
+import pytest
+from scipy import stats
+
+from imaging import (PhotoError, ProcessConfig, draw_overlay, process_image, process_photo,
+                     synthetic, write_overlay)
+
+CONFIG = ProcessConfig(cell_width_mm=10.0, margin_mm=2.0)
+RMS_D = 0.005
+PHI_TOL = 1e-3
+
+
+def check(image, truth, config=CONFIG):
+    result = process_image(image, config)
+    score = synthetic.score_detection(result.x_px, result.y_px, truth)
+    assert score["recall"] == 1.0 and score["precision"] == 1.0, score
+    assert score["rms_d"] <= RMS_D, score
+    assert abs(result.phi - truth["phi"]) <= PHI_TOL
+    return result, score
+
+
+@pytest.mark.parametrize("style", synthetic.STYLES)
+def test_round_trip_each_style(photo, style):
+    image, truth = photo(style=style)
+    assert image.shape[0] != image.shape[1]  # an x/y swap cannot pass
+    result, _ = check(image, truth)
+    assert result.px_per_mm == pytest.approx(26.0, rel=1e-3)
+    np.testing.assert_allclose(result.x_mm, (result.x_px - result.diagnostics["cell_left_px"])
+                               / result.px_per_mm)
+    assert result.diagnostics["n_candidates"] >= result.n_beads
+
+
+@pytest.mark.parametrize("px_per_mm", [48.0, 88.0])
+def test_round_trip_larger_beads(photo, px_per_mm):
+    # Fewer beads keep the photo small; the bound in d is the same.
+    check(*photo(style="back", px_per_mm=px_per_mm, n=70, width=8.0),
+          ProcessConfig(cell_width_mm=8.0, margin_mm=2.0))
+
+
+def test_overlaps_of_a_tenth_of_a_bead(photo):
+    # A 1.44 d gap lets projections overlap by up to 0.10 d.
+    check(*photo(style="front", gap=1.44, seed=4))
+
+
+def test_sixteen_bit_tiff_and_jpeg_files(photo, tmp_path):
+    image, truth = photo(style="back", bit_depth=16)
+    synthetic.write_photo(tmp_path / "a.tif", image, truth)
+    image, truth_j = photo(style="ring")
+    synthetic.write_photo(tmp_path / "b.jpg", image, truth_j)
+    for name, t in (("a.tif", truth), ("b.jpg", truth_j)):
+        result = process_photo(tmp_path / name, CONFIG)
+        assert result.status == "ok", result.error
+        score = synthetic.score_detection(result.x_px, result.y_px, t)
+        assert score["recall"] == 1.0 and score["rms_d"] <= RMS_D
+    assert process_photo(tmp_path / "a.tif", CONFIG).diagnostics["bit_depth"] == 16
+
+
+def _uniform_p(values):
+    return stats.kstest(np.mod(values, 1.0), "uniform").pvalue
+
+
+def test_no_pixel_locking():
+    # ~400 beads of a fully random packing (no lattice, whose rows would
+    # share subpixel phases) at random subpixel phases. Locked centroids
+    # pile up near integer pixels; the KS test has power against that far
+    # beyond p = 1e-3 with 400 samples, and a fair detector fails it once in
+    # a thousand.
+    x, y, z = synthetic.dense_packing(400, 20.0, crystal_fraction=0.0, seed=7)
+    image, truth = synthetic.render(x, y, 1.0, 20.0, z_mm=z, style="front", seed=8,
+                                    margin_mm=2.0)
+    assert _uniform_p(truth["x_px"]) > 1e-3 and _uniform_p(truth["y_px"]) > 1e-3
+    result = process_image(image, ProcessConfig(cell_width_mm=20.0, margin_mm=2.0))
+    assert result.n_beads == 400
+    assert _uniform_p(result.x_px) > 1e-3
+    assert _uniform_p(result.y_px) > 1e-3
+    # The case that must fail: the same centroids pulled 30% of the way to
+    # the nearest pixel centre (mild locking).
+    locked = result.x_px + 0.3 * (np.rint(result.x_px) - result.x_px)
+    assert _uniform_p(locked) < 1e-3
+
+
+def test_scale_checks(photo):
+    image, _ = photo(style="back")
+    wrong_camera = ProcessConfig(cell_width_mm=10.0, margin_mm=2.0, px_per_mm=26.0 * 1.03)
+    with pytest.raises(PhotoError, match=r"disagrees with camera.px_per_mm .* \+?-2\.9"):
+        process_image(image, wrong_camera)
+    assert process_image(image, ProcessConfig(cell_width_mm=10.0, margin_mm=2.0,
+                                              px_per_mm=26.0 * 1.003)).status == "ok"
+    # A cell said to be 10% wider than it is: beads look too small (by 10%, or
+    # by more where beads of the wrong size are sought and split).
+    with pytest.raises(PhotoError, match=r"beads look 0\.[0-8]\d* mm across"):
+        process_image(image, ProcessConfig(cell_width_mm=11.0, margin_mm=2.0))
+
+
+def test_empty_cell_and_no_cell(tmp_path):
+    empty, _ = synthetic.render(np.empty(0), np.empty(0), 1.0, 10.0, seed=1)
+    with pytest.raises(PhotoError, match="no beads"):
+        process_image(empty, CONFIG)
+    rng = np.random.default_rng(0)
+    texture = (rng.random((300, 400)) * 255).astype(np.uint8)
+    with pytest.raises(PhotoError, match="no cell walls"):
+        process_image(texture, CONFIG)
+
+
+def test_bad_photo_is_a_result_not_an_exception(tmp_path):
+    (tmp_path / "broken.png").write_bytes(b"not a png")
+    result = process_photo(tmp_path / "broken.png", CONFIG)
+    assert result.status == "error" and "broken.png" in result.error
+    assert np.isnan(result.phi) and result.n_beads == 0
+
+
+def test_real_photos_give_a_clear_report():
+    # Neither is a photo of our cell (see shared/real_images/SOURCES.md):
+    # loading must work and the outcome be one clear line, never a crash.
+    from pathlib import Path
+    folder = Path(__file__).resolve().parents[3] / "shared" / "real_images"
+    photos = sorted(folder.glob("*.jpg")) + sorted(folder.glob("*.png"))
+    if not photos:
+        pytest.skip(f"no real photos in {folder}")
+    for path in photos:
+        result = process_photo(path, ProcessConfig(cell_width_mm=28.0))
+        assert result.status in ("ok", "error")
+        assert "\n" not in result.error
+        if result.status == "error":
+            assert path.name in result.error
+
+
+def test_overlay(photo, tmp_path):
+    image, _ = photo(style="ring")
+    result = process_image(image, CONFIG)
+    out = draw_overlay(image, result, max_width=200)
+    assert out.shape[1] == 200 and out.shape[2] == 3
+    path = write_overlay(tmp_path / "o" / "a.png", image, result)
+    assert cv2.imread(str(path)).shape[:2] == image.shape
+    failed = process_photo(tmp_path / "missing.png", CONFIG)
+    assert draw_overlay(image, failed).shape[:2] == image.shape
