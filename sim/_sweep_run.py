@@ -244,11 +244,13 @@ def _pool(workers):
     try:
         yield (lambda spec: ex.submit(run_task, spec)), workers
     except BaseException:
-        ex.shutdown(wait=False, cancel_futures=True)
-        # kill_workers() is public only from Python 3.14: stop the running
-        # tasks now (each keeps its last checkpoint) instead of waiting for them.
-        for proc in list((getattr(ex, "_processes", None) or {}).values()):
+        # Stop the running tasks now (each keeps its last checkpoint) instead of
+        # waiting for them; kill_workers() does this publicly only from Python
+        # 3.14, and shutdown() forgets the processes, so they are taken first.
+        procs = list((getattr(ex, "_processes", None) or {}).values())
+        for proc in procs:
             proc.kill()
+        ex.shutdown(wait=False, cancel_futures=True)
         raise
     ex.shutdown(wait=True)
 
@@ -402,5 +404,6 @@ def _drive(ledger, todo, submit, slots, progress):
     finally:
         for name, s in ledger.state.items():
             if s["status"] == "running":
-                s["status"] = "pending"
+                s.update(status="pending",
+                         taps_done=int(read_run_json(ledger.out / name).get("taps_done", 0)))
         bar.close()
