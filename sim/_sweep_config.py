@@ -130,6 +130,21 @@ class Task:
     nu: float = None
     protocol_name: str = None
 
+    def __post_init__(self):
+        _need(isinstance(self.name, str) and bool(_NAME.match(self.name.replace(".", "_"))),
+              "task.name", "a folder name of letters, digits, '.', '_' and '-'", self.name)
+        _need(_integer(self.replica, 0), "task.replica", "an integer >= 0", self.replica)
+        _need(_integer(self.seed, 0), "task.seed", "an integer >= 0", self.seed)
+        _need(isinstance(self.protocol, Protocol), "task.protocol", "an acquisition.Protocol",
+              self.protocol)
+        _need(_integer(self.equilibration_taps, 0)
+              and self.equilibration_taps < self.protocol.n_taps, "task.equilibration_taps",
+              f"an integer in [0, {self.protocol.n_taps})", self.equilibration_taps)
+        grid = self.gamma is not None and self.nu is not None
+        _need(grid != (self.protocol_name is not None), "task",
+              "either a grid point (gamma and nu) or a protocol_name",
+              (self.gamma, self.nu, self.protocol_name))
+
     @property
     def key(self):
         """Sort key: grid tasks by (gamma, nu, replica), then protocols by (name, replica)."""
