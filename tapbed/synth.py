@@ -1,0 +1,373 @@
+"""The virtual experiment: a run folder made from a DEM simulation.
+
+`synth_run` does what a lab does with a real cell, with the DEM as the cell:
+it taps a simulated bed at the experiment's geometry and pulse, photographs
+it after every measured tap with `imaging.synthetic`, records an
+accelerometer trace per tap with `acquisition.synthetic_trace`, and writes
+the ``run.toml``. The result is a run folder (DESIGN section 4) that
+``tapbed inspect`` and ``tapbed process`` read like any other, with the
+ground truth kept apart in ``truth/``::
+
+    RUN/
+      run.toml                   write_run_config
+      images/tap_NNNNNN.png      one photo per measured tap
+      accel/tap_NNNNNN.csv       one trace per measured tap (t_s [s], a [g])
+      truth/
+        synth.json               settings, versions, timings
+        pulses.csv               tap, gamma, nu_hz, nu: the pulse the DEM applied
+        phi.csv                  tap, image, phi (renderer's truth), phi_sim, ...
+        photos/tap_NNNNNN.json   the renderer's ground truth of each photo
+        sim/                     the DEM run: taps.csv, run.json, checkpoint.npz,
+                                 snapshots/ of the photographed taps
+
+Units: the DEM works in bead diameters ``d`` and ``sqrt(d/g)``; the run
+folder in mm, Hz and g. Positions go from the DEM to the photo as
+``mm = d units * diameter_mm`` (x from the left wall, y up from the floor,
+as `imaging.synthetic.render` takes them) and the pulse frequency as
+``nu_sim = nu_hz * sqrt(diameter_mm / g)`` (`acquisition.to_sim_nu`).
+
+What the accelerometer shows: the DEM moves its box along a position
+half-sine of amplitude ``A = Gamma g / (2 pi nu)^2``; the trace is instead the
+lab-style upward acceleration pulse of the same peak ``Gamma`` and frequency
+``nu`` (with the shaker's recoil, ringing, hum and noise of
+`acquisition.synthetic_trace`), which is what an accelerometer on a real
+shaker records and what ``tapbed inspect`` fits. The two share Gamma and nu,
+not the waveform.
+
+Tap-to-tap variation: with ``jitter > 0`` every tap gets its own Gamma,
+``gamma * (1 + jitter * z)`` with ``z`` standard normal, applied in the DEM
+(one protocol segment per tap) and shown in its trace, as a real shaker's
+pulses vary a little from tap to tap.
+
+Reproducibility and resumption: everything follows from ``seed`` (the DEM's
+initial state; per tap, the photo's and the trace's noise from
+``SeedSequence([seed, tap, k])``), so a rerun gives the same files. Every
+file is written atomically; with ``resume=True`` the DEM continues from its
+checkpoint and photos and traces that exist are kept.
+"""
+
+import json
+import math
+import os
+import platform
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from tqdm.auto import tqdm
+
+import imaging
+import sim
+from acquisition import (
+    AccelerometerConfig,
+    BeadsConfig,
+    CameraConfig,
+    CellConfig,
+    InputError,
+    Protocol,
+    PulseConfig,
+    RunConfig,
+    Segment,
+    WindowConfig,
+    read_run_config,
+    synthetic_trace,
+    to_sim_nu,
+    write_run_config,
+)
+
+__all__ = ["TRUTH_PHI_COLUMNS", "synth_run"]
+
+TRUTH_PHI_COLUMNS = ("tap", "image", "gamma", "nu_hz", "phi", "phi_sim", "n_beads",
+                     "settled", "settle_time")
+"""Columns of ``truth/phi.csv``: ``phi`` is the renderer's truth (the beads'
+exact positions, the imaging window rule), ``phi_sim`` the DEM's own."""
+
+# Streams of SeedSequence([seed, tap, stream]); tap 0 holds the run-wide draws.
+_PHOTO, _TRACE, _JITTER = 1, 2, 3
+# Monolayer packing fraction used only to size the default cell height [-].
+_PHI_GUESS = 0.80
+
+
+def _atomic_text(path, text):
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def _seed_int(seed, tap, stream):
+    return int(np.random.SeedSequence([seed, tap, stream]).generate_state(1)[0])
+
+
+def _versions():
+    import cv2
+    import numba
+    import scipy
+
+    import tapbed
+    return {"tapbed": tapbed.__version__, "python": platform.python_version(),
+            "numpy": np.__version__, "scipy": scipy.__version__, "numba": numba.__version__,
+            "opencv": cv2.__version__, "pandas": pd.__version__}
+
+
+def _need(ok, option, expected, value):
+    if not ok:
+        raise InputError(option, None, f"expected {expected}, got {value!r}")
+
+
+def _gammas(gamma, taps, jitter, seed):
+    """Per-tap Gamma [g]: the commanded one, varied by ``jitter`` (relative sd)."""
+    z = np.random.default_rng(np.random.SeedSequence([seed, 0, _JITTER])).standard_normal(taps)
+    return gamma * (1.0 + jitter * z)
+
+
+def _photo_taps(taps, photos):
+    return list(range(1, taps + 1)) if photos is None else list(range(taps - photos + 1, taps + 1))
+
+
+def _trace_duration_s(nu_hz, pre_s, recoil_stretch):
+    # Pre-trigger, pulse, recoil lobe, then 30 ms of ringing and baseline:
+    # shorter traces keep a sample experiment small without cutting the pulse.
+    pulse_s = 0.5 / nu_hz
+    return pre_s + pulse_s * (1.0 + recoil_stretch) + 0.03
+
+
+def synth_run(out_dir, *, gamma, nu_hz, taps, photos=None, seed=1, width_mm=12.0, count=180,
+              diameter_mm=1.0, gap_mm=1.15, height_mm=None, margin_mm=4.0, px_per_mm=26.0,
+              style="front", tangential="paper", jitter=0.0, noise=0.02, resume=False,
+              progress=True):
+    """Build a run folder from a DEM simulation of the experiment.
+
+    Parameters
+    ----------
+    out_dir : path-like
+        The run folder to write (see the module docstring).
+    gamma : float
+        Commanded peak acceleration of every tap [g], > 0.
+    nu_hz : float
+        Pulse frequency [Hz], > 0.
+    taps : int
+        Number of taps, >= 1.
+    photos : int or None
+        Photograph (and record traces of) the last ``photos`` taps only, the
+        measured ones after the transient; every tap when None.
+    seed : int
+        Seed of the whole run (DEM initial state, photo and trace noise).
+    width_mm : float
+        Inner width of the cell [mm]; the DEM box is ``width_mm / diameter_mm`` d.
+    count : int
+        Number of beads.
+    diameter_mm : float
+        Bead diameter [mm]: the DEM's length unit d.
+    gap_mm : float
+        Front-to-back plate separation [mm], in ``[d, 2 d)``.
+    height_mm : float or None
+        Inner height of the cell [mm]; three times the bed's height, rounded
+        up to 10 mm, when None.
+    margin_mm : float
+        Margin of the measuring window inside walls, floor and free surface [mm].
+    px_per_mm : float
+        Camera scale [px/mm].
+    style : {"front", "back", "ring"}
+        Bead appearance (`imaging.synthetic.STYLES`).
+    tangential : {"paper", "truncated"}
+        The DEM's tangential contact law (`sim.config.Material`).
+    jitter : float
+        Relative standard deviation of Gamma from tap to tap, in [0, 0.2].
+    noise : float
+        White noise of the traces, as a fraction of Gamma (>= 0).
+    resume : bool
+        Continue a run folder made with the same settings: the DEM resumes from
+        its checkpoint, photos and traces that exist are kept.
+    progress : bool
+        Show progress bars.
+
+    Returns
+    -------
+    summary : dict
+        ``run_dir``, ``taps``, ``photos`` (number), ``rendered`` (photos made by
+        this call), ``seconds`` (``simulate`` and ``render`` totals, [s]) and
+        ``truth_phi`` (the path of ``truth/phi.csv``).
+
+    Raises
+    ------
+    acquisition.InputError
+        For a bad setting, a folder that holds something else, or a resume
+        with settings that differ from the folder's.
+    """
+    _need(isinstance(taps, int) and not isinstance(taps, bool) and taps >= 1, "--taps",
+          "an integer >= 1", taps)
+    _need(photos is None or (isinstance(photos, int) and 1 <= photos <= taps), "--photos",
+          f"an integer in [1, taps = {taps}] or 'all'", photos)
+    _need(isinstance(seed, int) and seed >= 0, "--seed", "an integer >= 0", seed)
+    _need(style in imaging.synthetic.STYLES, "--style",
+          "one of " + ", ".join(imaging.synthetic.STYLES), style)
+    _need(tangential in ("paper", "truncated"), "--tangential", "'paper' or 'truncated'",
+          tangential)
+    _need(math.isfinite(jitter) and 0 <= jitter <= 0.2, "--jitter",
+          "a relative spread in [0, 0.2]", jitter)
+    _need(math.isfinite(noise) and noise >= 0, "--noise", "a fraction of Gamma >= 0", noise)
+    _need(math.isfinite(gamma) and gamma > 0, "--gamma", "a peak acceleration > 0 [g]", gamma)
+    _need(math.isfinite(nu_hz) and nu_hz > 0, "--nu-hz", "a pulse frequency > 0 [Hz]", nu_hz)
+    _need(math.isfinite(diameter_mm) and diameter_mm > 0, "--diameter-mm",
+          "a diameter > 0 [mm]", diameter_mm)
+    _need(math.isfinite(width_mm) and width_mm > 0, "--width-mm", "a width > 0 [mm]", width_mm)
+    _need(isinstance(count, int) and count >= 1, "--count", "an integer >= 1", count)
+    if height_mm is None:
+        bed_mm = count * math.pi / 4 * diameter_mm ** 2 / (_PHI_GUESS * width_mm)
+        height_mm = 10.0 * math.ceil(3.0 * bed_mm / 10.0)
+    config = RunConfig(
+        cell=CellConfig(width_mm=float(width_mm), height_mm=float(height_mm),
+                        gap_mm=float(gap_mm)),
+        beads=BeadsConfig(diameter_mm=float(diameter_mm), count=count),
+        pulse=PulseConfig(nu_hz=float(nu_hz), gamma=float(gamma)),
+        camera=CameraConfig(px_per_mm=float(px_per_mm)),
+        window=WindowConfig(margin_mm=float(margin_mm)),
+        accelerometer=AccelerometerConfig(units="g"))
+    settings = {"gamma": float(gamma), "nu_hz": float(nu_hz), "taps": taps, "photos": photos,
+                "seed": seed, "width_mm": float(width_mm), "count": count,
+                "diameter_mm": float(diameter_mm), "gap_mm": float(gap_mm),
+                "height_mm": float(height_mm), "margin_mm": float(margin_mm),
+                "px_per_mm": float(px_per_mm), "style": style, "tangential": tangential,
+                "jitter": float(jitter), "noise": float(noise)}
+
+    out = Path(out_dir)
+    truth = out / "truth"
+    meta_path = truth / "synth.json"
+    meta = _open_folder(out, meta_path, settings, config, resume)
+    for sub in (out / "images", out / "accel", truth / "photos"):
+        sub.mkdir(parents=True, exist_ok=True)
+    write_run_config(config, out / "run.toml")
+
+    gammas = _gammas(gamma, taps, jitter, seed)
+    nu_sim = float(to_sim_nu(nu_hz, diameter_mm))
+    if jitter > 0:
+        protocol = Protocol(tuple(Segment(float(g), nu_sim, 1) for g in gammas))
+    else:
+        protocol = Protocol.from_run_config(config, taps)
+    pulses = pd.DataFrame({"tap": np.arange(1, taps + 1), "gamma": gammas, "nu_hz": float(nu_hz),
+                           "nu": nu_sim})
+    _atomic_text(truth / "pulses.csv", pulses.to_csv(index=False, lineterminator="\n"))
+    try:
+        cfg = sim.SimConfig().replace(
+            seed=seed, system={"n_particles": count, "width": config.cell_width_d},
+            material={"tangential": tangential}, protocol={"segments": protocol.to_list()},
+            output={"snapshots": "all"})
+    except InputError as err:
+        raise InputError(out, err.field, err.expected) from None
+    sim_dir = truth / "sim"
+    # Resuming the DEM needs only its checkpoint, so the simulate call is
+    # always a resume once a checkpoint exists.
+    table = sim.simulate(cfg, sim_dir, resume=(sim_dir / "run.json").exists(), progress=progress)
+    wanted = set(_photo_taps(taps, photos))
+    for snap in (sim_dir / "snapshots").glob("tap_*.npz"):
+        # Only photographed taps need their snapshot; the rest would only weigh.
+        if int(snap.stem.split("_")[1]) not in wanted:
+            snap.unlink()
+
+    started = time.perf_counter()
+    rendered = 0
+    todo = [tap for tap in sorted(wanted) if not _tap_done(out, tap)]
+    bar = tqdm(total=len(wanted), initial=len(wanted) - len(todo), unit="photo",
+               desc=f"{out.name or 'synth'} photos", disable=not progress, dynamic_ncols=True)
+    try:
+        for tap in todo:
+            _render_tap(out, sim_dir, config, settings, tap, float(gammas[tap - 1]))
+            rendered += 1
+            bar.update(1)
+    finally:
+        bar.close()
+    meta["seconds"]["render"] += time.perf_counter() - started
+    meta["seconds"]["simulate"] = json.loads((sim_dir / "run.json").read_text())["wall_seconds"]
+    phi = _truth_phi(out, table, sorted(wanted), pulses)
+    _atomic_text(truth / "phi.csv", phi.to_csv(index=False, lineterminator="\n"))
+    meta["status"] = "finished"
+    _atomic_text(meta_path, json.dumps(meta, indent=2) + "\n")
+    return {"run_dir": out, "taps": taps, "photos": len(wanted), "rendered": rendered,
+            "seconds": dict(meta["seconds"]), "truth_phi": truth / "phi.csv"}
+
+
+def _open_folder(out, meta_path, settings, config, resume):
+    """Check ``out`` can take this run; return the metadata to carry on with."""
+    if meta_path.is_file():
+        if not resume:
+            raise InputError(out, None, "already holds a synth run: pass --resume to continue "
+                                        "it, or choose another output folder")
+        old = json.loads(meta_path.read_text())
+        diff = sorted(k for k in settings.keys() | old["settings"].keys()
+                      if old["settings"].get(k) != settings.get(k))
+        if diff:
+            raise InputError(meta_path, ", ".join(diff),
+                             "differs from the settings of the run in this folder; resume with "
+                             "the same settings or choose another output folder")
+        if read_run_config(out / "run.toml") != config:
+            raise InputError(out / "run.toml", None, "differs from the settings of this run; "
+                                                     "it was edited by hand: restore it or start "
+                                                     "a new folder")
+        old["versions"] = _versions()
+        return old
+    if out.exists() and any(out.iterdir()):
+        raise InputError(out, None, "is not empty and holds no synth run; expected a new or "
+                                    "empty output folder")
+    meta_path.parent.mkdir(parents=True, exist_ok=True)
+    meta = {"command": "tapbed synth", "settings": settings, "versions": _versions(),
+            "platform": platform.platform(), "seconds": {"simulate": 0.0, "render": 0.0},
+            "status": "running"}
+    _atomic_text(meta_path, json.dumps(meta, indent=2) + "\n")
+    return meta
+
+
+def _paths(out, tap):
+    name = f"tap_{tap:06d}"
+    return (out / "images" / f"{name}.png", out / "accel" / f"{name}.csv",
+            out / "truth" / "photos" / f"{name}.json")
+
+
+def _tap_done(out, tap):
+    return all(p.is_file() for p in _paths(out, tap))
+
+
+def _render_tap(out, sim_dir, config, settings, tap, gamma):
+    """Photo, its truth and the accelerometer trace of one tap, each written atomically."""
+    photo, trace, truth_json = _paths(out, tap)
+    if not (photo.is_file() and truth_json.is_file()):
+        with np.load(sim_dir / "snapshots" / f"tap_{tap:06d}.npz") as snap:
+            x, y, d = snap["x"], snap["y"], snap["d"]
+        scale = config.beads.diameter_mm
+        image, truth = imaging.synthetic.render(
+            x * scale, y * scale, d * scale, config.cell.width_mm,
+            cell_height_mm=config.cell.height_mm, style=settings["style"],
+            px_per_mm=config.camera.px_per_mm, seed=_seed_int(settings["seed"], tap, _PHOTO),
+            margin_mm=config.window.margin_mm, nominal_d_mm=scale)
+        truth["tap"] = tap
+        # A dot-name keeps half-written files out of load_run's view; the
+        # photo's suffix must stay last for the encoder to pick PNG.
+        tmp_photo = photo.with_name(f".{photo.stem}.tmp{photo.suffix}")
+        tmp_truth = truth_json.with_name(f".{truth_json.name}.tmp")
+        imaging.synthetic.write_photo(tmp_photo, image, truth, truth_path=tmp_truth)
+        os.replace(tmp_truth, truth_json)
+        os.replace(tmp_photo, photo)
+    if not trace.is_file():
+        nu_hz = config.pulse.nu_hz
+        pre_s, recoil_stretch = 0.05, 2.0
+        t_s, a = synthetic_trace(
+            gamma, nu_hz, np.random.SeedSequence([settings["seed"], tap, _TRACE]),
+            noise=settings["noise"], pre_s=pre_s, recoil_stretch=recoil_stretch,
+            duration_s=_trace_duration_s(nu_hz, pre_s, recoil_stretch))
+        lines = "\n".join(f"{ti:.5f},{ai:.4f}" for ti, ai in zip(t_s, a))
+        _atomic_text(trace, "t_s,a\n" + lines + "\n")
+
+
+def _truth_phi(out, table, photo_taps, pulses):
+    sim_rows = table.set_index("tap")
+    rows = []
+    for tap in photo_taps:
+        photo, _, truth_json = _paths(out, tap)
+        truth = json.loads(truth_json.read_text())
+        rows.append({"tap": tap, "image": photo.name,
+                     "gamma": float(pulses["gamma"].iloc[tap - 1]),
+                     "nu_hz": float(pulses["nu_hz"].iloc[tap - 1]), "phi": truth["phi"],
+                     "phi_sim": float(sim_rows.loc[tap, "phi"]), "n_beads": truth["n_beads"],
+                     "settled": bool(sim_rows.loc[tap, "settled"]),
+                     "settle_time": float(sim_rows.loc[tap, "settle_time"])})
+    return pd.DataFrame(rows, columns=list(TRUTH_PHI_COLUMNS))

@@ -1,0 +1,143 @@
+"""``tapbed synth``: a run folder from a small DEM run, read back by acquisition and imaging.
+
+The full CLI (`tapbed.cli`) imports every command module, and not all exist
+yet, so these tests build parsers around the commands' own ``register``.
+"""
+
+import argparse
+import json
+import shutil
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import acquisition
+from acquisition import InputError
+from tapbed.commands import process, synth
+from tapbed.synth import TRUTH_PHI_COLUMNS, synth_run
+
+# 90 beads in a 10 mm cell: a bed ~9 mm high, so a 1.5 mm window margin leaves
+# a window of ~7 x 6 mm. Three truncated-law taps keep the DEM to a few seconds.
+SMALL = ["--gamma", "4", "--nu-hz", "40", "--taps", "3", "--photos", "2", "--seed", "5",
+         "--width-mm", "10", "--count", "90", "--margin-mm", "1.5", "--px-per-mm", "26",
+         "--tangential", "truncated", "--jitter", "0.02", "--quiet"]
+
+
+def parse(module, name, *argv):
+    parser = argparse.ArgumentParser(prog="tapbed")
+    module.register(parser.add_subparsers(dest="command"))
+    return parser.parse_args([name, *argv])
+
+
+@pytest.fixture(scope="module")
+def small_run(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("synth") / "run"
+    args = parse(synth, "synth", *SMALL, "-o", str(folder))
+    assert args.func(args) == 0
+    return folder
+
+
+def test_folder_is_a_clean_run(small_run):
+    run = acquisition.load_run(small_run)
+    assert run.problems == []
+    assert list(run.images) == [2, 3] and list(run.traces) == [2, 3]
+    cfg = run.config
+    assert (cfg.cell.width_mm, cfg.beads.count, cfg.pulse.gamma, cfg.pulse.nu_hz) == \
+           (10.0, 90, 4.0, 40.0)
+    assert cfg.camera.px_per_mm == 26.0 and cfg.window.margin_mm == 1.5
+    truth = small_run / "truth"
+    phi = pd.read_csv(truth / "phi.csv")
+    assert list(phi.columns) == list(TRUTH_PHI_COLUMNS) and phi.tap.tolist() == [2, 3]
+    sim_taps = pd.read_csv(truth / "sim" / "taps.csv")
+    assert sim_taps.tap.tolist() == [1, 2, 3]
+    # The DEM was driven with the jittered per-tap Gamma the traces show.
+    pulses = pd.read_csv(truth / "pulses.csv")
+    np.testing.assert_allclose(sim_taps.gamma, pulses.gamma)
+    assert pulses.gamma.std() > 0
+    np.testing.assert_allclose(sim_taps.nu, acquisition.to_sim_nu(40.0, 1.0))
+    # Only the photographed taps keep a snapshot; no temporary file is left.
+    assert sorted(p.name for p in (truth / "sim" / "snapshots").iterdir()) == \
+           ["tap_000002.npz", "tap_000003.npz"]
+    assert not [p for p in small_run.rglob(".*")]
+    meta = json.loads((truth / "synth.json").read_text())
+    assert meta["status"] == "finished" and meta["settings"]["seed"] == 5
+
+
+def test_photo_matches_the_snapshot(small_run):
+    # mm = d units x 1 mm, y up from the floor, as the renderer takes them.
+    with np.load(small_run / "truth" / "sim" / "snapshots" / "tap_000003.npz") as snap:
+        x, y = snap["x"], snap["y"]
+    truth = json.loads((small_run / "truth" / "photos" / "tap_000003.json").read_text())
+    np.testing.assert_allclose(truth["x_mm"], x)
+    np.testing.assert_allclose(truth["y_mm"], y)
+    assert truth["px_per_mm"] == 26.0 and truth["cell_width_mm"] == 10.0
+
+
+def test_traces_give_the_true_pulse(small_run):
+    pulses = pd.read_csv(small_run / "truth" / "pulses.csv").set_index("tap")
+    measured = acquisition.measure_pulses(acquisition.load_run(small_run)).set_index("tap")
+    assert set(measured.status) == {"ok"}
+    # 2% noise at 40 Hz: the acquisition benchmark's 1% goal, with room for 3 sd.
+    np.testing.assert_allclose(measured.gamma, pulses.gamma.loc[[2, 3]], rtol=0.015)
+    np.testing.assert_allclose(measured.nu, 40.0, rtol=0.015)
+
+
+def test_process_recovers_the_true_phi(small_run, tmp_path):
+    args = parse(process, "process", str(small_run), "-o", str(tmp_path / "out"),
+                 "--workers", "1", "--overlays", "0", "--quiet")
+    assert args.func(args) == 0
+    got = pd.read_csv(tmp_path / "out" / "phi.csv")
+    truth = pd.read_csv(small_run / "truth" / "phi.csv")
+    assert got.status.tolist() == ["ok", "ok"]
+    assert got.gamma_source.tolist() == ["measured", "measured"]
+    assert (got.n_beads == truth.n_beads).all()
+    np.testing.assert_allclose(got.phi, truth.phi, atol=2e-3)
+
+
+def test_resume_keeps_what_exists_and_redoes_what_is_missing(small_run, tmp_path):
+    folder = tmp_path / "run"
+    shutil.copytree(small_run, folder)
+    photo = folder / "images" / "tap_000002.png"
+    trace = folder / "accel" / "tap_000003.csv"
+    before = photo.read_bytes(), trace.read_bytes()
+    settings = json.loads((folder / "truth" / "synth.json").read_text())["settings"]
+    again = synth_run(folder, resume=True, progress=False, **settings)
+    assert again["rendered"] == 0
+    photo.unlink()
+    trace.unlink()
+    again = synth_run(folder, resume=True, progress=False, **settings)
+    assert again["rendered"] == 2
+    # Every random choice follows from (seed, tap): the files come back identical.
+    assert (photo.read_bytes(), trace.read_bytes()) == before
+
+
+def test_refuses_to_overwrite_or_mix_settings(small_run, tmp_path):
+    args = parse(synth, "synth", *SMALL, "-o", str(small_run))
+    with pytest.raises(InputError, match="pass --resume"):
+        args.func(args)
+    args = parse(synth, "synth", *SMALL, "--seed", "6", "--resume", "-o", str(small_run))
+    with pytest.raises(InputError, match="synth.json: seed: differs"):
+        args.func(args)
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / "notes.txt").write_text("mine")
+    args = parse(synth, "synth", *SMALL, "-o", str(other))
+    with pytest.raises(InputError, match="holds no synth run"):
+        args.func(args)
+
+
+@pytest.mark.parametrize("flag, value, message", [
+    ("--photos", "0", "--photos: expected 'all' or an integer"),
+    ("--photos", "9", "--photos: expected an integer in"),
+    ("--taps", "0", "--taps: expected an integer >= 1"),
+    ("--nu-hz", "-5", "--nu-hz: expected a pulse frequency > 0"),
+    ("--jitter", "0.5", "--jitter: expected a relative spread"),
+])
+def test_bad_options_are_input_errors(tmp_path, flag, value, message):
+    argv = list(SMALL)
+    argv[argv.index(flag) + 1] = value
+    args = parse(synth, "synth", *argv, "-o", str(tmp_path / "run"))
+    with pytest.raises(InputError, match=message):
+        args.func(args)
+    assert not (tmp_path / "run").exists()
