@@ -94,13 +94,15 @@ def measure(state, cfg):
     x, y, d = state.x, state.y, state.d
     width = cfg.system.width
     xmin, xmax, ymin, ymax = phi_window(x, y, d, width)
-    phi = window_packing_fraction(x, y, 0.5 * d, xmin, xmax, ymin, ymax)
+    # A box narrower than twice the wall margin has no window: phi is undefined there.
+    phi = (window_packing_fraction(x, y, 0.5 * d, xmin, xmax, ymin, ymax)
+           if xmax > xmin and ymax > ymin else math.nan)
     c = contact_forces(state, cfg)
     rx = x[c["i"]] - x[c["j"]]
     ry = y[c["i"]] - y[c["j"]]
     sigma_big = {"Sigma_xx": float(np.sum(rx * c["fx"])), "Sigma_xy": float(np.sum(rx * c["fy"])),
                  "Sigma_yx": float(np.sum(ry * c["fx"])), "Sigma_yy": float(np.sum(ry * c["fy"]))}
-    volume = float(np.sum(math.pi * 0.25 * d ** 2) / phi) if phi > 0 else math.inf
+    volume = float(np.sum(math.pi * 0.25 * d ** 2) / phi) if phi > 0 else math.nan
     out = {"phi": phi, **sigma_big}
     for key, value in sigma_big.items():
         out["s" + key[1:]] = value / volume

@@ -1,6 +1,7 @@
 """The report renders: every figure loads in headless Chromium, tables sit behind figures."""
 
 import argparse
+import os
 import re
 import shutil
 import subprocess
@@ -13,6 +14,10 @@ from compare import build_report
 from tapbed.commands import report as report_command
 
 CHROMIUM = shutil.which("chromium")
+# CI installs Chromium (.ci/run): there a missing browser is a failure, not a skip.
+if CHROMIUM is None and os.environ.get("CI"):
+    raise RuntimeError("CI must have headless chromium for the report tests (Debian package "
+                       "chromium)")
 
 
 @pytest.fixture
