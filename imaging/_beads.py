@@ -269,12 +269,14 @@ def _fit_beads(img, xs, ys, gain, offset, label, tpl, rt, o, iters, max_step, to
             yi = ys[i]
             gi = gain[i]
             oi = offset[i]
-            x0 = max(0, int(math.ceil(xi - rt)))
-            x1 = min(w - 1, int(math.floor(xi + rt)))
             y0 = max(0, int(math.ceil(yi - rt)))
             y1 = min(h - 1, int(math.floor(yi + rt)))
             for row in range(y0, y1 + 1):
                 qy = (row - yi) * o + c
+                # Only the columns of this row inside the footprint circle.
+                half = math.sqrt(max(rt * rt - (row - yi) ** 2, 0.0))
+                x0 = max(0, int(math.ceil(xi - half)))
+                x1 = min(w - 1, int(math.floor(xi + half)))
                 for col in range(x0, x1 + 1):
                     if label[row, col] != i:
                         continue
@@ -530,10 +532,10 @@ def _fit_edges(t, theta, start, c):
         x = np.stack([np.ones_like(z), cdf, ramp], axis=-1)
         # Residual sum of squares of every (trial edge, ray) least-squares
         # fit at once, from the normal equations.
-        xtx = np.einsum("dsk,dsl->dkl", x, x)
-        xtp = np.einsum("dsk,sr->dkr", x, prof)
-        coef = np.linalg.solve(xtx, xtp)
-        cost = energy[None, :] - np.einsum("dkr,dkr->dr", coef, xtp)
+        xt = x.transpose(0, 2, 1)
+        xtp = xt @ prof
+        coef = np.linalg.solve(xt @ x, xtp)
+        cost = energy[None, :] - (coef * xtp).sum(1)
         total = cost.min(0).sum()
         if total < best_total:
             best_total, best = total, cost
@@ -593,7 +595,7 @@ def _poly_eval(field, x, y):
     return field[np.clip(np.rint(y).astype(int), 0, h - 1), np.clip(np.rint(x).astype(int), 0, w - 1)]
 
 
-def refine_centres(grey, x, y, d_px, bounds, rounds=2, iters=4):
+def refine_centres(grey, x, y, d_px, bounds, rounds=2, iters=(4, 2)):
     """Refine candidate centres against the photo's own mean bead.
 
     Parameters
@@ -606,8 +608,11 @@ def refine_centres(grey, x, y, d_px, bounds, rounds=2, iters=4):
         Expected bead diameter.
     bounds : tuple of 4 float, [px]
         ``(left, right, top, bottom)``: pixels outside are not used.
-    rounds, iters : int
-        Template rebuilds, and Gauss-Newton iterations per rebuild.
+    rounds : int
+        Template rebuilds.
+    iters : tuple of int
+        Gauss-Newton iterations after each rebuild (the last entry repeats):
+        the first round starts ~0.05 d off, later ones within ~0.002 d.
 
     Returns
     -------
@@ -644,7 +649,7 @@ def refine_centres(grey, x, y, d_px, bounds, rounds=2, iters=4):
         # onto the anchored template in the same pass.
         t = ndimage.shift(t, (-dy * OVERSAMPLE, -dx * OVERSAMPLE), order=3, mode="nearest")
         _fit_beads(grey, x, y, gain, offset, label, _packed(t), rt, float(OVERSAMPLE),
-                   iters, 0.1 * d_px, 1e-3, quality)
+                   iters[min(round_, len(iters) - 1)], 0.1 * d_px, 1e-3, quality)
         if round_ == 0 and n >= 30:
             # Light falls off across the photo (vignetting, a lamp to one
             # side); across one bead that slope would pull the fit toward the

@@ -4,6 +4,7 @@ import math
 import time
 from dataclasses import dataclass, field
 
+import cv2
 import numpy as np
 from scipy.spatial import cKDTree
 
@@ -132,6 +133,30 @@ def _reject_duplicates(x, y, quality, min_dist):
     return keep
 
 
+# Beads larger than this many px are fitted on a 2x2 (3x3, ...) binned copy:
+# 40+ px per bead already resolve the edge far below 0.1 px, and binning
+# averages the noise of the pixels it merges, so little is lost and the fit
+# runs 4x (9x) faster.
+BIN_ABOVE_PX = 64.0
+
+
+def _refine(grey, x0, y0, d_px, bounds):
+    b = max(1, int(d_px // (BIN_ABOVE_PX / 2))) if d_px >= BIN_ABOVE_PX else 1
+    if b == 1:
+        return refine_centres(grey, x0, y0, d_px, bounds)
+    h, w = grey.shape[0] // b, grey.shape[1] // b
+    binned = cv2.resize(grey[:h * b, :w * b], (w, h), interpolation=cv2.INTER_AREA)
+
+    # Binned pixel k covers original pixels k b .. k b + b - 1: its centre is
+    # at (k + 0.5) b - 0.5.
+    def down(v):
+        return (np.asarray(v) + 0.5) / b - 0.5
+
+    x, y, quality, d_sil = refine_centres(binned, down(x0), down(y0), d_px / b,
+                                          tuple(down(v) for v in bounds))
+    return (x + 0.5) * b - 0.5, (y + 0.5) * b - 0.5, quality, d_sil * b
+
+
 def process_image(image, config):
     """Find the beads in one photo and measure phi in the window.
 
@@ -171,7 +196,7 @@ def process_image(image, config):
     clock["candidates"] = time.perf_counter()
     if x0.size == 0:
         raise PhotoError("no beads found in the cell")
-    x, y, quality, d_silhouette = refine_centres(grey, x0, y0, d_px, bounds)
+    x, y, quality, d_silhouette = _refine(grey, x0, y0, d_px, bounds)
     clock["refine"] = time.perf_counter()
 
     rejected = {}

@@ -1,0 +1,198 @@
+"""Accuracy and speed of bead detection on synthetic photos, side by side with
+cv2.HoughCircles.
+
+For every style of `imaging.synthetic` at 26, 48 and 88 px per bead (the lab's
+28 mm cell, 900 beads, gap 1.15 d: projections overlap up to 0.011 d), plus a
+stress case with a 1.44 d gap (overlaps up to 0.10 d), prints per photo:
+centroid rms error (px and d), recall and precision (a match within d/4),
+phi error in the window 4 mm inside walls, floor and free surface, and
+seconds per megapixel on one core; then the same for cv2.HoughCircles, and
+the peak memory of one worker on a 12-megapixel photo.
+
+HoughCircles is tuned fairly: told the bead radius to +-10%, the minimum
+centre distance, and given the true cell geometry (walls, floor, scale) for
+its phi, so only its centroids are judged; its method (HOUGH_GRADIENT or
+HOUGH_GRADIENT_ALT), Canny threshold and accumulator threshold are chosen by
+the best F1 score, then the lowest rms, on a separate tuning photo (another
+packing and noise seed) of the same style and size.
+
+Run:  python benchmarks/imaging_accuracy.py            (~5 min on one core)
+      python benchmarks/imaging_accuracy.py --quick    (26 and 48 px only)
+"""
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+from scipy import stats
+
+from imaging import ProcessConfig, measurement_window, packing_fraction, process_image, synthetic
+
+CELL_MM = 28.0
+N_BEADS = 900
+GOALS = {"rms_d": 0.003, "phi": 2e-4, "s_per_mpix": 0.1, "memory_gb": 1.0}
+
+
+def make_photo(style, px_per_bead, gap_d, seed):
+    x, y, z = synthetic.dense_packing(N_BEADS, CELL_MM, gap_mm=gap_d, seed=seed)
+    return synthetic.render(x, y, 1.0, CELL_MM, z_mm=z, style=style, px_per_mm=px_per_bead,
+                            seed=seed + 1000)
+
+
+def score_phi(x_px, y_px, truth):
+    # phi of detections in the true cell frame and window-rule (Hough's
+    # phi uses this; ours uses its own walls, floor and surface).
+    s = truth["px_per_mm"]
+    x_mm = (np.asarray(x_px) - truth["cell_left_px"]) / s
+    y_mm = (truth["floor_px"] - np.asarray(y_px)) / s
+    try:
+        window = measurement_window(x_mm, y_mm, 1.0, CELL_MM, 4.0)
+    except ValueError:
+        return float("nan")
+    return packing_fraction(x_mm, y_mm, 1.0, window)
+
+
+def hough(image, truth, method, canny, votes):
+    grey8 = image if image.dtype == np.uint8 else (image // 257).astype(np.uint8)
+    d_px = truth["px_per_mm"]
+    blurred = cv2.GaussianBlur(grey8, (0, 0), max(1.0, 0.03 * d_px))
+    circles = cv2.HoughCircles(blurred, method, dp=1, minDist=0.8 * d_px, param1=canny,
+                               param2=votes, minRadius=int(0.45 * d_px),
+                               maxRadius=int(np.ceil(0.55 * d_px)))
+    if circles is None:
+        return np.empty(0), np.empty(0)
+    x, y = circles[0, :, 0].astype(float), circles[0, :, 1].astype(float)
+    # Keep centres inside the cell, as ours are.
+    keep = ((x > truth["cell_left_px"]) & (x < truth["cell_right_px"])
+            & (y < truth["floor_px"]))
+    return x[keep], y[keep]
+
+
+HOUGH_GRID = ([(cv2.HOUGH_GRADIENT, canny, votes) for canny in (60, 120)
+               for votes in (10, 15, 20, 30)]
+              + [(cv2.HOUGH_GRADIENT_ALT, canny, votes) for canny in (150, 300)
+                 for votes in (0.5, 0.7, 0.85)])
+METHOD_NAMES = {cv2.HOUGH_GRADIENT: "GRADIENT", cv2.HOUGH_GRADIENT_ALT: "GRADIENT_ALT"}
+
+
+def tune_hough(image, truth):
+    best, best_key = None, None
+    for params in HOUGH_GRID:
+        sc = synthetic.score_detection(*hough(image, truth, *params), truth)
+        r, p = sc["recall"], sc["precision"]
+        f1 = 2 * r * p / (r + p) if r + p > 0 else 0.0
+        key = (round(f1, 4), -sc["rms_px"] if np.isfinite(sc["rms_px"]) else -1e9)
+        if best_key is None or key > best_key:
+            best, best_key = params, key
+    return best
+
+
+def measure(style, px_per_bead, gap_d, seed):
+    image, truth = make_photo(style, px_per_bead, gap_d, seed)
+    mpix = image.size / 1e6
+    config = ProcessConfig(cell_width_mm=CELL_MM)
+    # CPU time of this process (one thread): a fair "one core" figure even
+    # when the machine is shared.
+    start = time.process_time()
+    result = process_image(image, config)
+    ours_s = time.process_time() - start
+    ours = synthetic.score_detection(result.x_px, result.y_px, truth)
+    # Pixel locking: the fractional parts of the centroids must be spread as
+    # those of the true centres are (a lattice region makes neither uniform).
+    frac_p = min(stats.ks_2samp(np.mod(result.x_px, 1), np.mod(truth["x_px"], 1)).pvalue,
+                 stats.ks_2samp(np.mod(result.y_px, 1), np.mod(truth["y_px"], 1)).pvalue)
+    ours.update(phi_err=result.phi - truth["phi"], s_per_mpix=ours_s / mpix, frac_p=frac_p)
+    tune_image, tune_truth = make_photo(style, px_per_bead, gap_d, seed + 50)
+    params = tune_hough(tune_image, tune_truth)
+    start = time.process_time()
+    hx, hy = hough(image, truth, *params)
+    hough_s = time.process_time() - start
+    theirs = synthetic.score_detection(hx, hy, truth)
+    theirs.update(phi_err=score_phi(hx, hy, truth) - truth["phi"], s_per_mpix=hough_s / mpix,
+                  params=f"{METHOD_NAMES[params[0]]} {params[1]}/{params[2]}")
+    return {"style": style, "px": px_per_bead, "gap": gap_d, "mpix": mpix, "ours": ours,
+            "hough": theirs}
+
+
+def memory_12mpix():
+    # One worker's peak resident memory processing a 12 MPix photo from disk,
+    # in a fresh process (Python, numpy, OpenCV and numba included).
+    with tempfile.TemporaryDirectory() as tmp:
+        image, _ = make_photo("front", 95.0, 1.15, 3)
+        path = Path(tmp) / "big.png"
+        cv2.imwrite(str(path), image)
+        code = (
+            "import resource, json, imaging\n"
+            f"r = imaging.process_photo({str(path)!r}, imaging.ProcessConfig(cell_width_mm=28.0))\n"
+            "print(json.dumps({'status': r.status, 'n': r.n_beads,"
+            " 'rss_kb': resource.getrusage(resource.RUSAGE_SELF).ru_maxrss}))\n")
+        env = dict(os.environ, OMP_NUM_THREADS="1")
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                             env=env, check=True)
+        info = json.loads(out.stdout.strip().splitlines()[-1])
+        return image.size / 1e6, info["rss_kb"] / 1024 ** 2, info
+
+
+def fmt(v, spec):
+    return "nan" if v is None or not np.isfinite(v) else format(v, spec)
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--quick", action="store_true", help="26 and 48 px per bead only")
+    parser.add_argument("--seed", type=int, default=11)
+    parser.add_argument("--no-memory", action="store_true", help="skip the 12 MPix memory run")
+    args = parser.parse_args(argv)
+    cv2.setNumThreads(1)
+    sizes = (26.0, 48.0) if args.quick else (26.0, 48.0, 88.0)
+    cases = [(style, px, 1.15) for px in sizes for style in synthetic.STYLES]
+    cases += [(style, 26.0, 1.44) for style in synthetic.STYLES]
+    # Compile the numba kernels outside the timings.
+    warm_x, warm_y, warm_z = synthetic.dense_packing(120, 10.0, seed=1)
+    warm, _ = synthetic.render(warm_x, warm_y, 1.0, 10.0, z_mm=warm_z, px_per_mm=26.0)
+    process_image(warm, ProcessConfig(cell_width_mm=10.0, margin_mm=2.0))
+
+    head = (f"{'style':5} {'px/d':>4} {'gap':>4} {'MPix':>5} | {'recall':>6} {'prec':>6} "
+            f"{'rms px':>7} {'rms d':>7} {'phi err':>8} {'s/MPix':>6} | {'recall':>6} "
+            f"{'prec':>6} {'rms px':>7} {'rms d':>7} {'phi err':>8} {'s/MPix':>6}  hough params")
+    print("                          |                    tapbed.imaging"
+          "                   |                 cv2.HoughCircles (tuned)")
+    print(head)
+    print("-" * len(head))
+    rows = []
+    for style, px, gap in cases:
+        row = measure(style, px, gap, args.seed)
+        rows.append(row)
+        o, h = row["ours"], row["hough"]
+        print(f"{style:5} {px:4.0f} {gap:4.2f} {row['mpix']:5.1f} | "
+              f"{o['recall']:6.3f} {o['precision']:6.3f} {fmt(o['rms_px'], '7.4f')} "
+              f"{fmt(o['rms_d'], '7.5f')} {fmt(o['phi_err'], '+8.1e')} {o['s_per_mpix']:6.3f} | "
+              f"{h['recall']:6.3f} {h['precision']:6.3f} {fmt(h['rms_px'], '7.4f')} "
+              f"{fmt(h['rms_d'], '7.5f')} {fmt(h['phi_err'], '+8.1e')} {h['s_per_mpix']:6.3f}  "
+              f"{h['params']}", flush=True)
+    ours = [r["ours"] for r in rows]
+    print()
+    print(f"goals: recall = precision = 1, rms <= {GOALS['rms_d']} d, |phi err| <= "
+          f"{GOALS['phi']}, <= {GOALS['s_per_mpix']} s/MPix, < {GOALS['memory_gb']} GB "
+          "per worker at 12 MPix")
+    print(f"tapbed.imaging worst: recall {min(o['recall'] for o in ours):.3f}, precision "
+          f"{min(o['precision'] for o in ours):.3f}, rms {max(o['rms_d'] for o in ours):.5f} d, "
+          f"|phi err| {max(abs(o['phi_err']) for o in ours):.1e}, "
+          f"{max(o['s_per_mpix'] for o in ours):.3f} s/MPix (CPU time, one thread)")
+    print("pixel locking: smallest two-sample KS p, fractional parts of detected vs true "
+          f"centres: {min(o['frac_p'] for o in ours):.3f} (locking would give p << 0.01)")
+    if not args.no_memory:
+        mpix, gb, info = memory_12mpix()
+        print(f"peak memory of one worker on a {mpix:.1f} MPix photo: {gb:.2f} GB "
+              f"(status {info['status']}, {info['n']} beads)")
+
+
+if __name__ == "__main__":
+    main()
