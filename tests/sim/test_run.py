@@ -116,3 +116,18 @@ def test_resume_of_a_finished_run_changes_nothing(reference, small_config):
     before = (reference / "taps.csv").read_bytes()
     simulate(load_config(small_config), reference, resume=True, progress=False)
     assert (reference / "taps.csv").read_bytes() == before
+
+
+def test_blow_up_names_tap_and_keeps_last_checkpoint(tmp_path):
+    # The second tap is absurd (Gamma 1e5): the floor meets the bed at ~300 sqrt(g d),
+    # an overlap far beyond max_overlap at the first contact.
+    config = dict(SMALL, protocol={"segments": [{"gamma": 4.9, "nu": 0.5, "taps": 1},
+                                                {"gamma": 1.0e5, "nu": 0.5, "taps": 1}]})
+    path = tmp_path / "sim.toml"
+    path.write_text(tomli_w.dumps(config))
+    from sim import BlowUpError
+    with pytest.raises(BlowUpError, match=r"tap 2, step \d+, particle \d+: an overlap"):
+        simulate(load_config(path), tmp_path / "run", progress=False)
+    meta = json.loads((tmp_path / "run" / "run.json").read_text())
+    assert meta["taps_done"] == 1 and meta["status"] == "running"
+    assert (tmp_path / "run" / "taps.csv").read_text().count("\n") == 2

@@ -57,3 +57,41 @@ def test_frictionless_bed_has_symmetric_stress_and_no_shear(frictionless_bed):
     assert m["Sigma_xx"] > 0 and m["Sigma_yy"] > 0
     # No side-wall friction: the floor carries the whole weight (no Janssen effect).
     assert m["floor_fy"] == pytest.approx(state.mass.sum(), rel=1e-3)
+
+
+def test_antisymmetric_part_is_the_wall_friction_torque():
+    """At equilibrium Sigma_xy - Sigma_yx is the torque of the wall friction, nothing else.
+
+    For a disk-disk contact r_ij x f_ij = -|r_ij| f_t, and the contact's torques on
+    its two disks add to d_ij f_t. Summing over contacts, with every disk's net
+    torque zero at rest: Sigma_xy - Sigma_yx = sum over wall contacts of
+    (d_i / 2) f_t,wall + sum over disk contacts of xi f_t - sum_i tau_net,i.
+    The last two terms are bounded by sum |xi f_t| and sum |tau_net|; so Sigma is
+    symmetric up to the wall torque, which is (d/2) times the wall friction,
+    a lever arm of one radius against Sigma's lever arms of the bed's size.
+    """
+    cfg = SimConfig(seed=5, system=System(n_particles=80, width=6.39),
+                    equilibrium=Equilibrium(max_settle_time=60.0))
+    state, _ = deposit(cfg)
+    integrate(state, cfg, 0.0, 1.0, 20000, -1)
+    m = measure(state, cfg)
+    c = contact_forces(state, cfg)
+    d = state.d
+    # Wall friction is the tangential component: f_y on the side walls, f_x on the floor
+    # (s = +x for the floor, -y for the left wall, +y for the right wall).
+    f_t_wall = c["wall_fx"][:, 0] - c["wall_fy"][:, 1] + c["wall_fy"][:, 2]
+    wall_torque = float(np.sum(0.5 * d * f_t_wall))
+    i, j = c["i"], c["j"]
+    rx, ry = state.x[i] - state.x[j], state.y[i] - state.y[j]
+    r = np.hypot(rx, ry)
+    f_t = (c["fx"] * ry - c["fy"] * rx) / r  # component along s = (n_y, -n_x)
+    xi = 0.5 * (d[i] + d[j]) - r
+    # Net torques from a force evaluation: the pair and wall torques of every disk.
+    tau = np.zeros(state.n)
+    np.add.at(tau, i, 0.5 * d[i] * f_t)
+    np.add.at(tau, j, 0.5 * d[j] * f_t)
+    tau += 0.5 * d * f_t_wall
+    asym = m["Sigma_xy"] - m["Sigma_yx"]
+    bound = np.sum(np.abs(xi * f_t)) + np.sum(np.abs(tau)) + 1e-9 * m["Sigma_xx"]
+    assert asym == pytest.approx(wall_torque, abs=bound)
+    assert bound < 0.1 * abs(wall_torque) + 1e-6 * m["Sigma_xx"]
