@@ -32,6 +32,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 from scipy import stats
+from scipy.spatial import cKDTree
 
 from imaging import ProcessConfig, measurement_window, packing_fraction, process_image, synthetic
 
@@ -104,11 +105,7 @@ def measure(style, px_per_bead, gap_d, seed):
     result = process_image(image, config)
     ours_s = time.process_time() - start
     ours = synthetic.score_detection(result.x_px, result.y_px, truth)
-    # Pixel locking: the fractional parts of the centroids must be spread as
-    # those of the true centres are (a lattice region makes neither uniform).
-    frac_p = min(stats.ks_2samp(np.mod(result.x_px, 1), np.mod(truth["x_px"], 1)).pvalue,
-                 stats.ks_2samp(np.mod(result.y_px, 1), np.mod(truth["y_px"], 1)).pvalue)
-    ours.update(phi_err=result.phi - truth["phi"], s_per_mpix=ours_s / mpix, frac_p=frac_p)
+    ours.update(phi_err=result.phi - truth["phi"], s_per_mpix=ours_s / mpix)
     tune_image, tune_truth = make_photo(style, px_per_bead, gap_d, seed + 50)
     params = tune_hough(tune_image, tune_truth)
     start = time.process_time()
@@ -119,6 +116,26 @@ def measure(style, px_per_bead, gap_d, seed):
                   params=f"{METHOD_NAMES[params[0]]} {params[1]}/{params[2]}")
     return {"style": style, "px": px_per_bead, "gap": gap_d, "mpix": mpix, "ours": ours,
             "hough": theirs}
+
+
+def locking(style, seed):
+    # Fractional parts of the centroids of a fully random packing (no lattice,
+    # whose rows share subpixel phases) must be uniform on [0, 1); also the
+    # mean error in five bins of the true fractional part (locking pulls
+    # centres toward pixel centres: errors of opposite sign either side of
+    # 0.5).
+    x, y, z = synthetic.dense_packing(N_BEADS, CELL_MM, crystal_fraction=0.0, seed=seed)
+    image, truth = synthetic.render(x, y, 1.0, CELL_MM, z_mm=z, style=style, px_per_mm=26.0,
+                                    seed=seed + 1)
+    result = process_image(image, ProcessConfig(cell_width_mm=CELL_MM))
+    p = min(stats.kstest(np.mod(result.x_px, 1), "uniform").pvalue,
+            stats.kstest(np.mod(result.y_px, 1), "uniform").pvalue)
+    tx, ty = np.array(truth["x_px"]), np.array(truth["y_px"])
+    _, j = cKDTree(np.column_stack([result.x_px, result.y_px])).query(np.column_stack([tx, ty]))
+    err = result.x_px[j] - tx
+    phase = np.minimum((np.mod(tx, 1) * 5).astype(int), 4)
+    by_phase = [float(err[phase == k].mean() - err.mean()) for k in range(5)]
+    return p, by_phase
 
 
 def memory_12mpix():
@@ -186,8 +203,11 @@ def main(argv=None):
           f"{min(o['precision'] for o in ours):.3f}, rms {max(o['rms_d'] for o in ours):.5f} d, "
           f"|phi err| {max(abs(o['phi_err']) for o in ours):.1e}, "
           f"{max(o['s_per_mpix'] for o in ours):.3f} s/MPix (CPU time, one thread)")
-    print("pixel locking: smallest two-sample KS p, fractional parts of detected vs true "
-          f"centres: {min(o['frac_p'] for o in ours):.3f} (locking would give p << 0.01)")
+    for style in synthetic.STYLES:
+        p, by_phase = locking(style, args.seed + 7)
+        print(f"pixel locking, {style:5} at 26 px/d, random packing: KS p of fractional parts "
+              f"{p:.3f}; x error by true phase (0-0.2 ... 0.8-1) minus mean: "
+              + " ".join(f"{v:+.4f}" for v in by_phase) + " px")
     if not args.no_memory:
         mpix, gb, info = memory_12mpix()
         print(f"peak memory of one worker on a {mpix:.1f} MPix photo: {gb:.2f} GB "

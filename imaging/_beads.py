@@ -10,12 +10,19 @@ Two stages:
    empirical template stacked from all beads on a grid 4x finer than the
    pixels (each bead lands at a different subpixel phase, so the stack fills
    the fine grid and no interpolation kernel imprints the pixel grid), then a
-   Gauss-Newton fit per bead of position, gain and offset (the gain and
-   offset absorb illumination gradients). Each bead uses only the pixels
-   nearer its centre than any neighbour's, so touching and overlapping
-   neighbours do not pull it. The template's own centre is anchored on its
-   silhouette (a circle fitted to the steepest edge on 120 rays), so
-   highlights and shading, common to all beads, cannot shift every centre.
+   Gauss-Newton fit per bead of position, gain and offset. Each bead uses
+   only the pixels nearer its centre than any neighbour's and outside every
+   neighbour's (blurred) disc, so touching and overlapping neighbours do not
+   pull it. After the first round the light falling across the photo
+   (vignetting, a lamp to one side) is mapped from the beads' gains and
+   divided out, so its slope across a bead does not pull the fit either.
+
+The template's own centre is anchored on the bead, not on the pixels the
+candidates happened to start from: a bead that looks the same from opposite
+sides (back light, ring light) is centred on its point of symmetry; a lit one
+(front lamp: highlight and dark limb on opposite sides) on its silhouette,
+read on 120 rays by fitting the blurred image of a step with a sloping inside
+so that the shading moves the slope, not the edge.
 """
 
 import math
@@ -33,6 +40,10 @@ OVERSAMPLE = 4
 # Template and fit footprint, in bead radii: beyond the silhouette by enough
 # to see the edge through the blur.
 FOOTPRINT_R = 1.3
+# A mean bead whose two halves differ by less than this (rms, relative to its
+# contrast) counts as point-symmetric: noise and JPEG leave ~0.02, a lamp to
+# one side 0.3-0.5.
+SYMMETRIC_BELOW = 0.05
 
 
 def find_candidates(grey, d_px, bounds):
@@ -196,14 +207,11 @@ def _stack_template(img, xs, ys, gain, offset, label, rt, o, acc, cnt):
 def _bilinear3(tpl, qx, qy):
     # Template value and gradient at fine-grid coordinate (qx, qy); tpl holds
     # (value, d/dx, d/dy, use) interleaved per cell so one lookup touches one
-    # cache line. The fourth channel is 0 where the pixel carries no position
-    # information.
+    # cache line (`use` is read when a bead's pixels are listed).
     n = tpl.shape[0]
     ix = int(qx)
     iy = int(qy)
     if ix < 0 or iy < 0 or ix >= n - 1 or iy >= n - 1:
-        return 0.0, 0.0, 0.0, False
-    if tpl[iy, ix, 3] == 0.0:
         return 0.0, 0.0, 0.0, False
     ax = qx - ix
     ay = qy - iy
@@ -249,66 +257,81 @@ def _solve4(a, b, out):
 @njit(cache=True)
 def _fit_beads(img, xs, ys, gain, offset, label, tpl, rt, o, iters, max_step, tol, quality):
     # Gauss-Newton on (x, y, gain, offset) of each bead against the template,
-    # over the pixels it owns where the template has a gradient. Updates xs,
-    # ys, gain, offset and quality in place; stops a bead once its step is
-    # below tol [px].
+    # over the pixels it owns where the template has a gradient (listed once
+    # per bead: the step of a round is far below the mask's 1 px margin).
+    # Updates xs, ys, gain, offset and quality in place; stops a bead once
+    # its step is below tol [px].
     h, w = img.shape
     c = (tpl.shape[0] - 1) // 2
+    n_max = (2 * int(rt) + 3) ** 2
+    rows = np.empty(n_max, dtype=np.int32)
+    cols = np.empty(n_max, dtype=np.int32)
     a = np.empty((4, 4))
     b = np.empty(4)
     step = np.empty(4)
     for i in range(xs.shape[0]):
+        npx = 0
+        y0 = max(0, int(math.ceil(ys[i] - rt)))
+        y1 = min(h - 1, int(math.floor(ys[i] + rt)))
+        for row in range(y0, y1 + 1):
+            # Only the columns of this row inside the footprint circle.
+            half = math.sqrt(max(rt * rt - (row - ys[i]) ** 2, 0.0))
+            x0 = max(0, int(math.ceil(xs[i] - half)))
+            x1 = min(w - 1, int(math.floor(xs[i] + half)))
+            iy = int((row - ys[i]) * o + c)
+            for col in range(x0, x1 + 1):
+                if label[row, col] != i:
+                    continue
+                ix = int((col - xs[i]) * o + c)
+                if tpl[iy, ix, 3] == 0.0:
+                    continue
+                rows[npx] = row
+                cols[npx] = col
+                npx += 1
+        if npx < 8:
+            quality[i] = 0.0
+            continue
         for it in range(iters):
             a00 = a01 = a02 = a03 = a11 = a12 = a13 = a22 = a23 = a33 = 0.0
             b0 = b1 = b2 = b3 = 0.0
             ssr = 0.0
             sum_i = 0.0
             sum_i2 = 0.0
-            npx = 0
             xi = xs[i]
             yi = ys[i]
             gi = gain[i]
             oi = offset[i]
-            y0 = max(0, int(math.ceil(yi - rt)))
-            y1 = min(h - 1, int(math.floor(yi + rt)))
-            for row in range(y0, y1 + 1):
-                qy = (row - yi) * o + c
-                # Only the columns of this row inside the footprint circle.
-                half = math.sqrt(max(rt * rt - (row - yi) ** 2, 0.0))
-                x0 = max(0, int(math.ceil(xi - half)))
-                x1 = min(w - 1, int(math.floor(xi + half)))
-                for col in range(x0, x1 + 1):
-                    if label[row, col] != i:
-                        continue
-                    v, gx, gy, ok = _bilinear3(tpl, (col - xi) * o + c, qy)
-                    if not ok:
-                        continue
-                    val = img[row, col]
-                    res = val - (gi * v + oi)
-                    j0 = -gi * gx
-                    j1 = -gi * gy
-                    a00 += j0 * j0
-                    a01 += j0 * j1
-                    a02 += j0 * v
-                    a03 += j0
-                    a11 += j1 * j1
-                    a12 += j1 * v
-                    a13 += j1
-                    a22 += v * v
-                    a23 += v
-                    a33 += 1.0
-                    b0 += j0 * res
-                    b1 += j1 * res
-                    b2 += v * res
-                    b3 += res
-                    ssr += res * res
-                    sum_i += val
-                    sum_i2 += val * val
-                    npx += 1
-            if npx < 8:
+            for k in range(npx):
+                row = rows[k]
+                col = cols[k]
+                v, gx, gy, ok = _bilinear3(tpl, (col - xi) * o + c, (row - yi) * o + c)
+                if not ok:
+                    continue
+                val = img[row, col]
+                res = val - (gi * v + oi)
+                j0 = -gi * gx
+                j1 = -gi * gy
+                a00 += j0 * j0
+                a01 += j0 * j1
+                a02 += j0 * v
+                a03 += j0
+                a11 += j1 * j1
+                a12 += j1 * v
+                a13 += j1
+                a22 += v * v
+                a23 += v
+                a33 += 1.0
+                b0 += j0 * res
+                b1 += j1 * res
+                b2 += v * res
+                b3 += res
+                ssr += res * res
+                sum_i += val
+                sum_i2 += val * val
+            if a33 < 8:
                 quality[i] = 0.0
                 break
-            sst = sum_i2 - sum_i * sum_i / npx
+            sst = sum_i2 - sum_i * sum_i / a33
             quality[i] = 1.0 - ssr / sst if sst > 0 else 0.0
             a[0, 0] = a00
             a[0, 1] = a[1, 0] = a01
@@ -371,7 +394,7 @@ def _packed(t, informative=0.05):
         np.stack([t, tx * OVERSAMPLE, ty * OVERSAMPLE, use.astype(float)], axis=-1))
 
 
-def template_centre(t, r_px, symmetric_below=0.05):
+def template_centre(t, r_px, symmetric_below=None):
     """Where the bead's centre lies in its template, and the apparent radius.
 
     A bead that looks the same from opposite sides (back light, ring light)
@@ -387,9 +410,10 @@ def template_centre(t, r_px, symmetric_below=0.05):
         middle.
     r_px : float, [px]
         Expected bead radius.
-    symmetric_below : float
+    symmetric_below : float or None
         Largest relative point asymmetry (rms of T(u) - T(-u) over rms
-        contrast) for which the template counts as symmetric.
+        contrast) for which the template counts as symmetric;
+        `SYMMETRIC_BELOW` when None.
 
     Returns
     -------
@@ -401,7 +425,7 @@ def template_centre(t, r_px, symmetric_below=0.05):
         The relative point asymmetry about the centre of symmetry.
     """
     sx, sy, asym = _symmetry_centre(t, 0.9 * r_px)
-    symmetric = asym < symmetric_below
+    symmetric = asym < (SYMMETRIC_BELOW if symmetric_below is None else symmetric_below)
     ax, ay, radius = _silhouette(t, r_px, fit=not symmetric)
     if symmetric:
         return sx, sy, radius, asym
@@ -589,7 +613,7 @@ def _light_field(x, y, gain, shape):
     return field
 
 
-def _poly_eval(field, x, y):
+def _at_centres(field, x, y):
     # The field at bead centres (nearest pixel is plenty: it varies slowly).
     h, w = field.shape
     return field[np.clip(np.rint(y).astype(int), 0, h - 1), np.clip(np.rint(x).astype(int), 0, w - 1)]
@@ -621,15 +645,18 @@ def refine_centres(grey, x, y, d_px, bounds, rounds=2, iters=(4, 2)):
     quality : (N,) float ndarray
         Fraction of each bead's pixel variance the template explains (1 is
         a perfect match).
-    d_apparent : float, [px]
-        Diameter of the template's silhouette.
+    anchor : dict
+        How the mean bead was centred: ``"anchor"`` (``"symmetry"`` or
+        ``"silhouette"``), its ``"asymmetry"``, and ``"d_silhouette_px"``,
+        the diameter of its steepest edge.
     """
     x = np.array(x, dtype=np.float64)
     y = np.array(y, dtype=np.float64)
     n = x.size
     quality = np.zeros(n)
     if n == 0:
-        return x, y, quality, float("nan")
+        return x, y, quality, {"anchor": None, "asymmetry": float("nan"),
+                               "d_silhouette_px": float("nan")}
     grey = np.ascontiguousarray(grey, dtype=np.float32)
     rt = FOOTPRINT_R * 0.5 * d_px
     # A neighbour's blurred edge reaches ~1 px + 2% of d beyond its disc.
@@ -640,7 +667,6 @@ def refine_centres(grey, x, y, d_px, bounds, rounds=2, iters=(4, 2)):
     inside = np.empty(grey.shape, dtype=np.uint8)
     gain = np.ones(n)
     offset = np.zeros(n)
-    radius = 0.5 * d_px
     for round_ in range(rounds):
         _label_pixels(x, y, rt, r_excl, bnd, label, best, inside)
         t = _template(grey, x, y, gain, offset, label, rt)
@@ -657,7 +683,8 @@ def refine_centres(grey, x, y, d_px, bounds, rounds=2, iters=(4, 2)):
             light = _light_field(x, y, gain, grey.shape)
             if light is not None:
                 grey = grey / light
-                at = _poly_eval(light, x, y)
+                at = _at_centres(light, x, y)
                 gain = gain / at
                 offset = offset / at
-    return x, y, quality, 2.0 * radius
+    return x, y, quality, {"anchor": "symmetry" if asymmetry < SYMMETRIC_BELOW else "silhouette",
+                           "asymmetry": asymmetry, "d_silhouette_px": 2.0 * radius}

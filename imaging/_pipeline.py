@@ -152,9 +152,10 @@ def _refine(grey, x0, y0, d_px, bounds):
     def down(v):
         return (np.asarray(v) + 0.5) / b - 0.5
 
-    x, y, quality, d_sil = refine_centres(binned, down(x0), down(y0), d_px / b,
-                                          tuple(down(v) for v in bounds))
-    return (x + 0.5) * b - 0.5, (y + 0.5) * b - 0.5, quality, d_sil * b
+    x, y, quality, anchor = refine_centres(binned, down(x0), down(y0), d_px / b,
+                                           tuple(down(v) for v in bounds))
+    anchor = dict(anchor, d_silhouette_px=anchor["d_silhouette_px"] * b, binned=b)
+    return (x + 0.5) * b - 0.5, (y + 0.5) * b - 0.5, quality, anchor
 
 
 def process_image(image, config):
@@ -196,7 +197,7 @@ def process_image(image, config):
     clock["candidates"] = time.perf_counter()
     if x0.size == 0:
         raise PhotoError("no beads found in the cell")
-    x, y, quality, d_silhouette = _refine(grey, x0, y0, d_px, bounds)
+    x, y, quality, anchor = _refine(grey, x0, y0, d_px, bounds)
     clock["refine"] = time.perf_counter()
 
     rejected = {}
@@ -225,7 +226,9 @@ def process_image(image, config):
         "edge_coherence": cell.coherence,
         "polarity": "dark beads" if polarity > 0 else "bright beads",
         "n_candidates": int(x0.size), "rejected": rejected,
-        "silhouette_d_mm": d_silhouette / scale,
+        "template_anchor": anchor["anchor"], "template_asymmetry": anchor["asymmetry"],
+        "silhouette_d_mm": anchor["d_silhouette_px"] / scale,
+        "fit_binning": anchor.get("binned", 1),
     }
     if config.px_per_mm is not None:
         mismatch = scale / config.px_per_mm - 1.0
