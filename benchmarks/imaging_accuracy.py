@@ -2,7 +2,8 @@
 cv2.HoughCircles.
 
 For every style of `imaging.synthetic` at 26, 48 and 88 px per bead (the lab's
-28 mm cell, 900 beads, gap 1.15 d: projections overlap up to 0.011 d), plus a
+28 mm cell, 900 beads of d = 1.000 +- 0.005 mm, gap 1.15 d: projections overlap
+up to 0.011 d), plus a
 stress case with a 1.44 d gap (overlaps up to 0.10 d), prints per photo:
 centroid rms error (px and d), recall and precision (a match within d/4),
 phi error in the window 4 mm inside walls, floor and free surface, and
@@ -42,9 +43,11 @@ GOALS = {"rms_d": 0.003, "phi": 2e-4, "s_per_mpix": 0.1, "memory_gb": 1.0}
 
 
 def make_photo(style, px_per_bead, gap_d, seed):
+    # The lab's beads: d = 1.000 +- 0.005 mm; phi is counted with d = 1 mm.
     x, y, z = synthetic.dense_packing(N_BEADS, CELL_MM, gap_mm=gap_d, seed=seed)
-    return synthetic.render(x, y, 1.0, CELL_MM, z_mm=z, style=style, px_per_mm=px_per_bead,
-                            seed=seed + 1000)
+    d = np.random.default_rng(seed).uniform(0.995, 1.005, N_BEADS)
+    return synthetic.render(x, y, d, CELL_MM, z_mm=z, style=style, px_per_mm=px_per_bead,
+                            seed=seed + 1000, nominal_d_mm=1.0)
 
 
 def score_phi(x_px, y_px, truth):
@@ -125,8 +128,9 @@ def locking(style, seed):
     # centres toward pixel centres: errors of opposite sign either side of
     # 0.5).
     x, y, z = synthetic.dense_packing(N_BEADS, CELL_MM, crystal_fraction=0.0, seed=seed)
-    image, truth = synthetic.render(x, y, 1.0, CELL_MM, z_mm=z, style=style, px_per_mm=26.0,
-                                    seed=seed + 1)
+    d = np.random.default_rng(seed).uniform(0.995, 1.005, N_BEADS)
+    image, truth = synthetic.render(x, y, d, CELL_MM, z_mm=z, style=style, px_per_mm=26.0,
+                                    seed=seed + 1, nominal_d_mm=1.0)
     result = process_image(image, ProcessConfig(cell_width_mm=CELL_MM))
     p = min(stats.kstest(np.mod(result.x_px, 1), "uniform").pvalue,
             stats.kstest(np.mod(result.y_px, 1), "uniform").pvalue)

@@ -27,8 +27,8 @@ Synthetic photos (`imaging.synthetic`, public)
 ``synthetic.render(x_mm, y_mm, d_mm, cell_width_mm, *, cell_height_mm=150.0,
 z_mm=None, style="front", px_per_mm=26.0, bit_depth=8, seed=0, margin_mm=4.0,
 nominal_d_mm=None, blur_px=None, noise=1.0, n_dust=None, gradient=0.12,
-vignetting=0.15, jpeg_quality=None, border_mm=2.5, headroom_mm=5.0)
--> (image ndarray, truth dict)``
+vignetting=0.15, jpeg_quality=None, border_mm=2.5, headroom_mm=5.0,
+albedo_spread=0.04) -> (image ndarray, truth dict)``
 ``synthetic.write_photo(path, image, truth, truth_path=None) -> Path``
 ``synthetic.dense_packing(n_beads, cell_width_mm, d_mm=1.0, *, gap_mm=None,
 crystal_fraction=0.5, vacancy_fraction=0.02, seed=0) -> (x_mm, y_mm, z_mm)``

@@ -46,7 +46,7 @@ FOOTPRINT_R = 1.3
 SYMMETRIC_BELOW = 0.05
 
 
-def find_candidates(grey, d_px, bounds):
+def find_candidates(grey, d_px, bounds, min_sigma=3.0):
     """Candidate bead centres, to about 0.05 d.
 
     Parameters
@@ -58,13 +58,15 @@ def find_candidates(grey, d_px, bounds):
     bounds : tuple of 4 float, [px]
         ``(left, right, top, bottom)`` region beads may lie in (the cell's
         interior).
+    min_sigma : float
+        Smallest ring coherence kept, in units of its noise level.
 
     Returns
     -------
     x, y : (N,) float ndarray, [px]
         Candidate centres.
     strength : (N,) float ndarray
-        Ring response relative to the typical bead's (1 = typical).
+        Coherence of the gradient with a bead-sized circle (1 = perfect).
     polarity : int
         +1 for beads darker than their surroundings, -1 for brighter.
     """
@@ -85,32 +87,41 @@ def find_candidates(grey, d_px, bounds):
     rho[half, half] = 1.0
     response = (cv2.filter2D(gx, -1, ring * kx / rho, borderType=cv2.BORDER_REPLICATE)
                 + cv2.filter2D(gy, -1, ring * ky / rho, borderType=cv2.BORDER_REPLICATE))
+    # Normalised by the gradient energy on the same ring (Cauchy-Schwarz:
+    # |response| <= sqrt(sum w * sum w |g|^2)), the response becomes the
+    # coherence of the gradient with a centred circle, in [-1, 1]: a dim bead
+    # scores as a bright one does, pixel noise ~1/sqrt(ring pixels).
+    energy = cv2.filter2D(gx * gx + gy * gy, -1, ring, borderType=cv2.BORDER_REPLICATE)
+    coherence = response / np.sqrt(ring.sum() * np.maximum(energy, 1e-20))
     size = max(3, int(0.5 * d_px / f) | 1)
     footprint = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (size, size))
     left, right, top, bottom = (b / f for b in bounds)
     rows, cols = np.mgrid[0:small.shape[0], 0:small.shape[1]]
     inside = (cols >= left) & (cols <= right) & (rows >= top) & (rows <= bottom)
-    peaks_hi = (response == cv2.dilate(response, footprint)) & inside
-    peaks_lo = (response == cv2.erode(response, footprint)) & inside
+    peaks_hi = (coherence == cv2.dilate(coherence, footprint)) & inside
+    peaks_lo = (coherence == cv2.erode(coherence, footprint)) & inside
     hi = response[peaks_hi]
     lo = -response[peaks_lo]
     if hi.size == 0 and lo.size == 0:
         return np.empty(0), np.empty(0), np.empty(0), 1
+    # Beads outnumber everything else that makes a strong ring response:
+    # the sign of the strongest peaks is the beads' contrast.
     top_hi = np.sort(hi)[-50:].sum() if hi.size else 0.0
     top_lo = np.sort(lo)[-50:].sum() if lo.size else 0.0
     polarity = 1 if top_hi >= top_lo else -1
     mask = peaks_hi if polarity == 1 else peaks_lo
-    values = polarity * response[mask]
     py, px = np.nonzero(mask)
-    typical = np.percentile(values, 95) if values.size else 1.0
-    keep = values > 0.3 * typical
+    values = polarity * coherence[py, px]
+    # Pure noise gives a coherence of ~1/sqrt(ring pixels) (~0.1 at 12 px
+    # per bead): `min_sigma` of those is a candidate.
+    keep = values > min_sigma / math.sqrt(np.count_nonzero(ring > 0.1))
     py, px, values = py[keep], px[keep], values[keep]
+    s = polarity * coherence
     # Subpixel peak by a parabola through the neighbours (good enough as a
     # start; the template fit does the real work).
-    h, w = response.shape
+    h, w = s.shape
     pyc = np.clip(py, 1, h - 2)
     pxc = np.clip(px, 1, w - 2)
-    s = polarity * response
     dx = _parabola(s[pyc, pxc - 1], s[pyc, pxc], s[pyc, pxc + 1])
     dy = _parabola(s[pyc - 1, pxc], s[pyc, pxc], s[pyc + 1, pxc])
     x = (pxc + dx + 0.5) * f - 0.5
@@ -118,7 +129,7 @@ def find_candidates(grey, d_px, bounds):
     order = np.argsort(-values, kind="stable")
     keep = _suppress(x[order], y[order], 0.6 * d_px)
     idx = order[keep]
-    return x[idx], y[idx], values[idx] / typical, polarity
+    return x[idx], y[idx], values[idx], polarity
 
 
 def _parabola(a, b, c):
@@ -145,14 +156,10 @@ def _label_pixels(xs, ys, rt, r_excl, bounds, label, best, inside):
     # label[p] = the bead that owns pixel p, or -1: the nearest centre within
     # rt, provided p lies inside no other bead's disc grown by the blur
     # (r_excl). Pixels where two beads meet belong to neither, so a
-    # neighbour's edge never enters a bead's template or fit.
+    # neighbour's edge never enters a bead's template or fit. The caller
+    # fills label with -1, best with +inf and inside with 0.
     h, w = label.shape
     left, right, top, bottom = bounds[0], bounds[1], bounds[2], bounds[3]
-    for row in range(h):
-        for col in range(w):
-            label[row, col] = -1
-            best[row, col] = np.inf
-            inside[row, col] = 0
     for i in range(xs.shape[0]):
         x0 = max(0, int(math.ceil(max(xs[i] - rt, left))))
         x1 = min(w - 1, int(math.floor(min(xs[i] + rt, right))))
@@ -170,23 +177,36 @@ def _label_pixels(xs, ys, rt, r_excl, bounds, label, best, inside):
                 if d2 < best[row, col]:
                     best[row, col] = d2
                     label[row, col] = i
-    for row in range(h):
-        for col in range(w):
-            i = label[row, col]
-            if i < 0:
-                continue
-            own = 1 if best[row, col] < r_excl * r_excl else 0
-            if inside[row, col] - own > 0:
-                label[row, col] = -1
+    for i in range(xs.shape[0]):
+        x0 = max(0, int(math.ceil(max(xs[i] - rt, left))))
+        x1 = min(w - 1, int(math.floor(min(xs[i] + rt, right))))
+        y0 = max(0, int(math.ceil(max(ys[i] - rt, top))))
+        y1 = min(h - 1, int(math.floor(min(ys[i] + rt, bottom))))
+        for row in range(y0, y1 + 1):
+            for col in range(x0, x1 + 1):
+                if label[row, col] != i:
+                    continue
+                own = 1 if best[row, col] < r_excl * r_excl else 0
+                if inside[row, col] - own > 0:
+                    label[row, col] = -1
+
+
+def _label(x, y, rt, r_excl, bounds, label, best, inside):
+    label.fill(-1)
+    best.fill(np.inf)
+    inside.fill(0)
+    _label_pixels(x, y, rt, r_excl, bounds, label, best, inside)
 
 
 @njit(cache=True)
-def _stack_template(img, xs, ys, gain, offset, label, rt, o, acc, cnt):
-    # Accumulate every owned pixel of every bead, normalised by the bead's
-    # gain and offset, into the nearest cell of the fine grid.
+def _stack_template(img, xs, ys, gain, offset, member, label, rt, o, acc, cnt):
+    # Accumulate every owned pixel of every member bead, normalised by the
+    # bead's gain and offset, into the nearest cell of the fine grid.
     h, w = img.shape
     c = (acc.shape[0] - 1) // 2
     for i in range(xs.shape[0]):
+        if not member[i]:
+            continue
         x0 = max(0, int(math.ceil(xs[i] - rt)))
         x1 = min(w - 1, int(math.floor(xs[i] + rt)))
         y0 = max(0, int(math.ceil(ys[i] - rt)))
@@ -363,11 +383,11 @@ def _fit_beads(img, xs, ys, gain, offset, label, tpl, rt, o, iters, max_step, to
                 break
 
 
-def _template(grey, x, y, gain, offset, label, rt):
+def _template(grey, x, y, gain, offset, member, label, rt):
     n = 2 * int(math.ceil(rt * OVERSAMPLE)) + 5
     acc = np.zeros((n, n))
     cnt = np.zeros((n, n))
-    _stack_template(grey, x, y, gain, offset, label, rt, float(OVERSAMPLE), acc, cnt)
+    _stack_template(grey, x, y, gain, offset, member, label, rt, float(OVERSAMPLE), acc, cnt)
     # Normalised smoothing (0.35 px): fills fine cells no pixel landed in and
     # averages the stack's noise; symmetric, so it moves no centre.
     sigma = 0.35 * OVERSAMPLE
@@ -375,9 +395,15 @@ def _template(grey, x, y, gain, offset, label, rt):
     cnt_s = ndimage.gaussian_filter(cnt, sigma, mode="constant")
     with np.errstate(invalid="ignore", divide="ignore"):
         t = np.where(cnt_s > 1e-3, acc / cnt_s, np.nan)
-    fill = np.nanmedian(t[0]) if np.isfinite(t[0]).any() else np.nanmedian(t)
-    t = np.where(np.isfinite(t), t, fill)
-    return t
+    finite = np.isfinite(t)
+    if not finite.any():
+        # Nothing owned any pixel (no member bead): a flat template, which
+        # matches nothing, so every candidate is rejected downstream.
+        return np.zeros_like(t)
+    # Cells no sample reached (far corners) take the outskirts' level.
+    edge = finite[0] if finite[0].any() else finite
+    fill = np.median((t[0] if finite[0].any() else t)[edge])
+    return np.where(finite, t, fill)
 
 
 def _packed(t, informative=0.05):
@@ -619,7 +645,8 @@ def _at_centres(field, x, y):
     return field[np.clip(np.rint(y).astype(int), 0, h - 1), np.clip(np.rint(x).astype(int), 0, w - 1)]
 
 
-def refine_centres(grey, x, y, d_px, bounds, rounds=2, iters=(4, 2)):
+def refine_centres(grey, x, y, d_px, bounds, strength=None, min_quality=0.5, rounds=2,
+                   iters=(4, 2)):
     """Refine candidate centres against the photo's own mean bead.
 
     Parameters
@@ -632,6 +659,14 @@ def refine_centres(grey, x, y, d_px, bounds, rounds=2, iters=(4, 2)):
         Expected bead diameter.
     bounds : tuple of 4 float, [px]
         ``(left, right, top, bottom)``: pixels outside are not used.
+    strength : (N,) float ndarray or None
+        Candidate strength (`find_candidates`); the first mean bead is
+        stacked from the stronger half only, so stray candidates do not blur
+        it. All candidates when None.
+    min_quality : float
+        Only candidates matching at least this well build the next mean bead;
+        those below half of it after a round take no further part (they
+        would claim pixels of the real beads around them).
     rounds : int
         Template rebuilds.
     iters : tuple of int
@@ -644,7 +679,7 @@ def refine_centres(grey, x, y, d_px, bounds, rounds=2, iters=(4, 2)):
         Refined centres.
     quality : (N,) float ndarray
         Fraction of each bead's pixel variance the template explains (1 is
-        a perfect match).
+        a perfect match); below ``min_quality`` for candidates dropped.
     anchor : dict
         How the mean bead was centred: ``"anchor"`` (``"symmetry"`` or
         ``"silhouette"``), its ``"asymmetry"``, and ``"d_silhouette_px"``,
@@ -667,24 +702,46 @@ def refine_centres(grey, x, y, d_px, bounds, rounds=2, iters=(4, 2)):
     inside = np.empty(grey.shape, dtype=np.uint8)
     gain = np.ones(n)
     offset = np.zeros(n)
+    member = np.ones(n, dtype=bool)
+    if strength is not None and n >= 10:
+        member = np.asarray(strength) >= np.median(strength)
+    alive = np.arange(n)
+    radius, asymmetry = float("nan"), float("nan")
     for round_ in range(rounds):
-        _label_pixels(x, y, rt, r_excl, bnd, label, best, inside)
-        t = _template(grey, x, y, gain, offset, label, rt)
+        xa, ya = x[alive], y[alive]
+        ga, oa, qa = gain[alive], offset[alive], quality[alive]
+        _label(xa, ya, rt, r_excl, bnd, label, best, inside)
+        t = _template(grey, xa, ya, ga, oa, member[alive], label, rt)
+        if not t.std() > 0:
+            # No mean bead to fit (nothing like a bead anywhere).
+            quality[alive] = 0.0
+            break
         dx, dy, radius, asymmetry = template_centre(t, 0.5 * d_px)
         # Move the template, not the beads: the fit then carries the centres
         # onto the anchored template in the same pass.
         t = ndimage.shift(t, (-dy * OVERSAMPLE, -dx * OVERSAMPLE), order=3, mode="nearest")
-        _fit_beads(grey, x, y, gain, offset, label, _packed(t), rt, float(OVERSAMPLE),
-                   iters[min(round_, len(iters) - 1)], 0.1 * d_px, 1e-3, quality)
-        if round_ == 0 and n >= 30:
+        _fit_beads(grey, xa, ya, ga, oa, label, _packed(t), rt, float(OVERSAMPLE),
+                   iters[min(round_, len(iters) - 1)], 0.1 * d_px, 1e-3, qa)
+        x[alive], y[alive], gain[alive], offset[alive], quality[alive] = xa, ya, ga, oa, qa
+        good = qa >= min_quality
+        if round_ == 0 and good.sum() >= 30:
             # Light falls off across the photo (vignetting, a lamp to one
             # side); across one bead that slope would pull the fit toward the
             # brighter side. The beads' gains map the light: divide it out.
-            light = _light_field(x, y, gain, grey.shape)
+            light = _light_field(xa[good], ya[good], ga[good], grey.shape)
             if light is not None:
                 grey = grey / light
                 at = _at_centres(light, x, y)
                 gain = gain / at
                 offset = offset / at
-    return x, y, quality, {"anchor": "symmetry" if asymmetry < SYMMETRIC_BELOW else "silhouette",
+        # Only clear matches build the next mean bead; doubtful ones (dim,
+        # low-contrast beads match worse in the blurrier first template) are
+        # fitted once more before they are judged.
+        member[alive] = good
+        alive = alive[qa >= 0.5 * min_quality]
+        if alive.size == 0:
+            break
+    anchor = None if not np.isfinite(asymmetry) else (
+        "symmetry" if asymmetry < SYMMETRIC_BELOW else "silhouette")
+    return x, y, quality, {"anchor": anchor,
                            "asymmetry": asymmetry, "d_silhouette_px": 2.0 * radius}

@@ -140,10 +140,10 @@ def _reject_duplicates(x, y, quality, min_dist):
 BIN_ABOVE_PX = 64.0
 
 
-def _refine(grey, x0, y0, d_px, bounds):
+def _refine(grey, x0, y0, strength, d_px, bounds, min_quality, **kw):
     b = max(1, int(d_px // (BIN_ABOVE_PX / 2))) if d_px >= BIN_ABOVE_PX else 1
     if b == 1:
-        return refine_centres(grey, x0, y0, d_px, bounds)
+        return refine_centres(grey, x0, y0, d_px, bounds, strength, min_quality, **kw)
     h, w = grey.shape[0] // b, grey.shape[1] // b
     binned = cv2.resize(grey[:h * b, :w * b], (w, h), interpolation=cv2.INTER_AREA)
 
@@ -153,9 +153,37 @@ def _refine(grey, x0, y0, d_px, bounds):
         return (np.asarray(v) + 0.5) / b - 0.5
 
     x, y, quality, anchor = refine_centres(binned, down(x0), down(y0), d_px / b,
-                                           tuple(down(v) for v in bounds))
+                                           tuple(down(v) for v in bounds), strength,
+                                           min_quality, **kw)
     anchor = dict(anchor, d_silhouette_px=anchor["d_silhouette_px"] * b, binned=b)
     return (x + 0.5) * b - 0.5, (y + 0.5) * b - 0.5, quality, anchor
+
+
+def _fill_holes(grey, x, y, quality, d_px, bounds, centre_bounds, min_quality):
+    # Beads the first pass missed (dim ones under low-contrast light) leave
+    # a bead-sized hole in the bed. Any ring response that falls in such a
+    # hole, below the top of the bed, is fitted once more with everything
+    # found (which alone builds the mean bead) and kept when it matches as
+    # well as a bead must. The extra round refines the others too.
+    if x.size < 10:
+        return x, y, quality, 0
+    hx, hy, _, _ = find_candidates(grey, d_px, centre_bounds, min_sigma=0.0)
+    if hx.size:
+        dist, _ = cKDTree(np.column_stack([x, y])).query(np.column_stack([hx, hy]))
+        hole = (dist > 0.8 * d_px) & (hy > y.min())
+        hx, hy = hx[hole], hy[hole]
+    if hx.size == 0:
+        return x, y, quality, 0
+    n = x.size
+    strength = np.r_[np.ones(n), np.zeros(hx.size)]
+    ax, ay, aq, _ = _refine(grey, np.r_[x, hx], np.r_[y, hy], strength, d_px, bounds,
+                            min_quality, rounds=1, iters=(4,))
+    new = ((aq[n:] >= min_quality) & (np.hypot(ax[n:] - hx, ay[n:] - hy) <= 0.3 * d_px))
+    keep = np.r_[np.ones(n, dtype=bool), new]
+    ax, ay, aq = ax[keep], ay[keep], aq[keep]
+    unique = _reject_duplicates(ax, ay, aq, 0.5 * d_px)
+    unique[:n] = True
+    return ax[unique], ay[unique], aq[unique], int(unique[n:].sum())
 
 
 def process_image(image, config):
@@ -197,7 +225,7 @@ def process_image(image, config):
     clock["candidates"] = time.perf_counter()
     if x0.size == 0:
         raise PhotoError("no beads found in the cell")
-    x, y, quality, anchor = _refine(grey, x0, y0, d_px, bounds)
+    x, y, quality, anchor = _refine(grey, x0, y0, strength, d_px, bounds, config.min_quality)
     clock["refine"] = time.perf_counter()
 
     rejected = {}
@@ -213,6 +241,9 @@ def process_image(image, config):
     unique = _reject_duplicates(x, y, quality, 0.5 * d_px)
     rejected["duplicate"] = int((~unique).sum())
     x, y, quality = x[unique], y[unique], quality[unique]
+    x, y, quality, recovered = _fill_holes(grey, x, y, quality, d_px, bounds, centre_bounds,
+                                           config.min_quality)
+    rejected["recovered_in_second_pass"] = recovered
     if x.size < 3:
         raise PhotoError(f"no beads found in the cell ({x0.size} candidates, none matched "
                          "the mean bead)")

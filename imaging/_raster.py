@@ -44,7 +44,7 @@ def _shade(style, u, v, lx, ly, lz):
 
 
 @njit(cache=True)
-def paint_beads(img, xs, ys, radius, order, style, lx, ly, lz, ss):
+def paint_beads(img, xs, ys, radius, albedo, order, style, lx, ly, lz, ss):
     """Composite opaque beads over ``img`` in the given depth order.
 
     Parameters
@@ -55,6 +55,9 @@ def paint_beads(img, xs, ys, radius, order, style, lx, ly, lz, ss):
         Bead centres.
     radius : (N,) float64 ndarray, [px]
         Projected bead radii.
+    albedo : (N,) float64 ndarray
+        Brightness of each bead relative to the style's (beads differ a
+        little in colour and surface).
     order : (N,) int64 ndarray
         Indices from the back plate to the front plate; later beads hide
         earlier ones where projections overlap.
@@ -86,7 +89,7 @@ def paint_beads(img, xs, ys, radius, order, style, lx, ly, lz, ss):
                         u = (sx - xs[i]) / r
                         if u * u + v * v <= 1.0:
                             covered += 1
-                            radiance += _shade(style, u, v, lx, ly, lz)
+                            radiance += albedo[i] * _shade(style, u, v, lx, ly, lz)
                 if covered > 0:
                     img[row, col] = img[row, col] * (1.0 - covered * inv) + radiance * inv
 

@@ -12,8 +12,8 @@ Public functions:
 ``render(x_mm, y_mm, d_mm, cell_width_mm, *, cell_height_mm=150.0, z_mm=None,
 style="front", px_per_mm=26.0, bit_depth=8, seed=0, margin_mm=4.0,
 nominal_d_mm=None, blur_px=None, noise=1.0, n_dust=None, gradient=0.12,
-vignetting=0.15, jpeg_quality=None, border_mm=2.5, headroom_mm=5.0)
--> (image, truth)``
+vignetting=0.15, jpeg_quality=None, border_mm=2.5, headroom_mm=5.0,
+albedo_spread=0.04) -> (image, truth)``
 
 ``write_photo(path, image, truth, truth_path=None) -> Path`` (the truth file)
 
@@ -64,7 +64,8 @@ def _as_array(value, n, name):
 def render(x_mm, y_mm, d_mm, cell_width_mm, *, cell_height_mm=150.0, z_mm=None,
            style="front", px_per_mm=26.0, bit_depth=8, seed=0, margin_mm=4.0,
            nominal_d_mm=None, blur_px=None, noise=1.0, n_dust=None, gradient=0.12,
-           vignetting=0.15, jpeg_quality=None, border_mm=2.5, headroom_mm=5.0):
+           vignetting=0.15, jpeg_quality=None, border_mm=2.5, headroom_mm=5.0,
+           albedo_spread=0.04):
     """Render a packing as a photo of the cell.
 
     Parameters
@@ -110,6 +111,9 @@ def render(x_mm, y_mm, d_mm, cell_width_mm, *, cell_height_mm=150.0, z_mm=None,
     border_mm, headroom_mm : float, [mm]
         Frame visible outside the walls and below the floor, and empty cell
         visible above the highest bead.
+    albedo_spread : float
+        Relative standard deviation of the beads' brightness (beads of one
+        batch differ by a few percent).
 
     Returns
     -------
@@ -178,7 +182,8 @@ def render(x_mm, y_mm, d_mm, cell_width_mm, *, cell_height_mm=150.0, z_mm=None,
         shadow = cv2.GaussianBlur(shadow, (0, 0), 0.12 * d_px)
         img *= 1.0 - 0.7 * shadow * interior
     order = np.argsort(-z, kind="stable").astype(np.int64)
-    paint_beads(img, xs, ys, radius, order, STYLE_IDS[style], *_LAMP, ss)
+    albedo = np.clip(1.0 + albedo_spread * rng.standard_normal(n), 0.5, 1.5)
+    paint_beads(img, xs, ys, radius, albedo, order, STYLE_IDS[style], *_LAMP, ss)
 
     if n_dust is None:
         n_dust = int(width * height / (40.0 * s * s))
@@ -217,6 +222,7 @@ def render(x_mm, y_mm, d_mm, cell_width_mm, *, cell_height_mm=150.0, z_mm=None,
         "style": style, "seed": int(seed), "px_per_mm": s, "bit_depth": bit_depth,
         "blur_px": float(blur_px), "noise": float(noise), "n_dust": int(n_dust),
         "gradient": float(gradient), "vignetting": float(vignetting),
+        "albedo_spread": float(albedo_spread),
         "jpeg_quality": None if jpeg_quality is None else int(jpeg_quality),
         "cell_width_mm": float(cell_width_mm), "cell_height_mm": float(cell_height_mm),
         "cell_left_px": float(left_px), "cell_right_px": float(right_px),
