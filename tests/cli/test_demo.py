@@ -1,0 +1,31 @@
+"""``tapbed demo`` end to end on the bundled sample data (slow: a live 512-disk simulation)."""
+
+import json
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.mark.slow
+def test_demo_writes_the_report(tmp_path):
+    out = tmp_path / "demo"
+    proc = subprocess.run([sys.executable, "-m", "tapbed", "demo", "--taps", "1", "--workers", "2",
+                           "-o", str(out)], cwd=ROOT, capture_output=True, text=True, timeout=1500)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    index = out / "report" / "index.html"
+    assert f"report: {index}" in proc.stdout
+    page = index.read_text()
+    assert "computed now" in page and "bundled" in page
+    # Every figure the page shows exists beside it.
+    for src in re.findall(r'<img[^>]+src="([^"]+)"', page):
+        assert (index.parent / src).is_file(), src
+    phi = pd.read_csv(out / "experiment" / "phi.csv")
+    assert (phi["status"] == "ok").mean() > 0.95
+    live = json.loads((out / "simulation-live" / "run.json").read_text())
+    assert live["status"] == "finished" and live["config"]["system"]["n_particles"] == 512
