@@ -144,19 +144,30 @@ def locking(style, seed):
 
 def memory_12mpix():
     # One worker's peak resident memory processing a 12 MPix photo from disk,
-    # in a fresh process (Python, numpy, OpenCV and numba included).
+    # in a fresh process (Python, numpy, OpenCV and numba included; Linux).
+    # Run
+    # twice: a first run may compile numba kernels whose cache a source edit
+    # invalidated (compiling takes ~0.7 GB that a worker never needs again).
     with tempfile.TemporaryDirectory() as tmp:
         image, _ = make_photo("front", 95.0, 1.15, 3)
         path = Path(tmp) / "big.png"
         cv2.imwrite(str(path), image)
+        # VmHWM (peak resident set of this process image), not ru_maxrss:
+        # Linux carries ru_maxrss over an exec from the forking parent.
         code = (
-            "import resource, json, imaging\n"
+            "import json, re\n"
+            "def hwm():\n"
+            "    text = open('/proc/self/status').read()\n"
+            "    return int(re.search(r'VmHWM:\\s+(\\d+)', text).group(1))\n"
+            "import imaging\n"
+            "base = hwm()\n"
             f"r = imaging.process_photo({str(path)!r}, imaging.ProcessConfig(cell_width_mm=28.0))\n"
-            "print(json.dumps({'status': r.status, 'n': r.n_beads,"
-            " 'rss_kb': resource.getrusage(resource.RUSAGE_SELF).ru_maxrss}))\n")
+            "print(json.dumps({'status': r.status, 'n': r.n_beads, 'base_kb': base,"
+            " 'rss_kb': hwm()}))\n")
         env = dict(os.environ, OMP_NUM_THREADS="1")
-        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                             env=env, check=True)
+        for _ in range(2):
+            out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                                 env=env, check=True)
         info = json.loads(out.stdout.strip().splitlines()[-1])
         return image.size / 1e6, info["rss_kb"] / 1024 ** 2, info
 
@@ -214,7 +225,8 @@ def main(argv=None):
               + " ".join(f"{v:+.4f}" for v in by_phase) + " px")
     if not args.no_memory:
         mpix, gb, info = memory_12mpix()
-        print(f"peak memory of one worker on a {mpix:.1f} MPix photo: {gb:.2f} GB "
+        print(f"peak memory of one worker on a {mpix:.1f} MPix photo: {gb:.2f} GB, of which "
+              f"{info['base_kb'] / 1024 ** 2:.2f} GB is the interpreter and libraries "
               f"(status {info['status']}, {info['n']} beads)")
 
 

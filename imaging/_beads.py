@@ -2,9 +2,10 @@
 
 Two stages:
 
-1. Candidates on a copy downsampled to ~12 px per bead: the radial gradient
-   summed on a ring of the bead radius (the silhouette, whatever the shading
-   inside it), a peak per bead; the sign of the dominant peaks tells bright
+1. Candidates on a copy downsampled to ~12 px per bead: the coherence of
+   the radial gradient on a ring of the bead radius with a centred circle
+   (the silhouette, whatever the shading inside it, and whatever the
+   contrast), a peak per bead; the sign of the dominant peaks tells bright
    beads on dark from dark on bright.
 2. Refinement at full resolution against the photo's own mean bead: an
    empirical template stacked from all beads on a grid 4x finer than the

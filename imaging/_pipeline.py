@@ -178,12 +178,15 @@ def _fill_holes(grey, x, y, quality, d_px, bounds, centre_bounds, min_quality):
     strength = np.r_[np.ones(n), np.zeros(hx.size)]
     ax, ay, aq, _ = _refine(grey, np.r_[x, hx], np.r_[y, hy], strength, d_px, bounds,
                             min_quality, rounds=1, iters=(4,))
-    new = ((aq[n:] >= min_quality) & (np.hypot(ax[n:] - hx, ay[n:] - hy) <= 0.3 * d_px))
-    keep = np.r_[np.ones(n, dtype=bool), new]
-    ax, ay, aq = ax[keep], ay[keep], aq[keep]
-    unique = _reject_duplicates(ax, ay, aq, 0.5 * d_px)
-    unique[:n] = True
-    return ax[unique], ay[unique], aq[unique], int(unique[n:].sum())
+    good = (aq[n:] >= min_quality) & (np.hypot(ax[n:] - hx, ay[n:] - hy) <= 0.3 * d_px)
+    # Best matches first; one that converged onto a bead already kept is a
+    # duplicate.
+    kept = list(range(n))
+    for k in sorted(np.nonzero(good)[0] + n, key=lambda i: -aq[i]):
+        if np.hypot(ax[kept] - ax[k], ay[kept] - ay[k]).min() > 0.5 * d_px:
+            kept.append(k)
+    kept = np.asarray(kept)
+    return ax[kept], ay[kept], aq[kept], kept.size - n
 
 
 def process_image(image, config):
@@ -243,7 +246,6 @@ def process_image(image, config):
     x, y, quality = x[unique], y[unique], quality[unique]
     x, y, quality, recovered = _fill_holes(grey, x, y, quality, d_px, bounds, centre_bounds,
                                            config.min_quality)
-    rejected["recovered_in_second_pass"] = recovered
     if x.size < 3:
         raise PhotoError(f"no beads found in the cell ({x0.size} candidates, none matched "
                          "the mean bead)")
@@ -257,6 +259,7 @@ def process_image(image, config):
         "edge_coherence": cell.coherence,
         "polarity": "dark beads" if polarity > 0 else "bright beads",
         "n_candidates": int(x0.size), "rejected": rejected,
+        "recovered_in_second_pass": recovered,
         "template_anchor": anchor["anchor"], "template_asymmetry": anchor["asymmetry"],
         "silhouette_d_mm": anchor["d_silhouette_px"] / scale,
         "fit_binning": anchor.get("binned", 1),

@@ -141,3 +141,20 @@ def test_bad_input_is_one_line_naming_the_field(make_run, tmp_path):
     with pytest.raises(InputError, match="expected a run folder"):
         args = parse(str(tmp_path / "nowhere"), "-o", str(tmp_path / "out"))
         args.func(args)
+
+
+def test_through_the_tapbed_command(make_run, tmp_path, capsys):
+    # The real entry point: a bad run.toml is one line on stderr, exit 2.
+    try:
+        from tapbed.cli import main
+        main(["--version"])
+    except SystemExit:
+        pass
+    except ImportError as err:  # another command's module is not there yet
+        pytest.skip(f"tapbed.cli cannot build its parser: {err}")
+    folder, _ = make_run(taps=(1,), corrupt=(), traces=())
+    (folder / "run.toml").write_text(tomli_w.dumps(dict(RUN, beads={"diameter_mm": 1.0})))
+    capsys.readouterr()
+    assert main(["process", str(folder), "-o", str(tmp_path / "out"), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "beads.count" in err and "run.toml" in err
