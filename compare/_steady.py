@@ -216,10 +216,11 @@ def block_sem(x, min_blocks=16):
     Returns
     -------
     float
-        The error bar, in the units of ``x``; NaN when ``n < 2``.
+        The error bar, in the units of ``x``; NaN when the series is shorter
+        than ``min_blocks`` (too short to block-average).
     """
     x = np.asarray(x, dtype=float)
-    if len(x) < 2:
+    if len(x) < max(min_blocks, 2):
         return math.nan
     levels = []
     while len(x) >= max(min_blocks, 2):

@@ -144,8 +144,14 @@ def simulate(cfg, out_dir, resume=False, progress=True):
     wall_before = meta["wall_seconds"]
 
     def tick(label):
+        last = [0.0]
+
         def on_chunk(steps):
-            bar.set_postfix_str(f"{label} t={steps * dt:.1f}", refresh=True)
+            # Redraw at most once a second: a log file should not get a line per chunk.
+            now = time.monotonic()
+            if now - last[0] >= 1.0:
+                last[0] = now
+                bar.set_postfix_str(f"{label} t={steps * dt:.1f}", refresh=True)
         return on_chunk
 
     try:

@@ -101,3 +101,12 @@ def test_combine_runs():
     assert ens.delta == pytest.approx(np.mean([r.std for r in runs]))
     single = combine_runs(runs[:1])
     assert single.sem == runs[0].sem and math.isnan(single.spread)
+
+
+def test_short_series_has_no_block_error_but_a_steady_state():
+    rng = np.random.default_rng(11)
+    # 15 photos of a run, as in the bundled experiment: too short to block-average.
+    x = 0.82 + 0.01 * rng.standard_normal(15)
+    assert math.isnan(block_sem(x))
+    s = steady_state(x)
+    assert s.n > 0 and np.isfinite(s.mean) and np.isfinite(s.sem)
