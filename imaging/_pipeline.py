@@ -177,7 +177,7 @@ def _fill_holes(grey, x, y, quality, d_px, bounds, centre_bounds, min_quality):
     n = x.size
     strength = np.r_[np.ones(n), np.zeros(hx.size)]
     ax, ay, aq, _ = _refine(grey, np.r_[x, hx], np.r_[y, hy], strength, d_px, bounds,
-                            min_quality, rounds=1, iters=(4,))
+                            min_quality, rounds=1, iters=(2,))
     good = (aq[n:] >= min_quality) & (np.hypot(ax[n:] - hx, ay[n:] - hy) <= 0.3 * d_px)
     # Best matches first; one that converged onto a bead already kept is a
     # duplicate.
