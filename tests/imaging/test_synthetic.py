@@ -2,7 +2,6 @@
 
 import json
 
-import cv2
 import numpy as np
 import pytest
 from scipy.spatial import cKDTree
@@ -125,4 +124,3 @@ def test_render_rejects_bad_input():
     # A near-empty cell has no window: truth says so instead of failing.
     _, truth = synthetic.render([5.0], [0.5], 1.0, 10.0, margin_mm=4.0)
     assert truth["window_mm"] is None and np.isnan(truth["phi"])
-    assert cv2 is not None
