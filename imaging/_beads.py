@@ -683,8 +683,9 @@ def refine_centres(grey, x, y, d_px, bounds, strength=None, min_quality=0.5, rou
         a perfect match); below ``min_quality`` for candidates dropped.
     anchor : dict
         How the mean bead was centred: ``"anchor"`` (``"symmetry"`` or
-        ``"silhouette"``), its ``"asymmetry"``, and ``"d_silhouette_px"``,
-        the diameter of its steepest edge.
+        ``"silhouette"``), its ``"asymmetry"``, ``"d_silhouette_px"``, the
+        diameter of its steepest edge, and ``"gain"``, each bead's contrast
+        relative to the mean bead's ((N,) array).
     """
     x = np.array(x, dtype=np.float64)
     y = np.array(y, dtype=np.float64)
@@ -692,7 +693,7 @@ def refine_centres(grey, x, y, d_px, bounds, strength=None, min_quality=0.5, rou
     quality = np.zeros(n)
     if n == 0:
         return x, y, quality, {"anchor": None, "asymmetry": float("nan"),
-                               "d_silhouette_px": float("nan")}
+                               "d_silhouette_px": float("nan"), "gain": np.zeros(0)}
     grey = np.ascontiguousarray(grey, dtype=np.float32)
     rt = FOOTPRINT_R * 0.5 * d_px
     # A neighbour's blurred edge reaches ~1 px + 2% of d beyond its disc.
@@ -744,5 +745,5 @@ def refine_centres(grey, x, y, d_px, bounds, strength=None, min_quality=0.5, rou
             break
     anchor = None if not np.isfinite(asymmetry) else (
         "symmetry" if asymmetry < SYMMETRIC_BELOW else "silhouette")
-    return x, y, quality, {"anchor": anchor,
+    return x, y, quality, {"anchor": anchor, "gain": gain,
                            "asymmetry": asymmetry, "d_silhouette_px": 2.0 * radius}

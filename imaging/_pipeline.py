@@ -124,6 +124,16 @@ class PhotoResult:
         return len(self.x_px)
 
 
+def _suppress_points(x, y, min_dist):
+    # Greedy: keep each point (in the given order) unless an earlier kept
+    # one lies within min_dist.
+    keep = np.ones(x.size, dtype=bool)
+    for i, j in sorted(cKDTree(np.column_stack([x, y])).query_pairs(min_dist)):
+        if keep[i]:
+            keep[j] = False
+    return keep
+
+
 def _reject_duplicates(x, y, quality, min_dist):
     # Two candidates that converged onto one bead: keep the better match.
     keep = np.ones(x.size, dtype=bool)
@@ -167,18 +177,41 @@ def _fill_holes(grey, x, y, quality, d_px, bounds, centre_bounds, min_quality):
     # well as a bead must. The extra round refines the others too.
     if x.size < 10:
         return x, y, quality, 0
+    tree = cKDTree(np.column_stack([x, y]))
     hx, hy, _, _ = find_candidates(grey, d_px, centre_bounds, min_sigma=0.0)
+    # Where the ring finds no peak at all, the hole itself says where a bead
+    # would sit: the deepest points of the distance to the beads found.
+    step = 0.1 * d_px
+    gx, gy = np.meshgrid(np.arange(centre_bounds[0], centre_bounds[1], step),
+                         np.arange(y.min(), centre_bounds[3], step))
+    gx, gy = gx.ravel(), gy.ravel()
+    depth, _ = tree.query(np.column_stack([gx, gy]))
+    deep = depth > 0.9 * d_px
+    order = np.argsort(-depth[deep], kind="stable")
+    pits = _suppress_points(gx[deep][order], gy[deep][order], 0.6 * d_px)
+    hx = np.r_[hx, gx[deep][order][pits]]
+    hy = np.r_[hy, gy[deep][order][pits]]
     if hx.size:
-        dist, _ = cKDTree(np.column_stack([x, y])).query(np.column_stack([hx, hy]))
+        dist, _ = tree.query(np.column_stack([hx, hy]))
         hole = (dist > 0.8 * d_px) & (hy > y.min())
         hx, hy = hx[hole], hy[hole]
+        if hx.size:
+            # A ring peak and a pit in one hole are one candidate.
+            keep = _suppress_points(hx, hy, 0.3 * d_px)
+            hx, hy = hx[keep], hy[keep]
     if hx.size == 0:
         return x, y, quality, 0
     n = x.size
     strength = np.r_[np.ones(n), np.zeros(hx.size)]
-    ax, ay, aq, _ = _refine(grey, np.r_[x, hx], np.r_[y, hy], strength, d_px, bounds,
-                            min_quality, rounds=1, iters=(2,))
-    good = (aq[n:] >= min_quality) & (np.hypot(ax[n:] - hx, ay[n:] - hy) <= 0.3 * d_px)
+    ax, ay, aq, info = _refine(grey, np.r_[x, hx], np.r_[y, hy], strength, d_px, bounds,
+                               min_quality, rounds=1, iters=(2,))
+    # A bead in a hole may be dim: its match explains less of its pixels'
+    # variance (the noise stays, the contrast drops), so it must match half
+    # as well as a bead must, with at least half the typical contrast and
+    # the sign of a bead (an empty hole gives a gain near 0).
+    gain = info["gain"]
+    good = ((aq[n:] >= 0.5 * min_quality) & (gain[n:] >= 0.5 * np.median(gain[:n]))
+            & (np.hypot(ax[n:] - hx, ay[n:] - hy) <= 0.3 * d_px))
     # Best matches first; one that converged onto a bead already kept is a
     # duplicate.
     kept = list(range(n))
