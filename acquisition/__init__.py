@@ -7,6 +7,7 @@ nu, and the cell and window geometry (the exact disk-rectangle area) that both
 tapbed package.
 """
 
+from ._io import atomic_path, atomic_write
 from ._config import (
     AccelerometerConfig,
     BeadsConfig,
@@ -37,6 +38,8 @@ from .synthetic import synthetic_trace
 
 __all__ = [
     "G_MM_PER_S2",
+    "atomic_path",
+    "atomic_write",
     "IMAGE_SUFFIXES",
     "PULSE_COLUMNS",
     "AccelerometerConfig",

@@ -19,7 +19,7 @@ from pathlib import Path
 
 from tqdm.auto import tqdm
 
-from acquisition import InputError
+from acquisition import InputError, atomic_write
 
 from ._sweep_config import SweepConfig, config_diff, load_sweep, sweep_from_dict
 from ._sweep_task import read_run_json, run_task
@@ -69,15 +69,6 @@ class SweepSummary:
 def _version():
     from tapbed import __version__
     return __version__
-
-
-def _atomic_text(path, text):
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w") as fh:
-        fh.write(text)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
 
 
 def _as_config(config):
@@ -204,7 +195,7 @@ class _Ledger:
                     run, replica, _, rest = line.split(",", 3)
                     line = f"{run},{replica},{rest}"
                 text.append(line)
-        _atomic_text(self.out / "sweep.csv", "\n".join(text) + "\n")
+        atomic_write(self.out / "sweep.csv", "\n".join(text) + "\n")
 
     def compute_seconds(self):
         return sum(s["wall_seconds"] for s in self.state.values())
@@ -218,7 +209,7 @@ class _Ledger:
                 "n_tasks": len(tasks), "n_finished": self.count("finished"),
                 "n_failed": self.count("failed"), "compute_seconds": self.compute_seconds(),
                 "elapsed_seconds": self.elapsed_seconds(), "tasks": tasks}
-        _atomic_text(self.out / "sweep.json", json.dumps(meta, indent=2) + "\n")
+        atomic_write(self.out / "sweep.json", json.dumps(meta, indent=2) + "\n")
 
     def summary(self):
         return SweepSummary(

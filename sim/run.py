@@ -16,7 +16,6 @@ the same ``taps.csv``, byte for byte, as a run never interrupted.
 
 import json
 import math
-import os
 import platform
 import time
 from pathlib import Path
@@ -25,7 +24,7 @@ import numpy as np
 import pandas as pd
 from tqdm.auto import tqdm
 
-from acquisition import InputError
+from acquisition import InputError, atomic_path, atomic_write
 
 from .config import SimConfig
 from .measure import contact_forces, measure
@@ -48,15 +47,6 @@ def _version():
     return __version__
 
 
-def _atomic_text(path, text):
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w") as fh:
-        fh.write(text)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
-
-
 def _taps_csv(rows):
     frame = pd.DataFrame(rows, columns=list(TAPS_COLUMNS + EXTRA_COLUMNS))
     return frame.to_csv(index=False, lineterminator="\n")
@@ -64,13 +54,11 @@ def _taps_csv(rows):
 
 def _snapshot(path, state, cfg):
     c = contact_forces(state, cfg)
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "wb") as fh:
+    with atomic_path(path) as tmp, open(tmp, "wb") as fh:
         np.savez_compressed(
             fh, x=state.x, y=state.y, d=state.d, box_y=np.float64(0.0), width=cfg.system.width,
             vx=state.vx, vy=state.vy, w=state.w, contact_i=c["i"], contact_j=c["j"],
             contact_fx=c["fx"], contact_fy=c["fy"], wall_fx=c["wall_fx"], wall_fy=c["wall_fy"])
-    os.replace(tmp, path)
 
 
 def simulate(cfg, out_dir, resume=False, progress=True):
@@ -134,8 +122,8 @@ def simulate(cfg, out_dir, resume=False, progress=True):
     def checkpoint():
         meta["taps_done"] = len(rows)
         state.save(ckpt, rows=np.array(json.dumps(rows)))
-        _atomic_text(taps_path, _taps_csv(rows))
-        _atomic_text(run_json, json.dumps(meta, indent=2) + "\n")
+        atomic_write(taps_path, _taps_csv(rows))
+        atomic_write(run_json, json.dumps(meta, indent=2) + "\n")
 
     bar = tqdm(total=n_taps, initial=len(rows), unit="tap", disable=not progress,
                desc=out.name or "simulate", dynamic_ncols=True)
@@ -187,5 +175,5 @@ def simulate(cfg, out_dir, resume=False, progress=True):
     steps = meta["steps_total"]
     meta["particle_steps_per_second"] = (cfg.system.n_particles * steps / meta["wall_seconds"]
                                          if meta["wall_seconds"] > 0 else math.nan)
-    _atomic_text(run_json, json.dumps(meta, indent=2) + "\n")
+    atomic_write(run_json, json.dumps(meta, indent=2) + "\n")
     return pd.read_csv(taps_path)

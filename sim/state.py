@@ -7,9 +7,9 @@ having stopped.
 """
 
 import os
-from pathlib import Path
-
 import numpy as np
+
+from acquisition import atomic_path
 
 from .neighbours import max_neighbours, rebuild
 
@@ -97,13 +97,10 @@ class State:
 
     def save(self, path, **extra):
         """Write the state (and ``extra`` arrays) atomically to ``path`` (.npz)."""
-        path = Path(path)
-        tmp = path.with_name(path.name + ".tmp")
-        with open(tmp, "wb") as fh:
+        with atomic_path(path) as tmp, open(tmp, "wb") as fh:
             np.savez(fh, **self.arrays(), **extra)
             fh.flush()
             os.fsync(fh.fileno())
-        os.replace(tmp, path)
 
     @classmethod
     def load(cls, path):

@@ -70,6 +70,7 @@ from acquisition import (
     RunConfig,
     Segment,
     WindowConfig,
+    atomic_write,
     read_run_config,
     synthetic_trace,
     to_sim_nu,
@@ -87,12 +88,6 @@ exact positions, the imaging window rule), ``phi_sim`` the DEM's own."""
 _PHOTO, _TRACE, _JITTER = 1, 2, 3
 # Monolayer packing fraction used only to size the default cell height [-].
 _PHI_GUESS = 0.80
-
-
-def _atomic_text(path, text):
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
 
 
 def _seed_int(seed, tap, stream):
@@ -247,7 +242,7 @@ def synth_run(out_dir, *, gamma, nu_hz, taps, photos=None, seed=1, width_mm=12.0
         protocol = Protocol.from_run_config(config, taps)
     pulses = pd.DataFrame({"tap": np.arange(1, taps + 1), "gamma": gammas, "nu_hz": float(nu_hz),
                            "nu": nu_sim})
-    _atomic_text(truth / "pulses.csv", pulses.to_csv(index=False, lineterminator="\n"))
+    atomic_write(truth / "pulses.csv", pulses.to_csv(index=False, lineterminator="\n"))
     try:
         cfg = sim.SimConfig().replace(
             seed=seed, system={"n_particles": count, "width": config.cell_width_d},
@@ -280,9 +275,9 @@ def synth_run(out_dir, *, gamma, nu_hz, taps, photos=None, seed=1, width_mm=12.0
     meta["seconds"]["render"] += time.perf_counter() - started
     meta["seconds"]["simulate"] = json.loads((sim_dir / "run.json").read_text())["wall_seconds"]
     phi = _truth_phi(out, table, sorted(wanted), pulses)
-    _atomic_text(truth / "phi.csv", phi.to_csv(index=False, lineterminator="\n"))
+    atomic_write(truth / "phi.csv", phi.to_csv(index=False, lineterminator="\n"))
     meta["status"] = "finished"
-    _atomic_text(meta_path, json.dumps(meta, indent=2) + "\n")
+    atomic_write(meta_path, json.dumps(meta, indent=2) + "\n")
     return {"run_dir": out, "taps": taps, "photos": len(wanted), "rendered": rendered,
             "seconds": dict(meta["seconds"]), "truth_phi": truth / "phi.csv"}
 
@@ -313,7 +308,7 @@ def _open_folder(out, meta_path, settings, config, resume):
     meta = {"command": "tapbed synth", "settings": settings, "versions": _versions(),
             "platform": platform.platform(), "seconds": {"simulate": 0.0, "render": 0.0},
             "status": "running"}
-    _atomic_text(meta_path, json.dumps(meta, indent=2) + "\n")
+    atomic_write(meta_path, json.dumps(meta, indent=2) + "\n")
     return meta
 
 
@@ -355,7 +350,7 @@ def _render_tap(out, sim_dir, config, settings, tap, gamma):
             noise=settings["noise"], pre_s=pre_s, recoil_stretch=recoil_stretch,
             duration_s=_trace_duration_s(nu_hz, pre_s, recoil_stretch))
         lines = "\n".join(f"{ti:.5f},{ai:.4f}" for ti, ai in zip(t_s, a))
-        _atomic_text(trace, "t_s,a\n" + lines + "\n")
+        atomic_write(trace, "t_s,a\n" + lines + "\n")
 
 
 def _truth_phi(out, table, photo_taps, pulses):

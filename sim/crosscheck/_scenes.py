@@ -18,7 +18,7 @@ from sim.measure import contact_forces
 
 from ._engines import PYMUNK_SLOP, add_disk, dem_run, dem_state, pymunk_contacts, pymunk_space
 from ._table import SceneResult, check
-from ._theory import bounce_with_gravity, normal_force_variation, restitution, zigzag_column
+from ._theory import bounce_with_gravity, normal_force_variation, restitution
 
 __all__ = ["column", "drop", "incline", "oblique", "pile"]
 

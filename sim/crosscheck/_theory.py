@@ -5,7 +5,7 @@ import math
 import numpy as np
 from scipy.optimize import brentq
 
-__all__ = ["bounce_with_gravity", "normal_force_variation", "restitution", "zigzag_column"]
+__all__ = ["bounce_with_gravity", "normal_force_variation", "restitution"]
 
 
 def _oscillator(k_n, gamma_n, m_eff):
@@ -76,31 +76,3 @@ def normal_force_variation(k_n, gamma_n, m_eff, v_in):
                                               - beta / omega * math.sin(omega * t_min))
     return m_eff * (v_in * (1.0 - e) - 2.0 * v_min)
 
-
-def zigzag_column(n, width, k_n=math.inf):
-    """Rest state of ``n`` frictionless unit disks zig-zagging up a box ``width`` wide.
-
-    Disk 0 sits on the floor against the left wall, disk 1 against the right
-    wall on top of it, and so on (``1 < width < 2``). Each link carries the
-    weight above it; its horizontal component presses the two disks it joins
-    against their walls.
-
-    Returns
-    -------
-    dict
-        ``y`` (n,) rest heights [d] (links shortened by ``F / k_n``),
-        ``floor_fy`` [m g], ``left_fx``, ``right_fx`` (total force of each
-        wall on the column, [m g]), ``n_pair``, ``n_wall`` contact counts.
-    """
-    if not 1.0 < width < 2.0:
-        raise ValueError(f"a zig-zag column needs 1 < width < 2 d, got {width:g}")
-    dx = width - 1.0
-    above = np.arange(n - 1, 0, -1, dtype=float)  # weight carried by link k (disk k to k+1)
-    force = above / math.sqrt(1.0 - dx ** 2)  # along the link, [m g]; contact length ~ 1 d
-    length = 1.0 - force / k_n
-    dy = np.sqrt(length ** 2 - dx ** 2)
-    y = 0.5 - n / k_n + np.concatenate([[0.0], np.cumsum(dy)])  # floor overlap: n m g / k_n
-    horizontal = above * dx / np.sqrt(length ** 2 - dx ** 2)
-    wall = np.concatenate([horizontal, [0.0]]) + np.concatenate([[0.0], horizontal])
-    return {"y": y, "floor_fy": float(n), "left_fx": float(wall[0::2].sum()),
-            "right_fx": -float(wall[1::2].sum()), "n_pair": n - 1, "n_wall": n}
