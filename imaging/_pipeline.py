@@ -193,7 +193,11 @@ def _fill_holes(grey, x, y, quality, d_px, bounds, centre_bounds, min_quality):
     hy = np.r_[hy, gy[deep][order][pits]]
     if hx.size:
         dist, _ = tree.query(np.column_stack([hx, hy]))
-        hole = (dist > 0.8 * d_px) & (hy > y.min())
+        # A hole in the bed has beads around it (a settled bead rests on
+        # at least two and touches more): an empty stretch of cell does not.
+        around = np.array([len(n) for n in tree.query_ball_point(
+            np.column_stack([hx, hy]), 1.3 * d_px)])
+        hole = (dist > 0.8 * d_px) & (hy > y.min()) & (around >= 2)
         hx, hy = hx[hole], hy[hole]
         if hx.size:
             # A ring peak and a pit in one hole are one candidate.
