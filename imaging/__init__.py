@@ -39,6 +39,7 @@ from . import synthetic
 from ._load import PhotoError, load_photo, to_grey
 from ._overlay import draw_overlay, write_overlay
 from ._pipeline import PhotoResult, ProcessConfig, process_image, process_photo
+from ._warm import warm_up
 from ._window import measurement_window, packing_fraction
 
 __all__ = [
@@ -53,5 +54,6 @@ __all__ = [
     "process_photo",
     "synthetic",
     "to_grey",
+    "warm_up",
     "write_overlay",
 ]

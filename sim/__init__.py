@@ -9,9 +9,9 @@ from .config import SimConfig, load_config, stable_dt
 from .measure import measure
 from .run import TAPS_COLUMNS, simulate
 from .state import State
-from .tap import BlowUpError, deposit, run_tap
+from .tap import BlowUpError, deposit, run_tap, warm_up
 from .sweep import SweepConfig, load_sweep, run_sweep
 
 __all__ = ["BlowUpError", "SimConfig", "State", "SweepConfig", "TAPS_COLUMNS", "deposit",
            "load_config", "load_sweep", "measure", "run_sweep", "run_tap", "simulate",
-           "stable_dt"]
+           "stable_dt", "warm_up"]

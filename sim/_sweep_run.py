@@ -23,6 +23,7 @@ from acquisition import InputError, atomic_write
 
 from ._sweep_config import SweepConfig, config_diff, load_sweep, sweep_from_dict
 from ._sweep_task import read_run_json, run_task
+from .tap import warm_up
 
 try:
     import fcntl
@@ -333,6 +334,8 @@ def run_sweep(config, out_dir, workers=None, scheduler=None, progress=True):
     out = Path(out_dir)
     label = (f"dask {scheduler}" if scheduler is not None
              else f"process pool of {workers} workers")
+    if scheduler is None:
+        warm_up()
     # The backend first: an unreachable scheduler is refused before anything is written.
     with _dask(scheduler) if scheduler is not None else _pool(workers) as (submit, slots):
         out.mkdir(parents=True, exist_ok=True)

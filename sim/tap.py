@@ -13,7 +13,7 @@ from .forces import ALL_WALLS
 from .integrate import NOT_FINITE, OVERFLOW, OVERLAP, SETTLED, advance
 from .state import State
 
-__all__ = ["BlowUpError", "TapResult", "deposit", "run_tap"]
+__all__ = ["BlowUpError", "TapResult", "deposit", "run_tap", "warm_up"]
 
 # Steps per call into the compiled loop: long enough that the Python call is
 # free, short enough for a live progress display (0.5 sqrt(d/g) at dt = 1e-4).
@@ -163,3 +163,19 @@ def deposit(cfg, on_chunk=None):
     status, steps = integrate(state, cfg, 0.0, 1.0, int(math.ceil(fall / dt)), hold,
                               on_chunk=on_chunk, label="deposition")
     return state, TapResult(settled=status == SETTLED, steps=steps, settle_time=steps * dt)
+
+
+def warm_up():
+    """Compile (or load from the cache) every kernel of a run, on a scene of 8 disks.
+
+    A driver calls this before it starts worker processes: numba's cache is not
+    safe against several processes compiling the same function into it at once
+    (numba issue 4807, a crash of the worker), while loading a finished cache is.
+    """
+    from .config import SimConfig, System
+    from .measure import measure
+    cfg = SimConfig(system=System(n_particles=8, width=4.0)).replace(
+        equilibrium={"max_settle_time": 0.2})
+    state, _ = deposit(cfg)
+    run_tap(state, cfg, 2.0, 1.0)
+    measure(state, cfg)

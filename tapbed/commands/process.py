@@ -38,6 +38,7 @@ import pandas as pd
 from tqdm import tqdm
 
 import acquisition
+import imaging
 from acquisition import InputError
 
 __all__ = ["register", "run", "process_runs"]
@@ -223,6 +224,7 @@ def process_runs(run_paths, output, *, workers=1, overlays=3, progress=True):
                 _process_one(task)
                 bar.update()
         else:
+            imaging.warm_up()
             with ProcessPoolExecutor(max_workers=min(workers, len(tasks))) as pool:
                 for future in as_completed([pool.submit(_process_one, t) for t in tasks]):
                     future.result()

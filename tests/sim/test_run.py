@@ -101,7 +101,8 @@ def test_resume_after_sigkill_gives_the_same_table(tmp_path):
             if run_json.exists() and json.loads(run_json.read_text())["taps_done"] >= 2:
                 break
             if proc.poll() is not None:
-                pytest.fail("the run finished before it could be killed")
+                pytest.fail(f"the run ended (exit status {proc.returncode}) before it could "
+                            "be killed")
             time.sleep(0.005)
         os.kill(proc.pid, signal.SIGKILL)
     finally:
