@@ -346,9 +346,22 @@ def run_sweep(config, out_dir, workers=None, scheduler=None, progress=True):
                 todo = [t for t in tasks if ledger.state[t.name]["status"] != "finished"]
                 if todo:
                     _drive(ledger, todo, submit, slots, progress)
+                lost = [t for t in todo if _lost_worker(ledger.state[t.name])]
+                if lost and scheduler is None:
+                    # A worker process died (a crash, an OOM kill) and took its pool down
+                    # with every task in flight. Those resume from their checkpoints, once,
+                    # in a fresh pool; a task that kills its worker again stays failed.
+                    with _pool(workers) as (resubmit, slots):
+                        _drive(ledger, lost, resubmit, slots, progress)
             finally:
                 ledger.write_json()
     return ledger.summary()
+
+
+def _lost_worker(state):
+    # Only a broken pool, not the task's own error, earns the task another try.
+    return state["status"] == "failed" and (state.get("error") or "").startswith(
+        "BrokenProcessPool")
 
 
 def _drive(ledger, todo, submit, slots, progress):
