@@ -293,7 +293,10 @@ def combine_runs(states):
         s = states[0]
         return RunEnsemble(1, s.mean, math.nan, s.sem, s.std, math.nan, s.delta_err)
     spread = float(np.std(means, ddof=1))
-    delta_spread = float(np.nanstd(stds, ddof=1))
+    # A run of a single tap has no std: the Delta statistics use the runs that have one.
+    finite = stds[np.isfinite(stds)]
+    delta_mean = float(finite.mean()) if finite.size else math.nan
+    delta_spread = float(np.std(finite, ddof=1)) if finite.size > 1 else math.nan
     # With few runs the spread is itself very uncertain (2 runs: one degree of
     # freedom), so the error is never taken below what the runs' own
     # correlated error bars imply; a spread larger than that (runs stuck in
@@ -301,5 +304,5 @@ def combine_runs(states):
     within = math.sqrt(sum(s.sem ** 2 for s in states)) / r
     within_delta = math.sqrt(sum(s.delta_err ** 2 for s in states)) / r
     return RunEnsemble(r, float(means.mean()), spread, max(spread / math.sqrt(r), within),
-                       float(np.nanmean(stds)), delta_spread,
+                       delta_mean, delta_spread,
                        max(delta_spread / math.sqrt(r), within_delta))

@@ -110,3 +110,13 @@ def test_short_series_has_no_block_error_but_a_steady_state():
     assert math.isnan(block_sem(x))
     s = steady_state(x)
     assert s.n > 0 and np.isfinite(s.mean) and np.isfinite(s.sem)
+
+
+def test_combine_runs_with_a_single_tap_run():
+    # One run has one tap (no std): means still combine, Delta uses the other run alone.
+    rng = np.random.default_rng(12)
+    runs = [steady_state(0.8 + 0.01 * rng.standard_normal(100), transient=0),
+            steady_state([0.81], transient=0)]
+    ens = combine_runs(runs)
+    assert ens.n_runs == 2 and np.isfinite(ens.mean)
+    assert ens.delta == pytest.approx(runs[0].std) and math.isnan(ens.delta_spread)
