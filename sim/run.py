@@ -106,14 +106,20 @@ def simulate(cfg, out_dir, resume=False, progress=True):
         if not resume:
             raise InputError(out, None, "already holds a run: pass --resume to continue it, "
                                         "or choose another output folder")
-        old = json.loads(run_json.read_text()) if run_json.exists() else None
-        if old is None or old.get("config") != json.loads(json.dumps(config)):
+        # The checkpoint carries its own copy of run.json: a kill between writing the
+        # two must not make them disagree. Without a checkpoint (killed before the first
+        # one, or one written before checkpoints held it) run.json tells what the run is.
+        state, extra = State.load(ckpt) if ckpt.exists() else (None, {})
+        if "meta" in extra:
+            saved = json.loads(str(extra["meta"]))
+        else:
+            saved = json.loads(run_json.read_text()) if run_json.exists() else {}
+        if saved.get("config") != json.loads(json.dumps(config)):
             raise InputError(run_json, "config", "the run in this folder has a different config; "
                                                  "resume it with its own config or use another folder")
-        if ckpt.exists():
-            state, extra = State.load(ckpt)
+        if state is not None:
             rows = json.loads(str(extra["rows"]))
-            meta.update({k: old[k] for k in ("steps_total", "wall_seconds", "deposition")})
+            meta.update({k: saved[k] for k in ("steps_total", "wall_seconds", "deposition")})
             meta["taps_done"] = len(rows)
     snap_dir = out / "snapshots"
     if cfg.output.snapshots != "none":
@@ -121,7 +127,7 @@ def simulate(cfg, out_dir, resume=False, progress=True):
 
     def checkpoint():
         meta["taps_done"] = len(rows)
-        state.save(ckpt, rows=np.array(json.dumps(rows)))
+        state.save(ckpt, rows=np.array(json.dumps(rows)), meta=np.array(json.dumps(meta)))
         atomic_write(taps_path, _taps_csv(rows))
         atomic_write(run_json, json.dumps(meta, indent=2) + "\n")
 

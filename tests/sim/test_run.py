@@ -132,3 +132,18 @@ def test_blow_up_names_tap_and_keeps_last_checkpoint(tmp_path):
     meta = json.loads((tmp_path / "run" / "run.json").read_text())
     assert meta["taps_done"] == 1 and meta["status"] == "running"
     assert (tmp_path / "run" / "taps.csv").read_text().count("\n") == 2
+
+
+def test_resume_needs_only_the_checkpoint(reference, small_config, tmp_path):
+    # A kill between writing checkpoint.npz and run.json leaves run.json behind or missing:
+    # the checkpoint alone must be enough to resume, with the same counters.
+    import shutil
+    run = tmp_path / "copy"
+    shutil.copytree(reference, run)
+    before = json.loads((run / "run.json").read_text())
+    (run / "run.json").unlink()
+    simulate(load_config(small_config), run, resume=True, progress=False)
+    after = json.loads((run / "run.json").read_text())
+    assert after["steps_total"] == before["steps_total"]
+    assert after["taps_done"] == before["taps_done"] == 5
+    assert (run / "taps.csv").read_bytes() == (reference / "taps.csv").read_bytes()

@@ -11,6 +11,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pandas as pd
 import pytest
@@ -140,6 +141,47 @@ def test_sweep_killed_mid_way_resumes_to_the_same_bytes(pool_sweep, sweep_toml, 
     assert (out / "sweep.csv").read_bytes() == (pool_sweep / "sweep.csv").read_bytes()
     meta = json.loads((out / "sweep.json").read_text())
     assert {t["status"] for t in meta["tasks"]} == {"finished"}
+
+
+def _pool_workers(pid):
+    """PIDs of the process-pool workers a driver spawned (Linux /proc)."""
+    def read(path):
+        try:
+            return Path(path).read_text()
+        except OSError:  # the process has just ended
+            return ""
+    children = read(f"/proc/{pid}/task/{pid}/children").split()
+    return [int(c) for c in children if "spawn_main" in read(f"/proc/{c}/cmdline")]
+
+
+@pytest.mark.skipif(not os.path.exists("/proc/self/task"), reason="needs Linux /proc")
+def test_a_lost_worker_does_not_lose_its_task(pool_sweep, sweep_toml, tmp_path):
+    """kill -9 of one pool worker mid-task: the same sweep call still finishes every task."""
+    out = tmp_path / "lost"
+    code = ("import sys; from sim.sweep import run_sweep; "
+            "s = run_sweep(sys.argv[1], sys.argv[2], workers=2, progress=False); "
+            "print(s.failed); sys.exit(1 if s.failed else 0)")
+    proc = subprocess.Popen([sys.executable, "-c", code, str(sweep_toml), str(out)])
+    deadline = time.time() + 120
+    killed = False
+    try:
+        while time.time() < deadline and not killed:
+            started = any((p / "checkpoint.npz").exists() for p in out.glob("g*"))
+            workers = _pool_workers(proc.pid)
+            if started and workers:
+                os.kill(workers[0], signal.SIGKILL)
+                killed = True
+            elif proc.poll() is not None:
+                pytest.fail("the sweep finished before a worker could be killed")
+            time.sleep(0.01)
+        assert killed
+        assert proc.wait(timeout=300) == 0, json.loads((out / "sweep.json").read_text())["tasks"]
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    meta = json.loads((out / "sweep.json").read_text())
+    assert {t["status"] for t in meta["tasks"]} == {"finished"}
+    assert (out / "sweep.csv").read_bytes() == (pool_sweep / "sweep.csv").read_bytes()
 
 
 def test_a_different_config_in_the_folder_is_refused(pool_sweep, tmp_path):
