@@ -104,6 +104,11 @@ def integrate(state, cfg, amp, nu, max_steps, hold_steps, gravity=(0.0, -1.0),
     return status, done
 
 
+def _hold_steps(cfg):
+    # The holding time of the equilibrium criterion in whole steps.
+    return int(math.ceil(cfg.equilibrium.hold_time / cfg.integration.dt))
+
+
 def run_tap(state, cfg, gamma, nu, on_chunk=None, label="tap"):
     """Apply one half-sine tap of peak acceleration ``gamma`` [g] and frequency ``nu``
     [sqrt(g/d)], then integrate until mechanical equilibrium or the cap.
@@ -116,7 +121,7 @@ def run_tap(state, cfg, gamma, nu, on_chunk=None, label="tap"):
     amp = gamma / (2.0 * math.pi * nu) ** 2
     t_pulse = 0.5 / nu if amp > 0 else 0.0
     state.clock[0] = 0
-    hold = int(math.ceil(cfg.equilibrium.hold_time / dt))
+    hold = _hold_steps(cfg)
     max_steps = int(math.ceil((t_pulse + cfg.equilibrium.max_settle_time) / dt))
     status, steps = integrate(state, cfg, amp, nu, max_steps, hold, on_chunk=on_chunk, label=label)
     return TapResult(settled=status == SETTLED, steps=steps,
@@ -159,7 +164,7 @@ def deposit(cfg, on_chunk=None):
     # Free fall from the top row plus the time to come to rest.
     fall = math.sqrt(2.0 * y.max()) + cfg.equilibrium.max_settle_time
     dt = cfg.integration.dt
-    hold = int(math.ceil(cfg.equilibrium.hold_time / dt))
+    hold = _hold_steps(cfg)
     status, steps = integrate(state, cfg, 0.0, 1.0, int(math.ceil(fall / dt)), hold,
                               on_chunk=on_chunk, label="deposition")
     return state, TapResult(settled=status == SETTLED, steps=steps, settle_time=steps * dt)

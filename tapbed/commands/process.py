@@ -84,15 +84,10 @@ def _stamp(path):
 
 
 def _atomic_write(path, data):
-    # Temp file in the same folder, then rename: readers never see half a file.
+    # Output sub-folders (centroids/<run>/, photos/<run>/) appear as photos are done.
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    if isinstance(data, str):
-        tmp.write_text(data)
-    else:
-        tmp.write_bytes(data)
-    os.replace(tmp, path)
+    acquisition.atomic_write(path, data)
 
 
 def _done(record_path, image_path):
