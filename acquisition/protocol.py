@@ -117,6 +117,26 @@ class Protocol:
         nu = np.array([self.segments[i].nu for i in seg], dtype=float)
         return seg, gamma, nu
 
+    def extends(self, other):
+        """Whether this protocol starts with every tap of ``other``, segment for segment.
+
+        A run of ``other`` can then be continued into a run of this protocol:
+        its taps so far are exactly the first taps of this one.
+
+        Parameters
+        ----------
+        other : Protocol
+
+        Returns
+        -------
+        bool
+            True also for equal protocols.
+        """
+        n = other.n_taps
+        if n > self.n_taps:
+            return False
+        return all(np.array_equal(a[:n], b) for a, b in zip(self.schedule(), other.schedule()))
+
     def to_list(self):
         """Plain ``[{gamma, nu, taps}, ...]``, the TOML/JSON form."""
         return [{"gamma": s.gamma, "nu": s.nu, "taps": s.taps} for s in self.segments]

@@ -20,8 +20,8 @@ from acquisition import InputError, Protocol
 
 from .config import SimConfig, from_dict
 
-__all__ = ["SweepConfig", "SweepProtocol", "Task", "config_diff", "load_sweep", "sweep_from_dict",
-           "task_seed"]
+__all__ = ["SweepConfig", "SweepProtocol", "Task", "config_diff", "growth_diff", "load_sweep",
+           "sweep_from_dict", "task_seed"]
 
 _NAME = re.compile(r"[A-Za-z][A-Za-z0-9_-]*\Z")
 
@@ -399,4 +399,60 @@ def config_diff(old, new, prefix=""):
                 return inner
         elif a != b:
             return where, a, b
+    return None
+
+
+def _folder_digits(runs):
+    return max(2, len(str(runs - 1)))
+
+
+def growth_diff(old, new):
+    """Why the sweep ``new`` is not ``old`` grown, or None when it is (or equals it).
+
+    A sweep grows by more values in ``sweep.gamma`` or ``sweep.nu``, more
+    ``runs``, more ``measured_taps``, more runs of a protocol, or new
+    protocols: every finished task then is, or is the first taps of, a task of
+    the grown sweep, so nothing is thrown away and nothing is mixed in. Any
+    other change (the base config, the seed, the equilibration, a protocol's
+    segments) makes another sweep.
+
+    Parameters
+    ----------
+    old, new : dict
+        `SweepConfig.to_dict` of the sweep in the folder and of the one given.
+
+    Returns
+    -------
+    tuple (str, object, object, str) or None
+        The key, its old and new values, and what a grown sweep needs there.
+    """
+    a, b = old["sweep"], new["sweep"]
+    for key in ("gamma", "nu"):
+        if not set(a[key]) <= set(b[key]):
+            return (f"sweep.{key}", a[key], b[key],
+                    f"every value of the old list ({sorted(set(a[key]) - set(b[key]))} missing)")
+    for key in ("runs", "measured_taps"):
+        if b[key] < a[key]:
+            return f"sweep.{key}", a[key], b[key], f"at least {a[key]}"
+    if _folder_digits(b["runs"]) != _folder_digits(a["runs"]):
+        return ("sweep.runs", a["runs"], b["runs"],
+                f"at most {10 ** _folder_digits(a['runs'])} runs: more would rename the "
+                "task folders")
+    protocols = {p["name"]: p for p in b["protocols"]}
+    for p in a["protocols"]:
+        q = protocols.get(p["name"])
+        where = f"sweep.protocols.{p['name']}"
+        if q is None:
+            return where, p["name"], None, "the protocol kept"
+        for key in ("segments", "equilibration_taps"):
+            if q.get(key) != p[key]:
+                return f"{where}.{key}", p[key], q.get(key), "the same value"
+        if q["runs"] < p["runs"] or _folder_digits(q["runs"]) != _folder_digits(p["runs"]):
+            return (f"{where}.runs", p["runs"], q["runs"],
+                    f"from {p['runs']} to {10 ** _folder_digits(p['runs'])} runs")
+    grown = {"sweep": {k: a[k] for k in ("equilibration_taps", "seed")}, "base": old["base"]}
+    given = {"sweep": {k: b[k] for k in ("equilibration_taps", "seed")}, "base": new["base"]}
+    diff = config_diff(grown, given)
+    if diff:
+        return (*diff, "the same value")
     return None

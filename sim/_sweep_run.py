@@ -21,7 +21,7 @@ from tqdm.auto import tqdm
 
 from acquisition import InputError, atomic_write
 
-from ._sweep_config import SweepConfig, config_diff, load_sweep, sweep_from_dict
+from ._sweep_config import SweepConfig, growth_diff, load_sweep, sweep_from_dict
 from ._sweep_task import read_run_json, run_task
 from .tap import warm_up
 
@@ -112,12 +112,13 @@ def _previous(out, config):
     except (json.JSONDecodeError, KeyError, TypeError):
         raise InputError(path, None, "not a sweep.json written by tapbed sweep; choose "
                                      "another output folder") from None
-    diff = config_diff(old_config, config)
+    diff = growth_diff(old_config, config)
     if diff:
-        key, was, now = diff
+        key, was, now, needs = diff
         raise InputError(path, key, f"this folder holds a sweep with {key} = {was!r}, the "
-                                    f"config gives {now!r}; use another output folder, or "
-                                    "the config the sweep was started with")
+                                    f"config gives {now!r}; a sweep can only grow, which needs "
+                                    f"{needs} here: use another output folder, or the config "
+                                    "the sweep was started with")
     return old
 
 
@@ -297,7 +298,9 @@ def run_sweep(config, out_dir, workers=None, scheduler=None, progress=True):
     out_dir : path-like
         The sweep folder; created if missing. If it exists it must hold this
         same sweep (finished tasks are skipped, unfinished ones resume from
-        their checkpoints) or be empty.
+        their checkpoints), a sweep that ``config`` grows (`growth_diff`: new
+        tasks run, tasks given more measured taps continue from their
+        checkpoints), or be empty.
     workers : int, optional
         Processes of the local pool (default: `os.cpu_count`).
     scheduler : str, optional

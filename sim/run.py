@@ -24,7 +24,7 @@ import numpy as np
 import pandas as pd
 from tqdm.auto import tqdm
 
-from acquisition import InputError, atomic_path, atomic_write
+from acquisition import InputError, Protocol, atomic_path, atomic_write
 
 from .config import SimConfig
 from .measure import contact_forces, measure
@@ -61,6 +61,30 @@ def _snapshot(path, state, cfg):
             contact_fx=c["fx"], contact_fy=c["fy"], wall_fx=c["wall_fx"], wall_fy=c["wall_fy"])
 
 
+def _check_continuation(run_json, saved, config):
+    """Refuse to resume a run whose saved config ``cfg`` does not continue.
+
+    Equal configs resume; so does a longer protocol that starts with every tap
+    of the saved one (the run's taps so far are its first taps), which is how a
+    finished run is given more taps.
+    """
+    config = json.loads(json.dumps(config))
+    if saved == config:
+        return
+    if isinstance(saved, dict) and "protocol" in saved:
+        rest = {k: v for k, v in saved.items() if k != "protocol"}
+        if rest == {k: v for k, v in config.items() if k != "protocol"}:
+            old = Protocol.from_list(saved["protocol"]["segments"], run_json, "config.protocol")
+            new = Protocol.from_list(config["protocol"]["segments"])
+            if new.extends(old):
+                return
+            raise InputError(run_json, "config.protocol",
+                             f"a protocol that starts with this run's {old.n_taps} taps "
+                             f"({old.to_list()}) to continue it, got {new.to_list()}")
+    raise InputError(run_json, "config", "the run in this folder has a different config; "
+                                         "resume it with its own config or use another folder")
+
+
 def simulate(cfg, out_dir, resume=False, progress=True):
     """Run a simulation: deposit, then every tap of ``cfg.protocol``, writing ``out_dir``.
 
@@ -72,8 +96,11 @@ def simulate(cfg, out_dir, resume=False, progress=True):
         Output folder; created if missing. It must not hold another run
         unless ``resume``.
     resume : bool
-        Continue the run in ``out_dir`` from its checkpoint (its config must
-        equal ``cfg``). A finished run is left as it is.
+        Continue the run in ``out_dir`` from its checkpoint. Its config must
+        equal ``cfg``, or differ only by a protocol that ``cfg.protocol``
+        extends (`acquisition.Protocol.extends`): a finished run then goes on
+        with the new taps and ends as if it had been started with ``cfg``.
+        A finished run of ``cfg`` itself is left as it is.
     progress : bool
         Show a progress bar (taps done, simulated time of the current tap).
 
@@ -114,9 +141,7 @@ def simulate(cfg, out_dir, resume=False, progress=True):
             saved = json.loads(str(extra["meta"]))
         else:
             saved = json.loads(run_json.read_text()) if run_json.exists() else {}
-        if saved.get("config") != json.loads(json.dumps(config)):
-            raise InputError(run_json, "config", "the run in this folder has a different config; "
-                                                 "resume it with its own config or use another folder")
+        _check_continuation(run_json, saved.get("config"), config)
         if state is not None:
             rows = json.loads(str(extra["rows"]))
             meta.update({k: saved[k] for k in ("steps_total", "wall_seconds", "deposition")})

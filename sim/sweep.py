@@ -31,12 +31,18 @@ replica) and tap, with leading columns ``run`` (the folder), ``replica``,
 ``protocol`` (only when the sweep has protocols; empty on grid rows) and
 ``measured``. ``DIR/sweep.json`` holds the resolved config, every task with
 its seed, status, error and compute time, and the sweep's total compute time.
+
+Running the same command again resumes the sweep. A config that grows it
+(`growth_diff`: more Gamma or nu values, runs, measured taps, protocols or
+protocol runs, nothing else changed) runs the new tasks and continues the
+lengthened ones from their checkpoints, ending with the files a sweep started
+with the grown config would have written; any other change is refused.
 """
 
-from ._sweep_config import (SweepConfig, SweepProtocol, Task, load_sweep, sweep_from_dict,
-                            task_seed)
+from ._sweep_config import (SweepConfig, SweepProtocol, Task, growth_diff, load_sweep,
+                            sweep_from_dict, task_seed)
 from ._sweep_run import SweepSummary, run_sweep
 from ._sweep_task import run_task
 
-__all__ = ["SweepConfig", "SweepProtocol", "SweepSummary", "Task", "load_sweep", "run_sweep",
-           "run_task", "sweep_from_dict", "task_seed"]
+__all__ = ["SweepConfig", "SweepProtocol", "SweepSummary", "Task", "growth_diff", "load_sweep",
+           "run_sweep", "run_task", "sweep_from_dict", "task_seed"]

@@ -1,7 +1,9 @@
 """``tapbed sweep``: a Gamma x nu x runs grid and/or protocols, on every core or a Dask cluster.
 
 Rerunning the same command skips finished tasks and resumes the others from
-their checkpoints; see `sim.sweep` for the config and the files.
+their checkpoints; a config that only grows the sweep (more Gamma or nu values,
+runs, measured taps, protocols) adds to it. See `sim.sweep` for the config and
+the files.
 """
 
 from pathlib import Path
@@ -11,7 +13,8 @@ from sim.sweep import run_sweep
 
 def register(sub):
     p = sub.add_parser("sweep", help="run many simulations (grid and protocols) -> one folder "
-                                     "per task, sweep.csv, sweep.json; resumes when DIR exists")
+                                     "per task, sweep.csv, sweep.json; resumes, or grows, the "
+                                     "sweep in DIR")
     p.add_argument("config", type=Path, help="sweep TOML: [sweep] and [base] (DESIGN section 8)")
     p.add_argument("-o", "--out", type=Path, required=True, help="sweep folder")
     where = p.add_mutually_exclusive_group()

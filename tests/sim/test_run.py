@@ -13,6 +13,7 @@ import tomli_w
 
 from acquisition import InputError
 from sim import TAPS_COLUMNS, load_config, simulate
+from sim.config import from_dict
 
 SMALL = {
     "seed": 7,
@@ -117,6 +118,34 @@ def test_resume_of_a_finished_run_changes_nothing(reference, small_config):
     before = (reference / "taps.csv").read_bytes()
     simulate(load_config(small_config), reference, resume=True, progress=False)
     assert (reference / "taps.csv").read_bytes() == before
+
+
+def test_a_finished_run_continues_into_a_longer_protocol(reference, tmp_path):
+    """More taps for a finished run: the same table as a run started with them."""
+    import shutil
+    longer = from_dict(dict(SMALL, protocol={"segments": [
+        {"gamma": 4.9, "nu": 0.5, "taps": 3}, {"gamma": 10.0, "nu": 1.0, "taps": 4},
+        {"gamma": 2.0, "nu": 0.5, "taps": 1}]}))
+    direct = tmp_path / "direct"
+    simulate(longer, direct, progress=False)
+    grown = tmp_path / "grown"
+    shutil.copytree(reference, grown)
+    simulate(longer, grown, resume=True, progress=False)
+    assert (grown / "taps.csv").read_bytes() == (direct / "taps.csv").read_bytes()
+    meta, want = (json.loads((p / "run.json").read_text()) for p in (grown, direct))
+    assert meta["status"] == "finished" and meta["n_taps"] == meta["taps_done"] == 8
+    assert meta["config"] == want["config"] and meta["steps_total"] == want["steps_total"]
+
+
+def test_resume_refuses_a_protocol_that_rewrites_done_taps(reference):
+    # The run's third tap was at Gamma 4.9: a protocol with Gamma 5 there does not continue it.
+    other = from_dict(dict(SMALL, protocol={"segments": [
+        {"gamma": 4.9, "nu": 0.5, "taps": 2}, {"gamma": 5.0, "nu": 0.5, "taps": 9}]}))
+    before = (reference / "run.json").read_bytes()
+    with pytest.raises(InputError, match=r"run\.json: config\.protocol: .*starts with this "
+                                         r"run's 5 taps"):
+        simulate(other, reference, resume=True, progress=False)
+    assert (reference / "run.json").read_bytes() == before
 
 
 def test_blow_up_names_tap_and_keeps_last_checkpoint(tmp_path):

@@ -194,6 +194,45 @@ def test_a_different_config_in_the_folder_is_refused(pool_sweep, tmp_path):
     assert (pool_sweep / "sweep.json").read_bytes() == before
 
 
+def _grown(sweep):
+    grown = json.loads(json.dumps(SWEEP))
+    grown["sweep"].update(sweep)
+    return grown
+
+
+def test_a_grown_sweep_ends_as_if_started_grown(pool_sweep, tmp_path):
+    """More Gamma values, runs, measured taps and protocol runs: the bytes of a fresh sweep."""
+    import shutil
+    grown = _grown({"gamma": [4.9, 7.0, 10.0], "runs": 3, "measured_taps": 3})
+    grown["sweep"]["protocols"][0]["runs"] = 2
+    path = write_toml(tmp_path / "grown.toml", grown)
+    direct = run_sweep(path, tmp_path / "direct", workers=2, progress=False)
+    assert direct.failed == () and len(direct.finished) == 11
+    out = tmp_path / "grown"
+    shutil.copytree(pool_sweep, out)
+    summary = run_sweep(path, out, workers=2, progress=False)
+    assert summary.finished == direct.finished
+    assert (out / "sweep.csv").read_bytes() == (tmp_path / "direct" / "sweep.csv").read_bytes()
+    meta = json.loads((out / "sweep.json").read_text())
+    assert meta["config"] == json.loads((tmp_path / "direct" / "sweep.json").read_text())["config"]
+
+
+@pytest.mark.parametrize("sweep, field", [
+    ({"gamma": [4.9]}, r"sweep\.gamma.*\[10\.0\] missing"),
+    ({"measured_taps": 1}, r"sweep\.measured_taps.*at least 2"),
+    ({"runs": 101}, r"sweep\.runs.*rename the task folders"),
+    ({"equilibration_taps": 2}, r"sweep\.equilibration_taps.*the same value"),
+    ({"protocols": []}, r"sweep\.protocols\.history.*the protocol kept"),
+])
+def test_a_sweep_that_does_not_only_grow_is_refused(pool_sweep, tmp_path, sweep, field):
+    before = (pool_sweep / "sweep.json").read_bytes()
+    with pytest.raises(InputError, match=field) as err:
+        run_sweep(write_toml(tmp_path / "other.toml", _grown(sweep)), pool_sweep, workers=1,
+                  progress=False)
+    assert "a sweep can only grow" in str(err.value)
+    assert (pool_sweep / "sweep.json").read_bytes() == before
+
+
 def test_a_folder_that_is_not_a_sweep_is_refused(sweep_toml, tmp_path):
     (tmp_path / "notes.txt").write_text("mine")
     with pytest.raises(InputError, match="no sweep.json"):
