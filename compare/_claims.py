@@ -420,37 +420,43 @@ def _shear_sign_change(states, minima):
     key, claim = "shear_sign_change", ("sigma_xy changes sign at a Gamma_shear=0 above "
                                        "Gamma_min, for each nu")
     rule = (f"a sign change between points {SIGNIFICANT:g} error bars away from 0; "
-            f"ln(Gamma_shear=0 / Gamma_min) > {SIGNIFICANT:g} combined errors (or one grid step)")
+            f"ln(Gamma_shear=0 / Gamma_min) > {SIGNIFICANT:g} combined errors (or one grid step). "
+            "The sign is read from wall_support, the share of the weight the walls' friction "
+            "holds up (> 0: the paper's sigma_xy > 0, the Janssen regime), where the tables "
+            "have the wall forces: sigma_xy summed over the whole mirror-symmetric box averages "
+            "to zero, and the paper ties its sign to the wall friction; sigma_xy otherwise")
     curves = _curves(states, "simulation")
     if not curves:
         return _no_data(key, claim, "simulation", "no simulation data given")
     t = states.table
     parts, verdicts, missing = [], [], []
     for nu, idx in curves:
+        q = "wall_support"
+        if q not in t or not np.isfinite(t.loc[idx, q].to_numpy(float)).all():
+            q = "sigma_xy"
         boot = None
-        if states.boot is not None and ("sigma_xy", "mean") in states.boot:
-            boot = states.boot[("sigma_xy", "mean")][:, idx]
-        zc = zero_crossing(t.loc[idx, "gamma"], t.loc[idx, "sigma_xy"], t.loc[idx, "sigma_xy_err"],
-                           boot)
+        if states.boot is not None and (q, "mean") in states.boot:
+            boot = states.boot[(q, "mean")][:, idx]
+        zc = zero_crossing(t.loc[idx, "gamma"], t.loc[idx, q], t.loc[idx, f"{q}_err"], boot)
         if not zc.found:
             if zc.message.startswith("within"):
                 verdicts.append(NOT_ENOUGH)
-                missing.append(f"smaller errors on sigma_xy at nu={nu:.3g}")
+                missing.append(f"smaller errors on {q} at nu={nu:.3g}")
             else:
                 verdicts.append(NOT_SUPPORTED)
-            parts.append(f"nu={nu:.3g}: sigma_xy {zc.message}")
+            parts.append(f"nu={nu:.3g}: {q} {zc.message}")
             continue
         fm = minima.get(nu)
         word = "- to +" if zc.direction > 0 else "+ to -"
         if fm is None or not fm.resolved:
             verdicts.append(NOT_ENOUGH)
             missing.append(f"a resolved phi minimum at nu={nu:.3g}")
-            parts.append(f"nu={nu:.3g}: sign {word} at Gamma={zc.gamma_zero:.3g}")
+            parts.append(f"nu={nu:.3g}: {q} {word} at Gamma={zc.gamma_zero:.3g}")
             continue
         d = math.log(zc.gamma_zero / fm.gamma_min)
         e = math.hypot(zc.log_gamma_zero_err, fm.log_gamma_min_err)
         tol = SIGNIFICANT * e if math.isfinite(e) else _grid_step(t.loc[idx, "gamma"])
-        parts.append(f"nu={nu:.3g}: sign {word} at Gamma_shear=0={zc.gamma_zero:.3g} vs Gamma_min="
+        parts.append(f"nu={nu:.3g}: {q} {word} at Gamma_shear=0={zc.gamma_zero:.3g} vs Gamma_min="
                      f"{fm.gamma_min:.3g} (ln ratio {d:+.2f}, tolerance {tol:.2f})")
         verdicts.append(SUPPORTED if d > tol else NOT_SUPPORTED if d < -tol else NOT_ENOUGH)
         if verdicts[-1] == NOT_ENOUGH:

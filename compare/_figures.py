@@ -276,6 +276,18 @@ def simulation_figures(states, history, out):
                       "(a) diagonal components of the stress sigma = Sigma / V, (b) the off-diagonal "
                       "sigma_xy, against Gamma (the paper's Fig. 9). " + ERRORS))
 
+    if "wall_support" in t and np.isfinite(t["wall_support"].to_numpy(float)).any():
+        fig, (ax,) = _figure()
+        _curve_plot(ax, t, src, "gamma", "wall_support", "wall_support_err", colors=colors)
+        ax.axhline(0, color="k", lw=0.6)
+        _finish(ax, GAMMA, "weight held by the walls' friction / weight", logx=True)
+        figs.append(_save(fig, _cols(t, ["nu", "gamma", "wall_support", "wall_support_err"]),
+                          "sim_wall_support_vs_gamma", out, "Simulation: wall friction vs Gamma",
+                          "The share of the bed's weight the side walls' friction holds up: "
+                          "positive where the walls carry part of the weight (the Janssen "
+                          "effect, the paper's sigma_xy > 0), negative where they push the bed "
+                          "down after strong taps; its zero is Gamma_shear=0. " + ERRORS))
+
     fig, (ax,) = _figure()
     _curve_plot(ax, t, src, "gamma", "Tr_Sigma", "Tr_Sigma_err", colors=colors)
     _finish(ax, GAMMA, TR, logx=True)

@@ -27,6 +27,10 @@ SIM_COLUMNS = ("tap", "segment", "gamma", "nu", "phi", "Sigma_xx", "Sigma_xy", "
                "kinetic_energy", "settle_time", "settled")
 """Columns a simulation ``taps.csv`` (and a sweep's ``sweep.csv``) must have."""
 
+WALL_COLUMNS = ("floor_fy", "left_fy", "right_fy")
+"""Optional columns of ``taps.csv``: the vertical force of the floor and of each side wall
+on the bed, [m g]; where present, ``wall_support`` is derived from them."""
+
 EXP_COLUMNS = ("run", "tap", "image", "gamma", "nu", "phi", "status")
 """Columns of a processed experiment's ``phi.csv`` that compare reads."""
 
@@ -44,7 +48,11 @@ class SimulationData:
     taps : pandas.DataFrame
         One row per tap with the `SIM_COLUMNS` plus ``run`` (task name),
         ``replica`` (independent run index), ``measured`` (bool; False for
-        equilibration taps) and ``Tr_Sigma = Sigma_xx + Sigma_yy`` [m g d].
+        equilibration taps) and ``Tr_Sigma = Sigma_xx + Sigma_yy`` [m g d];
+        where the table has the `WALL_COLUMNS`, also ``wall_support``: the
+        share of the bed's weight held up by the side walls' friction,
+        ``(left_fy + right_fy) / (floor_fy + left_fy + right_fy)``
+        (dimensionless; negative when the walls push the bed down).
         nu in sqrt(g/d), Sigma in m g d, sigma in m g / d.
     meta : dict
         ``sweep.json`` or ``run.json`` (empty when absent).
@@ -166,6 +174,10 @@ def load_simulation(directory):
     df["settled"] = _as_bool(df["settled"], path, "settled")
     df["run"] = df["run"].astype(str)
     df["Tr_Sigma"] = df["Sigma_xx"] + df["Sigma_yy"]
+    if all(c in df.columns for c in WALL_COLUMNS):
+        df = _numeric(df, path, list(WALL_COLUMNS))
+        walls = df["left_fy"] + df["right_fy"]
+        df["wall_support"] = walls / (walls + df["floor_fy"])
     df = df.sort_values(["run", "replica", "tap"], kind="stable").reset_index(drop=True)
     return SimulationData(directory, kind, df, meta)
 

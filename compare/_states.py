@@ -33,8 +33,8 @@ __all__ = [
 ]
 
 SIM_QUANTITIES = ("phi", "Tr_Sigma", "Sigma_xx", "Sigma_xy", "Sigma_yx", "Sigma_yy",
-                  "sigma_xx", "sigma_xy", "sigma_yx", "sigma_yy", "z")
-"""Per-tap quantities summarised for simulations."""
+                  "sigma_xx", "sigma_xy", "sigma_yx", "sigma_yy", "z", "wall_support")
+"""Per-tap quantities summarised for simulations (those the table has)."""
 
 EXP_QUANTITIES = ("phi",)
 """Per-tap quantities summarised for experiments."""

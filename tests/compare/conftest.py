@@ -10,6 +10,8 @@ geometric mean of 4.9 and 61.5, the paper's pair of equal-phi states at nu 0.5),
 - master curves: Sigma_xx = Tr (0.2 + 0.1 Tr / T0), Sigma_yy = Tr - Sigma_xx,
   Sigma_xy = 0.05 (T* - Tr), zero at Gamma = 2 Gamma_min > Gamma_min;
 - Delta Tr Sigma = 300 + 100 x^2, carried mostly by Sigma_xx;
+- optionally, the share of the weight held by the walls' friction
+  0.1 (T* - Tr) / T0, of Sigma_xy's sign;
 - taps are AR(1) about these means (coefficient 0.3), after a compaction
   transient from phi - 0.02 with a decay time of 8 taps.
 
@@ -38,7 +40,7 @@ def model(gamma, nu, **changes):
     tr = changes.get("tr", lambda x_, n: T0 * (1 + 0.25 * x_))(x, nu)
     sxx = changes.get("sxx", lambda t, n: t * (0.2 + 0.1 * t / T0))(tr, nu)
     sxy = 0.05 * (T_STAR - tr)
-    return {
+    return {"wall": changes.get("wall", lambda t: 0.1 * (T_STAR - t) / T0)(tr),
         "phi": phi, "dphi": changes.get("dphi", lambda x_: 0.004 + 0.002 * x_ ** 2)(x),
         "tr": tr, "sxx": sxx, "syy": tr - sxx, "sxy": sxy,
         "dtr": changes.get("dtr", lambda x_: 300.0 + 100.0 * x_ ** 2)(x),
@@ -55,8 +57,13 @@ def ar1(rng, n, a=AR):
     return out
 
 
-def sim_taps(rng, segments, measured_from=0, **changes):
-    """taps.csv columns (a DataFrame) for a protocol of (gamma, nu, taps) segments."""
+def sim_taps(rng, segments, measured_from=0, wall_forces=False, **changes):
+    """taps.csv columns (a DataFrame) for a protocol of (gamma, nu, taps) segments.
+
+    With ``wall_forces`` also ``floor_fy, left_fy, right_fy`` [m g]: the walls'
+    friction holds up the share ``wall`` of the weight (by default of the same
+    sign as Sigma_xy, zero at 2 Gamma_min).
+    """
     frames = []
     for seg, (gamma, nu, taps) in enumerate(segments):
         m = model(gamma, nu, **changes)
@@ -73,6 +80,11 @@ def sim_taps(rng, segments, measured_from=0, **changes):
             "sigma_xx": sxx / volume, "sigma_xy": sxy / volume, "sigma_yx": sxy / volume,
             "sigma_yy": syy / volume, "n_contacts": 1000, "z": 3.1 + phi,
             "kinetic_energy": 1e-9, "settle_time": 20.0, "settled": True}))
+        if wall_forces:
+            # The weight (N m g) shared between the floor and the walls' friction.
+            share = m["wall"] + 0.02 * ar1(rng, taps)
+            frames[-1]["floor_fy"] = N_PARTICLES * (1 - share)
+            frames[-1]["left_fy"] = frames[-1]["right_fy"] = 0.5 * N_PARTICLES * share
     df = pd.concat(frames, ignore_index=True)
     df.insert(0, "tap", np.arange(1, len(df) + 1))
     df["measured"] = df["tap"] > measured_from
@@ -86,20 +98,20 @@ GAMMAS = (2.0, 3.3, 5.3, 8.7, 14.0, 23.0, 38.0, 62.0, 100.0)
 def make_sweep(tmp_path):
     """Factory: write a sweep folder and return its path."""
     def make(name="sweep", nus=(0.5, 1.0, 2.0), gammas=GAMMAS, replicas=3, equilibration=40,
-             measured=100, history=True, seed=1, **changes):
+             measured=100, history=True, seed=1, wall_forces=False, **changes):
         rng = np.random.default_rng(seed)
         frames = []
         for nu in nus:
             for gamma in gammas:
                 for r in range(replicas):
                     df = sim_taps(rng, [(gamma, nu, equilibration + measured)], equilibration,
-                                  **changes)
+                                  wall_forces, **changes)
                     df.insert(0, "run", f"g{gamma:g}_nu{nu:g}_r{r}")
                     df.insert(1, "replica", r)
                     frames.append(df)
         if history:
             df = sim_taps(rng, [(4.9, 0.5, 200), (61.5, 0.5, 800), (4.9, 0.5, 200)], 0,
-                          **changes)
+                          wall_forces, **changes)
             df.insert(0, "run", "history")
             df.insert(1, "replica", 0)
             frames.append(df)

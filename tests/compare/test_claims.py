@@ -53,6 +53,18 @@ def test_every_verdict_has_its_numbers_or_what_is_missing(paper_like):
             assert c.missing
 
 
+def test_shear_sign_is_read_from_the_wall_friction_where_the_tables_have_it(make_sweep):
+    small = dict(SMALL, history=False, nus=(0.5, 1.0))
+    c = by_key(evaluate_claims(states_of(make_sweep(**small, wall_forces=True))[0]))
+    assert c["shear_sign_change"].verdict == SUPPORTED, c["shear_sign_change"].evidence
+    assert "wall_support + to -" in c["shear_sign_change"].evidence
+    # Walls holding the bed up at every Gamma: no Gamma_shear=0, whatever sigma_xy does.
+    held = make_sweep(**small, name="held", wall_forces=True, wall=lambda tr: 0.2 + 0 * tr)
+    c = by_key(evaluate_claims(states_of(held)[0]))
+    assert c["shear_sign_change"].verdict == NOT_SUPPORTED
+    assert "wall_support" in c["shear_sign_change"].evidence
+
+
 def test_monotonic_phi_fails_the_minimum(make_sweep):
     sim, history = states_of(make_sweep(**SMALL, phi=lambda x, nu: 0.80 + 0.01 * nu - 0.005 * x))
     c = by_key(evaluate_claims(sim, None, history))
