@@ -21,6 +21,13 @@ MIN_COHERENCE = 0.5
 # Half-width of the window the edge centroid is taken over, [px]; covers a
 # blur of up to ~2.5 px standard deviation.
 EDGE_HALF_WIDTH = 7
+# The cell's edges are the outermost coherent edges at least this fraction of
+# the strongest in their search range. Beads lie inside the cell, so every
+# edge they draw (a crystalline row's tops, a column of beads against a wall)
+# lies inside it and may outshine the cell's own edge; outside there is only
+# the frame, whose texture, dust and light fall-off change by a few percent
+# of its level (under 1/10 of the cell edge's summed step).
+OUTER_FRACTION = 0.25
 
 
 @dataclass(frozen=True)
@@ -60,10 +67,12 @@ class CellEdges:
         return (self.right_px - self.left_px) / cell_width_mm
 
 
-def _edge(profile, absolute, lo, hi, half_width=EDGE_HALF_WIDTH, sign=0):
-    # Strongest coherent edge of a summed gradient profile in [lo, hi), of
-    # the given sign if not 0: its subpixel position (gradient samples sit
-    # half-way between pixels), its width, its coherence and its sign.
+def _edge(profile, absolute, lo, hi, half_width=EDGE_HALF_WIDTH, sign=0, pick="strongest"):
+    # A coherent edge of a summed gradient profile in [lo, hi), of the given
+    # sign if not 0: the strongest (``pick="strongest"``), or the first or
+    # last local peak of at least OUTER_FRACTION of the strongest ("first",
+    # "last"). Returns its subpixel position (gradient samples sit half-way
+    # between pixels), width, coherence and sign.
     coherence = np.abs(profile) / np.maximum(absolute, 1e-12)
     score = np.where(coherence >= MIN_COHERENCE, np.abs(profile), 0.0)
     if sign:
@@ -73,6 +82,11 @@ def _edge(profile, absolute, lo, hi, half_width=EDGE_HALF_WIDTH, sign=0):
     k = int(np.argmax(score))
     if score[k] <= 0.0:
         return None
+    if pick != "strongest":
+        inner = score[1:-1]
+        peaks = np.nonzero((inner >= OUTER_FRACTION * score[k]) & (inner >= score[:-2])
+                           & (inner >= score[2:]))[0] + 1
+        k = int(peaks[0] if pick == "first" else peaks[-1])
     sign = np.sign(profile[k])
     a, b = max(0, k - half_width), min(profile.size, k + half_width + 1)
     w = np.clip(sign * profile[a:b], 0.0, None)
@@ -105,21 +119,29 @@ def find_cell(grey):
     gx = np.diff(grey, axis=1)
     profile = gx.sum(0, dtype=np.float64)
     absolute = np.abs(gx).sum(0, dtype=np.float64)
-    left = _edge(profile, absolute, 0, int(0.45 * w))
-    # Frame -> inside on the left is inside -> frame on the right: the right
-    # wall's edge has the opposite sign, and so (looking down) has the floor.
-    right = None if left is None else _edge(profile, absolute, int(0.55 * w), w - 1,
-                                            sign=-left[3])
+    # The outermost edges, not the strongest: beads stacked against a wall
+    # draw a frame -> bead edge of the other sign right beside it, as strong
+    # as the wall's own where the bed is crystalline.
+    left = _edge(profile, absolute, 0, int(0.45 * w), pick="first")
+    right = _edge(profile, absolute, int(0.55 * w), w - 1, pick="last")
     if left is None or right is None:
         raise PhotoError("no cell walls found: expected a straight vertical edge in each "
                          "half of the photo (the inner faces of the side walls)")
+    # Frame -> inside on the left is inside -> frame on the right: the right
+    # wall's edge has the opposite sign, and so (looking down) has the floor.
+    if right[3] == left[3]:
+        raise PhotoError("no cell walls found: the outermost vertical edges in the two "
+                         "halves of the photo have the same sign, so they are not the inner "
+                         "faces of two walls of one frame")
     c0, c1 = int(np.ceil(left[0])) + 1, int(np.floor(right[0])) - 1
     gy = np.diff(grey[:, c0:c1], axis=0)
-    # The bottom row of beads can draw a coherent scalloped edge of its own
-    # just above the floor; it has the other sign (bead -> gap, not gap ->
-    # frame).
+    # The lowest edge of the floor's sign, not the strongest: the tops of a
+    # crystalline row of beads (gap -> bead, the floor's sign) make a
+    # straight edge too, stronger than the floor's where the row below a
+    # disordered layer faces more gap; the bottom row's own scalloped edge
+    # just above the floor has the other sign (bead -> gap).
     floor = _edge(gy.sum(1, dtype=np.float64), np.abs(gy).sum(1, dtype=np.float64),
-                  h // 2, h - 1, sign=-left[3])
+                  h // 2, h - 1, sign=-left[3], pick="last")
     if floor is None:
         raise PhotoError("no cell floor found: expected a straight horizontal edge in the "
                          "lower half of the photo between the walls")

@@ -93,6 +93,43 @@ def test_no_pixel_locking():
     assert _uniform_p(locked) < 1e-3
 
 
+def _square_stacks():
+    # 12 x 14 beads on a square lattice in a 12 mm cell: a column of beads
+    # stacked straight up against each wall (as settled beds often hold),
+    # whose frame -> bead edges are as strong as the walls' own.
+    i, j = np.meshgrid(np.arange(12), np.arange(14))
+    return 0.5 + i.ravel(), 0.5 + j.ravel(), None
+
+
+def _crystal_under_a_disordered_layer():
+    # A triangular crystal with a random layer poured on it: the tops of the
+    # crystal's last row face more gap than the other rows' tops and draw a
+    # straight edge of the floor's sign stronger than the floor's.
+    return synthetic.dense_packing(180, 12.0, crystal_fraction=0.5, vacancy_fraction=0.0,
+                                   seed=8)
+
+
+@pytest.mark.parametrize("bed", [_square_stacks, _crystal_under_a_disordered_layer])
+def test_cell_edges_beside_a_crystalline_bed(bed):
+    # Before the walls and floor were taken as the outermost edges, the first
+    # bed put both walls on bead columns several beads inside and the second
+    # the floor on a crystal row 202 px (9 rows) up.
+    x, y, z = bed()
+    image, truth = synthetic.render(x, y, 1.0, 12.0, z_mm=z, style="front", px_per_mm=26.0,
+                                    seed=8, margin_mm=2.0)
+    result = process_image(image, ProcessConfig(cell_width_mm=12.0, margin_mm=2.0,
+                                                px_per_mm=26.0))
+    # The refined edges are centroids of a blurred step (sigma 1.06 px) over
+    # >= 20 clean lines: a few hundredths of a px from noise, ~0.1 px from
+    # the tails of nearby bead edges; 0.3 px leaves room for both. An edge
+    # on a bead row or column instead is 0.5 d = 13 px or more off.
+    for name in ("cell_left_px", "cell_right_px", "floor_px"):
+        assert result.diagnostics[name] == pytest.approx(truth[name], abs=0.3), name
+    # 0.3 px at each wall over the 312 px between them.
+    assert result.px_per_mm == pytest.approx(26.0, rel=0.6 / 312)
+    assert result.n_beads == len(x)
+
+
 def test_scale_checks(photo):
     image, _ = photo(style="back")
     wrong_camera = ProcessConfig(cell_width_mm=10.0, margin_mm=2.0, px_per_mm=26.0 * 1.03)
