@@ -34,7 +34,7 @@ from numba import njit
 from scipy import ndimage, special
 from scipy.spatial import cKDTree
 
-__all__ = ["find_candidates", "refine_centres"]
+__all__ = ["CANDIDATE_SIGMA", "find_candidates", "refine_centres", "suppress_close"]
 
 # Fine template grid: samples per pixel along each axis.
 OVERSAMPLE = 4
@@ -45,10 +45,12 @@ FOOTPRINT_R = 1.3
 # contrast) counts as point-symmetric: noise and JPEG leave ~0.02, a lamp to
 # one side 0.3-0.5.
 SYMMETRIC_BELOW = 0.05
+# A ring response this many times its noise level is a clear bead candidate.
+CANDIDATE_SIGMA = 3.0
 
 
-def find_candidates(grey, d_px, bounds, min_sigma=3.0):
-    """Candidate bead centres, to about 0.05 d.
+def find_candidates(grey, d_px, bounds):
+    """Candidate bead centres, to about 0.05 d, down to the noise.
 
     Parameters
     ----------
@@ -59,8 +61,6 @@ def find_candidates(grey, d_px, bounds, min_sigma=3.0):
     bounds : tuple of 4 float, [px]
         ``(left, right, top, bottom)`` region beads may lie in (the cell's
         interior).
-    min_sigma : float
-        Smallest ring coherence kept, in units of its noise level.
 
     Returns
     -------
@@ -68,6 +68,10 @@ def find_candidates(grey, d_px, bounds, min_sigma=3.0):
         Candidate centres.
     strength : (N,) float ndarray
         Coherence of the gradient with a bead-sized circle (1 = perfect).
+    significance : (N,) float ndarray
+        The same in units of its noise level (pure noise gives ~1): each
+        peak with a positive response, so a caller can take the clear ones
+        (`CANDIDATE_SIGMA`) first and the faint ones where beads are missing.
     polarity : int
         +1 for beads darker than their surroundings, -1 for brighter.
     """
@@ -104,7 +108,7 @@ def find_candidates(grey, d_px, bounds, min_sigma=3.0):
     hi = response[peaks_hi]
     lo = -response[peaks_lo]
     if hi.size == 0 and lo.size == 0:
-        return np.empty(0), np.empty(0), np.empty(0), 1
+        return np.empty(0), np.empty(0), np.empty(0), np.empty(0), 1
     # Beads outnumber everything else that makes a strong ring response:
     # the sign of the strongest peaks is the beads' contrast.
     top_hi = np.sort(hi)[-50:].sum() if hi.size else 0.0
@@ -114,8 +118,9 @@ def find_candidates(grey, d_px, bounds, min_sigma=3.0):
     py, px = np.nonzero(mask)
     values = polarity * coherence[py, px]
     # Pure noise gives a coherence of ~1/sqrt(ring pixels) (~0.1 at 12 px
-    # per bead): `min_sigma` of those is a candidate.
-    keep = values > min_sigma / math.sqrt(np.count_nonzero(ring > 0.1))
+    # per bead).
+    noise = 1.0 / math.sqrt(np.count_nonzero(ring > 0.1))
+    keep = values > 0.0
     py, px, values = py[keep], px[keep], values[keep]
     s = polarity * coherence
     # Subpixel peak by a parabola through the neighbours (good enough as a
@@ -128,9 +133,11 @@ def find_candidates(grey, d_px, bounds, min_sigma=3.0):
     x = (pxc + dx + 0.5) * f - 0.5
     y = (pyc + dy + 0.5) * f - 0.5
     order = np.argsort(-values, kind="stable")
-    keep = _suppress(x[order], y[order], 0.6 * d_px)
+    # Strongest first, so a faint peak never suppresses a clear one: the
+    # clear ones kept are those a search for clear ones alone would keep.
+    keep = suppress_close(x[order], y[order], 0.6 * d_px)
     idx = order[keep]
-    return x[idx], y[idx], values[idx], polarity
+    return x[idx], y[idx], values[idx], values[idx] / noise, polarity
 
 
 def _parabola(a, b, c):
@@ -140,8 +147,20 @@ def _parabola(a, b, c):
     return np.clip(off, -0.5, 0.5)
 
 
-def _suppress(x, y, min_dist):
-    # Greedy non-maximum suppression: inputs sorted strongest first.
+def suppress_close(x, y, min_dist):
+    """Greedy non-maximum suppression of points closer than ``min_dist``.
+
+    Parameters
+    ----------
+    x, y : (N,) float ndarray, [px]
+        Points, strongest first.
+    min_dist : float, [px]
+        A point within this distance of a stronger one kept is dropped.
+
+    Returns
+    -------
+    keep : (N,) bool ndarray
+    """
     keep = np.ones(x.size, dtype=bool)
     if x.size == 0:
         return keep

@@ -8,7 +8,7 @@ import cv2
 import numpy as np
 from scipy.spatial import cKDTree
 
-from ._beads import find_candidates, refine_centres
+from ._beads import CANDIDATE_SIGMA, find_candidates, refine_centres, suppress_close
 from ._cell import find_cell, refine_edges
 from ._load import PhotoError, load_photo, to_grey
 from ._window import measurement_window, packing_fraction
@@ -124,16 +124,6 @@ class PhotoResult:
         return len(self.x_px)
 
 
-def _suppress_points(x, y, min_dist):
-    # Greedy: keep each point (in the given order) unless an earlier kept
-    # one lies within min_dist.
-    keep = np.ones(x.size, dtype=bool)
-    for i, j in sorted(cKDTree(np.column_stack([x, y])).query_pairs(min_dist)):
-        if keep[i]:
-            keep[j] = False
-    return keep
-
-
 def _reject_duplicates(x, y, quality, min_dist):
     # Two candidates that converged onto one bead: keep the better match.
     keep = np.ones(x.size, dtype=bool)
@@ -143,15 +133,17 @@ def _reject_duplicates(x, y, quality, min_dist):
     return keep
 
 
-# Beads larger than this many px are fitted on a 2x2 (3x3, ...) binned copy:
-# 40+ px per bead already resolve the edge far below 0.1 px, and binning
-# averages the noise of the pixels it merges, so little is lost and the fit
-# runs 4x (9x) faster.
-BIN_ABOVE_PX = 64.0
+# The fit runs on a copy binned b x b, b the largest integer that leaves at
+# least this many px per bead: 26 px per bead at full resolution already give
+# the centres to 0.0025 d, a binned copy as fine resolves the edge as well
+# and averages the noise of the b^2 pixels it merges, and the fit runs ~b^2
+# times faster (at 48 px per bead 2x2 binning costs 0.0005 d of rms and
+# halves the time per photo).
+MIN_FIT_PX = 24.0
 
 
 def _refine(grey, x0, y0, strength, d_px, bounds, min_quality, **kw):
-    b = max(1, int(d_px // (BIN_ABOVE_PX / 2))) if d_px >= BIN_ABOVE_PX else 1
+    b = max(1, int(d_px // MIN_FIT_PX))
     if b == 1:
         return refine_centres(grey, x0, y0, d_px, bounds, strength, min_quality, **kw)
     h, w = grey.shape[0] // b, grey.shape[1] // b
@@ -169,28 +161,29 @@ def _refine(grey, x0, y0, strength, d_px, bounds, min_quality, **kw):
     return (x + 0.5) * b - 0.5, (y + 0.5) * b - 0.5, quality, anchor
 
 
-def _fill_holes(grey, x, y, quality, d_px, bounds, centre_bounds, min_quality):
+def _fill_holes(grey, x, y, quality, hx, hy, d_px, bounds, centre_bounds, min_quality):
     # Beads the first pass missed (dim ones under low-contrast light) leave
-    # a bead-sized hole in the bed. Any ring response that falls in such a
+    # a bead-sized hole in the bed. Any ring response (hx, hy: every peak,
+    # however faint) that falls in such a
     # hole, below the top of the bed, is fitted once more with everything
     # found (which alone builds the mean bead) and kept when it matches as
     # well as a bead must. The extra round refines the others too.
     if x.size < 10:
         return x, y, quality, 0
     tree = cKDTree(np.column_stack([x, y]))
-    hx, hy, _, _ = find_candidates(grey, d_px, centre_bounds, min_sigma=0.0)
     # Where the ring finds no peak at all, the hole itself says where a bead
-    # would sit: the deepest points of the distance to the beads found.
+    # would sit: the deepest points of the distance to the beads found, i.e.
+    # the local maxima of that distance within 0.6 d (on a 0.1 d grid).
     step = 0.1 * d_px
-    gx, gy = np.meshgrid(np.arange(centre_bounds[0], centre_bounds[1], step),
-                         np.arange(y.min(), centre_bounds[3], step))
-    gx, gy = gx.ravel(), gy.ravel()
-    depth, _ = tree.query(np.column_stack([gx, gy]))
-    deep = depth > 0.9 * d_px
-    order = np.argsort(-depth[deep], kind="stable")
-    pits = _suppress_points(gx[deep][order], gy[deep][order], 0.6 * d_px)
-    hx = np.r_[hx, gx[deep][order][pits]]
-    hy = np.r_[hy, gy[deep][order][pits]]
+    cols = np.arange(centre_bounds[0], centre_bounds[1], step)
+    rows = np.arange(y.min(), centre_bounds[3], step)
+    gx, gy = np.meshgrid(cols, rows)
+    depth, _ = tree.query(np.column_stack([gx.ravel(), gy.ravel()]))
+    depth = depth.reshape(gx.shape).astype(np.float32)
+    disc = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (13, 13))
+    pits = (depth > 0.9 * d_px) & (depth == cv2.dilate(depth, disc))
+    hx = np.r_[hx, gx[pits]]
+    hy = np.r_[hy, gy[pits]]
     if hx.size:
         dist, _ = tree.query(np.column_stack([hx, hy]))
         # A hole in the bed has beads around it (a settled bead rests on
@@ -201,7 +194,7 @@ def _fill_holes(grey, x, y, quality, d_px, bounds, centre_bounds, min_quality):
         hx, hy = hx[hole], hy[hole]
         if hx.size:
             # A ring peak and a pit in one hole are one candidate.
-            keep = _suppress_points(hx, hy, 0.3 * d_px)
+            keep = suppress_close(hx, hy, 0.3 * d_px)
             hx, hy = hx[keep], hy[keep]
     if hx.size == 0:
         return x, y, quality, 0
@@ -261,7 +254,9 @@ def process_image(image, config):
     bounds = (cell.left_px + guard, cell.right_px - guard, 0.0, cell.floor_px - guard)
     centre_bounds = (cell.left_px + 0.3 * d_px, cell.right_px - 0.3 * d_px,
                      0.0, cell.floor_px - 0.3 * d_px)
-    x0, y0, strength, polarity = find_candidates(grey, d_px, centre_bounds)
+    x_ring, y_ring, strength, significance, polarity = find_candidates(grey, d_px, centre_bounds)
+    clear = significance > CANDIDATE_SIGMA
+    x0, y0, strength = x_ring[clear], y_ring[clear], strength[clear]
     clock["candidates"] = time.perf_counter()
     if x0.size == 0:
         raise PhotoError("no beads found in the cell")
@@ -281,8 +276,8 @@ def process_image(image, config):
     unique = _reject_duplicates(x, y, quality, 0.5 * d_px)
     rejected["duplicate"] = int((~unique).sum())
     x, y, quality = x[unique], y[unique], quality[unique]
-    x, y, quality, recovered = _fill_holes(grey, x, y, quality, d_px, bounds, centre_bounds,
-                                           config.min_quality)
+    x, y, quality, recovered = _fill_holes(grey, x, y, quality, x_ring, y_ring, d_px, bounds,
+                                           centre_bounds, config.min_quality)
     if x.size < 3:
         raise PhotoError(f"no beads found in the cell ({x0.size} candidates, none matched "
                          "the mean bead)")
