@@ -34,6 +34,8 @@ from numba import njit
 from scipy import ndimage, special
 from scipy.spatial import cKDTree
 
+from ._raster import pixel_range
+
 __all__ = ["CANDIDATE_SIGMA", "find_candidates", "refine_centres", "suppress_close"]
 
 # Fine template grid: samples per pixel along each axis.
@@ -181,10 +183,8 @@ def _label_pixels(xs, ys, rt, r_excl, bounds, label, best, inside):
     h, w = label.shape
     left, right, top, bottom = bounds[0], bounds[1], bounds[2], bounds[3]
     for i in range(xs.shape[0]):
-        x0 = max(0, int(math.ceil(max(xs[i] - rt, left))))
-        x1 = min(w - 1, int(math.floor(min(xs[i] + rt, right))))
-        y0 = max(0, int(math.ceil(max(ys[i] - rt, top))))
-        y1 = min(h - 1, int(math.floor(min(ys[i] + rt, bottom))))
+        x0, x1 = pixel_range(max(xs[i] - rt, left), min(xs[i] + rt, right), w)
+        y0, y1 = pixel_range(max(ys[i] - rt, top), min(ys[i] + rt, bottom), h)
         for row in range(y0, y1 + 1):
             for col in range(x0, x1 + 1):
                 ux = col - xs[i]
@@ -198,10 +198,8 @@ def _label_pixels(xs, ys, rt, r_excl, bounds, label, best, inside):
                     best[row, col] = d2
                     label[row, col] = i
     for i in range(xs.shape[0]):
-        x0 = max(0, int(math.ceil(max(xs[i] - rt, left))))
-        x1 = min(w - 1, int(math.floor(min(xs[i] + rt, right))))
-        y0 = max(0, int(math.ceil(max(ys[i] - rt, top))))
-        y1 = min(h - 1, int(math.floor(min(ys[i] + rt, bottom))))
+        x0, x1 = pixel_range(max(xs[i] - rt, left), min(xs[i] + rt, right), w)
+        y0, y1 = pixel_range(max(ys[i] - rt, top), min(ys[i] + rt, bottom), h)
         for row in range(y0, y1 + 1):
             for col in range(x0, x1 + 1):
                 if label[row, col] != i:
@@ -227,10 +225,8 @@ def _stack_template(img, xs, ys, gain, offset, member, label, rt, o, acc, cnt):
     for i in range(xs.shape[0]):
         if not member[i]:
             continue
-        x0 = max(0, int(math.ceil(xs[i] - rt)))
-        x1 = min(w - 1, int(math.floor(xs[i] + rt)))
-        y0 = max(0, int(math.ceil(ys[i] - rt)))
-        y1 = min(h - 1, int(math.floor(ys[i] + rt)))
+        x0, x1 = pixel_range(xs[i] - rt, xs[i] + rt, w)
+        y0, y1 = pixel_range(ys[i] - rt, ys[i] + rt, h)
         for row in range(y0, y1 + 1):
             for col in range(x0, x1 + 1):
                 if label[row, col] != i:
@@ -311,13 +307,11 @@ def _fit_beads(img, xs, ys, gain, offset, label, tpl, rt, o, iters, max_step, to
     step = np.empty(4)
     for i in range(xs.shape[0]):
         npx = 0
-        y0 = max(0, int(math.ceil(ys[i] - rt)))
-        y1 = min(h - 1, int(math.floor(ys[i] + rt)))
+        y0, y1 = pixel_range(ys[i] - rt, ys[i] + rt, h)
         for row in range(y0, y1 + 1):
             # Only the columns of this row inside the footprint circle.
             half = math.sqrt(max(rt * rt - (row - ys[i]) ** 2, 0.0))
-            x0 = max(0, int(math.ceil(xs[i] - half)))
-            x1 = min(w - 1, int(math.floor(xs[i] + half)))
+            x0, x1 = pixel_range(xs[i] - half, xs[i] + half, w)
             iy = int((row - ys[i]) * o + c)
             for col in range(x0, x1 + 1):
                 if label[row, col] != i:

@@ -9,10 +9,29 @@ import math
 
 from numba import njit
 
-__all__ = ["paint_beads", "paint_coverage", "STYLE_IDS"]
+__all__ = ["paint_beads", "paint_coverage", "pixel_range", "STYLE_IDS"]
 
 # Order matters: the kernel switches on these integers.
 STYLE_IDS = {"front": 0, "back": 1, "ring": 2}
+
+
+@njit(cache=True)
+def pixel_range(lo, hi, n):
+    """Indices of the pixels whose centres lie in ``[lo, hi]``, within ``0 .. n - 1``.
+
+    Parameters
+    ----------
+    lo, hi : float, [px]
+        The span along one axis.
+    n : int
+        Pixels along that axis.
+
+    Returns
+    -------
+    first, last : int
+        The first and last index (``last < first`` when none).
+    """
+    return max(0, int(math.ceil(lo))), min(n - 1, int(math.floor(hi)))
 
 
 @njit(cache=True)
@@ -73,10 +92,9 @@ def paint_beads(img, xs, ys, radius, albedo, order, style, lx, ly, lz, ss):
     for k in range(order.shape[0]):
         i = order[k]
         r = radius[i]
-        x0 = max(0, int(math.floor(xs[i] - r - 1.0)))
-        x1 = min(w - 1, int(math.ceil(xs[i] + r + 1.0)))
-        y0 = max(0, int(math.floor(ys[i] - r - 1.0)))
-        y1 = min(h - 1, int(math.ceil(ys[i] + r + 1.0)))
+        # A pixel reaches 0.5 px beyond its centre: 1 px of margin is ample.
+        x0, x1 = pixel_range(xs[i] - r - 1.0, xs[i] + r + 1.0, w)
+        y0, y1 = pixel_range(ys[i] - r - 1.0, ys[i] + r + 1.0, h)
         for row in range(y0, y1 + 1):
             for col in range(x0, x1 + 1):
                 covered = 0
@@ -113,10 +131,9 @@ def paint_coverage(img, xs, ys, radius, ss):
     inv = 1.0 / (ss * ss)
     for i in range(xs.shape[0]):
         r = radius[i]
-        x0 = max(0, int(math.floor(xs[i] - r - 1.0)))
-        x1 = min(w - 1, int(math.ceil(xs[i] + r + 1.0)))
-        y0 = max(0, int(math.floor(ys[i] - r - 1.0)))
-        y1 = min(h - 1, int(math.ceil(ys[i] + r + 1.0)))
+        # A pixel reaches 0.5 px beyond its centre: 1 px of margin is ample.
+        x0, x1 = pixel_range(xs[i] - r - 1.0, xs[i] + r + 1.0, w)
+        y0, y1 = pixel_range(ys[i] - r - 1.0, ys[i] + r + 1.0, h)
         for row in range(y0, y1 + 1):
             for col in range(x0, x1 + 1):
                 covered = 0
