@@ -20,15 +20,16 @@ packing and noise seed) of the same style and size.
 Run:  python benchmarks/imaging_accuracy.py            (~7 min on one core)
       python benchmarks/imaging_accuracy.py --quick    (26 and 48 px only)
 
-Last run (2 shared cores, x86-64, seed 11; timings are CPU seconds of one
-thread, and rose 2x while other jobs loaded the machine: the lower figures
-are from a quiet moment, load ~1.4):
+Last run (`OMP_NUM_THREADS=1 python benchmarks/imaging_accuracy.py`, seed 11, 2
+shared x86-64 cores at load ~4.7 from background jobs; timings are CPU
+seconds of one thread and read 10-40% high under such load):
 
   tapbed.imaging, every style and size, gap 1.15 d and 1.44 d:
     recall 1.000 (ring light at 48 px: 0.999, one dim bead on the floor of
-    900 missed), precision 1.000, centroid rms 0.00045-0.0024 d
-    (0.026-0.097 px), |phi error| <= 1.1e-4;
-    0.23-0.73 s/MPix at 26 px per bead, 0.18-0.31 at 48, 0.06-0.09 at 88;
+    900 missed), precision 1.000, centroid rms 0.00052-0.0024 d
+    (0.035-0.097 px), |phi error| <= 1.1e-4;
+    0.28-0.43 s/MPix at 26 px per bead, 0.08-0.11 at 48 (fit on a 2x2
+    binned copy), 0.05-0.06 at 88 (3x3);
     peak memory of one worker on a 12.2 MPix photo 0.42 GB (0.18 GB of it
     the interpreter and libraries);
     pixel locking: fractional parts uniform (KS p 0.014-0.037, 900 beads),
@@ -36,9 +37,12 @@ are from a quiet moment, load ~1.4):
   cv2.HoughCircles, tuned: front light recall 1.000 but rms 0.019-0.077 d
     and |phi error| 8.5e-5-2.0e-3; back and ring light recall 0.002-1.0,
     rms 0.006-0.16 d, phi off by 2e-4 to 0.87.
-Goals missed: speed at 26 and 48 px per bead (0.1 s/MPix is met only at
-88 px, i.e. the lab's >10 MPix photos of the 28 mm cell), and one dim bead
-in the ring-light photo at 48 px.
+Goals missed: speed at 26 px per bead. The cost follows the beads, not the
+pixels (~1000 beads per MPix at 26 px per bead, 300 at 48): 0.1 s/MPix leaves
+~90 us per bead, and the Gauss-Newton fit alone takes ~100 us per bead (up to
+8 iterations in 3 rounds over a ~900 px footprint), the mean bead's anchoring
+a fixed ~0.02 s per round, candidates, labelling and stacking another ~0.06 s
+per 0.9 MPix photo. Also one dim bead in the ring-light photo at 48 px.
 """
 
 import argparse
