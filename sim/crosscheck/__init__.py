@@ -9,13 +9,13 @@ closed form where one exists; every row says its tolerance and why.
 from pathlib import Path
 
 from ._figures import draw
-from ._scenes import column, drop, incline, oblique, pile
+from ._scenes import column, drop, incline, oblique, pile, silo
 from ._table import COLUMNS, Check, SceneResult, check, format_table, to_frame
 
 __all__ = ["COLUMNS", "Check", "SCENES", "SceneResult", "check", "column", "draw", "drop",
-           "format_table", "incline", "oblique", "pile", "run_all", "to_frame"]
+           "format_table", "incline", "oblique", "pile", "run_all", "silo", "to_frame"]
 
-SCENES = {"drop": drop, "incline": incline, "column": column, "pile": pile,
+SCENES = {"drop": drop, "incline": incline, "column": column, "pile": pile, "silo": silo,
           "oblique": oblique}
 """The scenes by name, each a function returning a `SceneResult`."""
 

@@ -15,6 +15,13 @@ their product, so disks get ``sqrt(e_pair)`` and ``sqrt(mu)``, walls
 ``e_wall / sqrt(e_pair)`` and ``sqrt(mu)``, which gives disk-disk pairs the
 pair restitution and disk-wall contacts the wall restitution of our
 spring-dashpot (``m_eff = m / 2`` and ``m``) and both the friction ``mu``.
+
+Fixed disks (the silo's rough floor) are disks of infinite mass: in the DEM
+their inverse mass and moment are 0 (the kernels' kicks then leave them
+still), in pymunk they are circles on the static body with the walls'
+material, since the spring-dashpot against an immovable disk has ``m_eff =
+m`` like a wall. Side walls that slide (the silo) are segments on a
+kinematic body in pymunk, the box's own motion in the DEM.
 """
 
 import math
@@ -28,7 +35,8 @@ from sim.tap import integrate
 
 from ._theory import restitution
 
-__all__ = ["PYMUNK_SLOP", "add_disk", "dem_run", "dem_state", "pymunk_contacts", "pymunk_space"]
+__all__ = ["PYMUNK_SLOP", "PYMUNK_WALL_TILT", "add_disk", "add_fixed_disk", "dem_run",
+           "dem_state", "pymunk_contacts", "pymunk_space"]
 
 PYMUNK_SLOP = 1e-5
 """pymunk's ``collision_slop``, [d]: the overlap it leaves uncorrected. The DEM's
@@ -38,28 +46,45 @@ law, so rest heights of the two engines are comparable at that level."""
 _WALL_TYPE = 1  # collision types of floor, left, right wall: 1, 2, 3; disks 0
 _WALL_REACH = 1e4  # length of pymunk's wall segments and height of its side walls, [d]
 
+PYMUNK_WALL_TILT = 2.0 * _WALL_REACH * np.finfo(float).eps / 0.4
+"""How far pymunk's wall normals may tilt from rounding, [rad]: it finds a
+circle's contact on a segment ``2 * 1e4 d`` long through the closest point,
+rounded to ``eps`` of that length, seen from a centre at least 0.4 d away."""
 
-def dem_state(cfg, x, y, vx=None, vy=None, w=None):
-    """A DEM state of unit disks (``d = 1``, ``m = 1``) at ``x, y`` [d]."""
+
+def dem_state(cfg, x, y, vx=None, vy=None, w=None, d=None, fixed=0):
+    """A DEM state of disks at ``x, y`` [d].
+
+    ``d`` [d] defaults to unit disks; masses go with area (``m = d^2``). The
+    first ``fixed`` disks do not move (infinite mass and moment).
+    """
     x = np.asarray(x, dtype=float)
-    d = np.ones_like(x)
+    d = np.ones_like(x) if d is None else np.asarray(d, dtype=float)
     state = State.new(x, np.asarray(y, dtype=float), d, d ** 2, cfg.system.width,
                       cfg.integration.skin, cfg.integration.max_overlap, vx=vx, vy=vy)
     if w is not None:
         state.w[:] = w
+    state.inv_m[:fixed] = 0.0
+    state.inv_i[:fixed] = 0.0
     return state
 
 
 def dem_run(state, cfg, duration, gravity=(0.0, -1.0), walls=ALL_WALLS, sample=None,
-            settle=False):
+            settle=False, box=None):
     """Advance a DEM state by ``duration`` [sqrt(d/g)].
 
     With ``sample`` [sqrt(d/g)], returns the times and copies of ``x, y, vx,
     vy, w`` every ``sample``; with ``settle``, stops at mechanical equilibrium
-    (`SimConfig.equilibrium`) and returns whether it was reached.
+    (`SimConfig.equilibrium`) and returns whether it was reached. ``box =
+    (amp, nu)`` moves the box as a tap does (`sim.integrate.box_motion`),
+    from the pulse's start.
     """
     dt = cfg.integration.dt
     steps = int(round(duration / dt))
+    if box is not None:
+        state.clock[0] = 0  # the pulse is timed from the tap's first step
+        integrate(state, cfg, *box, steps, -1, gravity=gravity, walls=walls)
+        return None
     if settle:
         hold = int(math.ceil(cfg.equilibrium.hold_time / dt))
         status, _ = integrate(state, cfg, 0.0, 1.0, steps, hold, gravity=gravity, walls=walls)
@@ -80,11 +105,16 @@ def dem_run(state, cfg, duration, gravity=(0.0, -1.0), walls=ALL_WALLS, sample=N
     return t, *(np.array([r[k] for r in rows]) for k in range(1, 6))
 
 
-def pymunk_space(material, width, walls=ALL_WALLS, gravity=(0.0, -1.0), iterations=50):
+def pymunk_space(material, width, walls=ALL_WALLS, gravity=(0.0, -1.0), iterations=50,
+                 sliding_sides=False):
     """A pymunk space with our box and the material mapped as the module says.
 
-    Returns ``(space, disk_props)``: ``disk_props`` is the ``(elasticity,
-    friction)`` to give each disk's shape (see `add_disk`).
+    With ``sliding_sides``, the side walls sit on a kinematic body (set its
+    velocity to slide them) instead of the static one.
+
+    Returns ``(space, disk_props, wall_props)``: the ``(elasticity,
+    friction)`` to give each disk's shape (see `add_disk`) and each fixed
+    disk's (see `add_fixed_disk`).
     """
     space = pymunk.Space()
     space.gravity = gravity
@@ -96,32 +126,49 @@ def pymunk_space(material, width, walls=ALL_WALLS, gravity=(0.0, -1.0), iteratio
     e_wall = restitution(material.k_n, material.gamma_n, 1.0)
     disk_e = math.sqrt(e_pair)
     friction = math.sqrt(material.mu)
+    wall_props = (min(e_wall / disk_e, 1.0), friction)
+    sides = space.static_body
+    if sliding_sides:
+        sides = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
+        space.add(sides)
+    # Side walls reach below the floor so that a sliding wall never ends above it.
     segments = []
     if walls & FLOOR:
-        segments.append((0, (-_WALL_REACH, 0.0), (_WALL_REACH, 0.0)))
+        segments.append((0, space.static_body, (-_WALL_REACH, 0.0), (_WALL_REACH, 0.0)))
     if walls & LEFT:
-        segments.append((1, (0.0, 0.0), (0.0, _WALL_REACH)))
+        segments.append((1, sides, (0.0, -_WALL_REACH), (0.0, _WALL_REACH)))
     if walls & RIGHT:
-        segments.append((2, (width, 0.0), (width, _WALL_REACH)))
-    for k, a, b in segments:
-        seg = pymunk.Segment(space.static_body, a, b, 0.0)
+        segments.append((2, sides, (width, -_WALL_REACH), (width, _WALL_REACH)))
+    for k, body, a, b in segments:
+        seg = pymunk.Segment(body, a, b, 0.0)
         seg.collision_type = _WALL_TYPE + k  # tells floor, left and right wall apart
-        seg.elasticity = min(e_wall / disk_e, 1.0)
-        seg.friction = friction
+        seg.elasticity, seg.friction = wall_props
         space.add(seg)
-    return space, (disk_e, friction)
+    return space, (disk_e, friction), wall_props
 
 
-def add_disk(space, disk_props, x, y, vx=0.0, vy=0.0, w=0.0):
-    """A unit disk (``d = 1``, ``m = 1``, ``I = m d^2 / 8``) in ``space``; returns its body."""
-    body = pymunk.Body(1.0, pymunk.moment_for_circle(1.0, 0.0, 0.5))
+def add_disk(space, disk_props, x, y, vx=0.0, vy=0.0, w=0.0, d=1.0):
+    """A disk of diameter ``d`` [d] (``m = d^2``, ``I = m d^2 / 8``) in ``space``.
+
+    Returns its body.
+    """
+    mass = float(d) ** 2
+    body = pymunk.Body(mass, pymunk.moment_for_circle(mass, 0.0, 0.5 * d))
     body.position = (float(x), float(y))
     body.velocity = (float(vx), float(vy))
     body.angular_velocity = float(w)
-    shape = pymunk.Circle(body, 0.5)
+    shape = pymunk.Circle(body, 0.5 * d)
     shape.elasticity, shape.friction = disk_props
     space.add(body, shape)
     return body
+
+
+def add_fixed_disk(space, wall_props, x, y, d=1.0):
+    """A disk of diameter ``d`` [d] that does not move, counted as floor by `pymunk_contacts`."""
+    shape = pymunk.Circle(space.static_body, 0.5 * d, (float(x), float(y)))
+    shape.collision_type = _WALL_TYPE
+    shape.elasticity, shape.friction = wall_props
+    space.add(shape)
 
 
 def pymunk_contacts(bodies, dt):
@@ -132,12 +179,15 @@ def pymunk_contacts(bodies, dt):
     pairs : int
         Disk-disk contacts.
     wall_fx, wall_fy : (N, 3) float
-        Force of floor, left and right wall on each disk, [m g] (as
-        `sim.measure.contact_forces` gives them).
+        Force of floor (fixed disks included), left and right wall on each
+        disk, [m g] (as `sim.measure.contact_forces` gives them).
+    net_fy : (N,) float
+        Vertical force on each disk, contacts and gravity, [m g].
     """
     index = {id(b): k for k, b in enumerate(bodies)}
     wall_fx = np.zeros((len(bodies), 3))
     wall_fy = np.zeros((len(bodies), 3))
+    net_fy = np.array([b.mass * b.space.gravity.y for b in bodies])
     pairs = set()
     for k, body in enumerate(bodies):
         def visit(arb, k=k, body=body):
@@ -149,11 +199,12 @@ def pymunk_contacts(bodies, dt):
             other = second if mine else first
             # pymunk reports the impulse on the arbiter's first shape.
             sign = 1.0 if mine else -1.0
-            if other.body.body_type == pymunk.Body.STATIC:
+            net_fy[k] += sign * impulse.y / dt
+            if other.body.body_type != pymunk.Body.DYNAMIC:
                 wall = other.collision_type - _WALL_TYPE
                 wall_fx[k, wall] += sign * impulse.x / dt
                 wall_fy[k, wall] += sign * impulse.y / dt
             else:
                 pairs.add(frozenset((k, index[id(other.body)])))
         body.each_arbiter(visit)
-    return len(pairs), wall_fx, wall_fy
+    return len(pairs), wall_fx, wall_fy, net_fy

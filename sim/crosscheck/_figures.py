@@ -10,8 +10,10 @@ __all__ = ["draw"]
 
 
 def _disks(ax, pos, title, width):
-    for x, y in pos:
-        ax.add_patch(plt.Circle((x, y), 0.5, fill=False))
+    # Rows (x, y) of unit disks or (x, y, d) [d].
+    for row in pos:
+        ax.add_patch(plt.Circle((row[0], row[1]), 0.5 * (row[2] if len(row) > 2 else 1.0),
+                                fill=False))
     ax.axvline(0.0, color="k")
     ax.axvline(width, color="k")
     ax.axhline(0.0, color="k")
@@ -27,15 +29,16 @@ def draw(result, path):
     if result.name.startswith("1"):
         fig, ax = plt.subplots(figsize=(7, 4))
         for label in tr:
-            if label != "theory":
+            if label not in ("theory", "continuum"):
                 t, y = tr[label]
                 ax.plot(t, y - 0.5, label=label, lw=1)
-        rigid, soft = tr["theory"]
-        for h in rigid:
+        for h in tr["theory"]:
             ax.axhline(h, ls=":", color="k", lw=0.8)
+        for h in tr["continuum"]:
+            ax.axhline(h, ls="--", color="0.5", lw=0.8)
         ax.set_yscale("symlog", linthresh=1e-3)
         ax.set_xlabel("t [sqrt(d/g)]")
-        ax.set_ylabel("height above contact [d]; dotted: e^{2k} h0")
+        ax.set_ylabel("height above contact [d]\ndotted: e^{2k} h0; dashed: soft, g in contact")
         ax.legend(fontsize=8)
     elif result.name.startswith("2"):
         fig, ax = plt.subplots(figsize=(6, 4))
@@ -61,6 +64,20 @@ def draw(result, path):
         ax.set_xlabel("x [d]")
         ax.set_ylabel("y [d]")
         ax.legend(fontsize=8)
+    elif result.name == "3 silo":
+        configs = [k for k in tr if k.startswith("mu=") and not k.startswith("mu=0,")]
+        fig, axes = plt.subplots(1, 1 + len(configs), figsize=(4 + 2 * len(configs), 6),
+                                 gridspec_kw={"width_ratios": [2] + [1] * len(configs)})
+        ax = axes[0]
+        for label, prof in tr["profiles"].items():
+            line, = ax.plot(prof["depth"], prof["push"], ".", ms=4, label=f"{label} measured")
+            ax.plot(prof["depth"], prof["fit"], "-", color=line.get_color(),
+                    label=f"{label} Janssen fit")
+        ax.set_xlabel("depth below the surface [d]")
+        ax.set_ylabel("wall push above that depth, both walls [m g]")
+        ax.legend(fontsize=7)
+        for ax, label in zip(axes[1:], configs):
+            _disks(ax, tr[label], label, tr["width"])
     else:
         width = tr["width"]
         panels = {k: v for k, v in tr.items() if k != "width"}

@@ -1,26 +1,31 @@
 """The cross-check scenes: each in our DEM, in pymunk, and against a closed form.
 
 Every scene returns a `SceneResult`. Tolerances are computed next to each
-check from the parameters and the numerics (``gamma_n dt / m_eff`` is the
-bound on how far a single collision's restitution under half-step damping
-may sit from the closed form: the dashpot's force jump at contact start and
-end falls anywhere within a step).
+check from the parameters and the numerics. For our DEM's collisions the
+theory is the spring-dashpot's closed form as the integrator's step map
+samples it (`_theory.restitution` with ``dt``: damping at the lagging
+half-step velocity, a first-order shift), and the band is where the contact
+opens and closes within a step, ``(1 +- beta dt)`` at each end
+(`_theory.restitution_band`, ``beta = gamma_n / 2 m_eff``).
 """
 
 import math
 
 import numpy as np
+from scipy.optimize import minimize_scalar
 
 from sim import SimConfig
 from sim.config import Equilibrium, Integration, Material, System
-from sim.forces import ALL_WALLS, FLOOR
+from sim.forces import ALL_WALLS, FLOOR, LEFT, RIGHT
 from sim.measure import contact_forces
 
-from ._engines import PYMUNK_SLOP, add_disk, dem_run, dem_state, pymunk_contacts, pymunk_space
+from ._engines import (PYMUNK_SLOP, PYMUNK_WALL_TILT, add_disk, add_fixed_disk, dem_run, dem_state,
+                       pymunk_contacts, pymunk_space)
 from ._table import SceneResult, check
-from ._theory import bounce_with_gravity, normal_force_variation, restitution
+from ._theory import (bounce_with_gravity, janssen_floor_share, janssen_wall_push,
+                      normal_force_variation, restitution)
 
-__all__ = ["column", "drop", "incline", "oblique", "pile"]
+__all__ = ["column", "drop", "incline", "oblique", "pile", "silo"]
 
 NAN = math.nan
 PYMUNK_DT = 1e-4
@@ -48,22 +53,28 @@ def _apexes(y, floor_y=0.5):
     return [float(v - floor_y) for v in y[1:-1][inner]]
 
 
+def _soft_bounces(material, h0, bounces, dt):
+    # Apex heights [d] of the spring-dashpot with gravity in contact, through the step map.
+    v, heights = math.sqrt(2.0 * h0), []
+    for _ in range(bounces):
+        v, _tc = bounce_with_gravity(material.k_n, material.gamma_n, 1.0, v, dt=dt)
+        heights.append(0.5 * v ** 2)
+    return heights
+
+
 def drop(h0=10.0, bounces=2, dts=(1.0e-4, 1.0e-5)):
     """A disk dropped from ``h0`` [d] above contact onto the floor: bounce heights.
 
     tapbed's theory is the spring-dashpot with gravity acting during the
-    contact (`bounce_with_gravity`); pymunk's is ``h_k = e^{2k} h0`` with the
+    contact (`bounce_with_gravity`), as the integrator's step map samples it
+    at each ``dt``; at ``dt -> 0`` it is the continuous closed form (the
+    figure's dashed line). pymunk's is ``h_k = e^{2k} h0`` with the
     gravity-free closed form ``e`` (an instantaneous impulse).
     """
     name = "1 drop"
     material = Material()
     e = restitution(material.k_n, material.gamma_n, 1.0)
     checks, traces = [], {}
-    v = math.sqrt(2.0 * h0)
-    soft = []
-    for _ in range(bounces):
-        v, _tc = bounce_with_gravity(material.k_n, material.gamma_n, 1.0, v)
-        soft.append(0.5 * v ** 2)
     rigid = [h0 * e ** (2 * k) for k in range(1, bounces + 1)]
     duration = math.sqrt(2.0 * h0) * (1.0 + 2.0 * e * (1.0 + e + e ** 2)) + 0.05
     for dt in dts:
@@ -73,15 +84,17 @@ def drop(h0=10.0, bounces=2, dts=(1.0e-4, 1.0e-5)):
         t, _x, y, *_ = dem_run(s, cfg, duration, walls=FLOOR, sample=1e-3)
         traces[f"tapbed dt={dt:g}"] = (t, y[:, 0])
         apex = _apexes(y[:, 0])
+        soft = _soft_bounces(material, h0, bounces, dt)
+        beta_dt = 0.5 * material.gamma_n / 1.0 * dt  # m_eff = m on the floor
         for k in range(bounces):
-            # The dashpot force jumps by gamma_n v as the contact opens and as it closes;
-            # each jump falls anywhere within a step, so one collision's e may be off by
-            # 2 gamma_n dt / m (m_eff = m on the floor), and h_k ~ e^{2k}.
-            tol = 2 * (k + 1) * 2.0 * material.gamma_n * dt / 1.0
+            # Each collision's e is off the step map's e' by (1 +- beta dt) at each contact
+            # end (`restitution_band`), and h_k ~ (e_1 ... e_k)^2.
+            tol = (1.0 + beta_dt) ** (4 * (k + 1)) - 1.0
             checks.append(check(name, f"h{k + 1} [d], tapbed dt={dt:g} (soft, g in contact)",
                                 apex[k] if k < len(apex) else NAN, NAN, soft[k], tol, "rel",
-                                "each collision's e within 2 gamma_n dt/m of the closed form"))
-    space, props = pymunk_space(material, 20.0, walls=FLOOR)
+                                "e' of the step map; each contact end within +-beta dt"))
+    traces["continuum"] = _soft_bounces(material, h0, bounces, 0.0)
+    space, props, _ = pymunk_space(material, 20.0, walls=FLOOR)
     body = add_disk(space, props, 10.0, 0.5 + h0)
     rows = _pymunk_steps(space, duration, PYMUNK_DT, every=1e-3, bodies=[body])
     traces["pymunk"] = (rows[:, 0], rows[:, 2])
@@ -93,7 +106,7 @@ def drop(h0=10.0, bounces=2, dts=(1.0e-4, 1.0e-5)):
         checks.append(check(name, f"h{k + 1} [d], pymunk (rigid, e = closed form)",
                             NAN, apex[k] if k < len(apex) else NAN, rigid[k], tol, "rel",
                             "impact detected within one step: v dt per flight"))
-    traces["theory"] = (rigid, soft)
+    traces["theory"] = rigid
     return SceneResult(name, tuple(checks), traces)
 
 
@@ -110,7 +123,7 @@ def _incline_dem(theta, mu, tangential, t1, t2):
 
 
 def _incline_pymunk(theta, mu, t1, t2, dt=1e-3):
-    space, props = pymunk_space(Material(mu=mu), 1000.0, walls=FLOOR,
+    space, props, _ = pymunk_space(Material(mu=mu), 1000.0, walls=FLOOR,
                                 gravity=(math.sin(theta), -math.cos(theta)))
     body = add_disk(space, props, 20.0, 0.5)
     _pymunk_steps(space, t1, dt)
@@ -221,10 +234,10 @@ def _dem_loads(state, cfg):
 
 def _pymunk_rest(material, width, x, y, duration):
     """pymunk disks dropped from ``x, y`` and left ``duration``; the loads as `measure` has them."""
-    space, props = pymunk_space(material, width)
+    space, props, _ = pymunk_space(material, width)
     bodies = [add_disk(space, props, xi, yi) for xi, yi in zip(x, y)]
     _pymunk_steps(space, duration, PYMUNK_REST_DT)
-    pairs, wall_fx, wall_fy = pymunk_contacts(bodies, PYMUNK_REST_DT)
+    pairs, wall_fx, wall_fy, _ = pymunk_contacts(bodies, PYMUNK_REST_DT)
     pos = np.array([(b.position.x, b.position.y) for b in bodies])
     return pos, {"n_contacts": pairs, "n_wall_contacts": int(np.count_nonzero(
         np.hypot(wall_fx, wall_fy) > 0)), "floor_fy": float(wall_fy[:, 0].sum()),
@@ -309,8 +322,10 @@ def pile(n=24, width=4.39, seed=1, mu=0.5, tangential=("paper", "truncated"), du
     """``n`` disks dropped from a jittered grid into a box ``width`` wide and left to rest.
 
     No closed form for the arrangement; frictionless, the floor carries the
-    whole weight; with friction the walls carry part of it (Janssen), and
-    the two engines' beds have the same height within a layer.
+    whole weight; with friction the floor share is reported, not predicted:
+    a bed a few layers deep, left as deposition leaves it, has wall friction
+    of either sign (Janssen's support needs the friction mobilised: `silo`).
+    The two engines' beds have the same height within a layer.
     """
     name = "3 pile"
     rng = np.random.default_rng(seed)
@@ -339,64 +354,284 @@ def pile(n=24, width=4.39, seed=1, mu=0.5, tangential=("paper", "truncated"), du
     return SceneResult(name, tuple(checks), traces)
 
 
-def oblique(u_n=0.1, u_t=0.3, mu=0.5):
+def _silo_start(n, width, polydispersity, seed):
+    """Floor disks and beads of the silo: ``(x, y, d, n_floor)``, floor disks first, [d].
+
+    The floor is a row of touching fixed disks, as wide as the box, so that
+    no bead can slip between them; the beads, diameters uniform in ``1 +-
+    polydispersity`` so that they do not crystallise, wait on a dilute grid.
+    """
+    rng = np.random.default_rng(seed)
+    n_floor = max(2, int(round(width)))
+    d_floor = width / n_floor
+    x_floor = (np.arange(n_floor) + 0.5) * d_floor
+    d = 1.0 + polydispersity * rng.uniform(-1.0, 1.0, n)
+    spacing = 1.1 * (1.0 + polydispersity)
+    cols = int((width - spacing) / spacing) + 1
+    k = np.arange(n)
+    x = 0.5 * (width - (cols - 1) * spacing) + (k % cols) * spacing
+    y = d_floor + spacing + (k // cols) * spacing
+    return (np.r_[x_floor, x], np.r_[np.full(n_floor, 0.5 * d_floor), y],
+            np.r_[np.full(n_floor, d_floor), d], n_floor)
+
+
+def _janssen(name, label, y, d, top, floor, push, rub, net, weight, width, mu, tilt=0.0):
+    """Rows of a settled silo against Janssen, and its wall-push profile for the figure.
+
+    ``y, d`` [d] are the beads'; ``top`` [d] the floor disks' tops; ``floor``
+    [m g] the floor's vertical force on the bed; ``push, rub`` (N,) [m g] the
+    walls' normal force and vertical friction on each bead; ``net`` (N,)
+    [m g] each bead's vertical net force; ``weight`` [m g]; ``tilt`` [rad]
+    how far the engine's wall normals may lean off horizontal.
+    """
+    # Summing the beads' forces, each at most the weight, rounds to n eps of it; a
+    # leaning wall normal turns that fraction of the push into vertical force.
+    residual = (float(np.sum(np.abs(net))) / weight + net.size * np.finfo(float).eps
+                + tilt * float(np.sum(push)) / weight)
+    share = floor / weight
+    if mu == 0.0:
+        # Without friction the walls push only sideways, so the floor must carry the
+        # weight up to the unbalanced force left in the settled state: |sum of net
+        # forces| <= sum of |net force| on each bead (Newton: the floor share is
+        # exactly 1 + sum(net) / weight here). pymunk's impulses cancel gravity
+        # within a step, ours leave the slow ringing the rest criterion allows.
+        return [check(name, f"floor share of weight, {label} (residual {residual:.2g})",
+                      *_engine(label, share), 1.0, residual, "abs",
+                      "walls push sideways only; net force residual / weight")], None
+    # The surface is rough and the floor a row of pockets: the fill height, from the
+    # floor disks' tops to half a bead below the highest bead's top, is known to a bead.
+    height = float(np.max(y + 0.5 * d)) - 0.5 - top
+    depth = np.max(y + 0.5 * d) - 0.5 - y
+    order = np.argsort(depth)
+    z, cum = depth[order], np.cumsum(push[order])
+    mu_w = float(np.sum(rub) / np.sum(push))
+    rho_g_w = weight / height
+
+    def misfit(lam):
+        return float(np.sum((cum - janssen_wall_push(z, lam, rho_g_w, mu_w)) ** 2))
+
+    lam = minimize_scalar(misfit, bounds=(0.1 * width, 1e3 * width), method="bounded").x
+    k_janssen = width / (2.0 * mu_w * lam)
+    theory = janssen_floor_share(height, lam)
+    # Janssen's slice balance is a continuum: the walls' push comes as a few dozen
+    # contact forces, whose independent scatter sqrt(sum f^2) on the total push moves
+    # the floor share by mu_w times that, and the fill height is known to +- 1 d.
+    scatter = mu_w * float(np.sqrt(np.sum(push ** 2))) / weight
+    ends = max(abs(janssen_floor_share(height + s, lam) - theory) for s in (-1.0, 1.0))
+    rows = [
+        check(name, f"mobilised wall friction mu_w = rub / push, {label}",
+              *_engine(label, mu_w), mu, 0.0, "below", "Coulomb: |F_t| <= mu F_n"),
+        check(name, f"floor share of weight, {label} vs Janssen (H={height:.3g} d, "
+              f"lambda={lam:.3g} d, K={k_janssen:.3g} fitted to the wall push)",
+              *_engine(label, share), theory, scatter + ends, "abs",
+              "wall-force scatter mu_w sqrt(sum f^2) + fill height +- 1 d"),
+    ]
+    profile = {"depth": z, "push": cum, "fit": janssen_wall_push(z, lam, rho_g_w, mu_w)}
+    return rows, profile
+
+
+def _engine(label, value):
+    # (tapbed, pymunk) with the value in the column the label names.
+    return (value, NAN) if "tapbed" in label else (NAN, value)
+
+
+def silo(n=120, width=5.5, polydispersity=0.15, mu=0.5, slide=0.2, nu=0.05, seed=2,
+         fill_time=15.0, settle_time=10.0):
+    """Janssen's silo: ``n`` beads poured into a box ``width`` [d] wide on a rough floor.
+
+    The beads fall from a dilute grid and settle; then the side walls slide up
+    by ``slide`` [d] relative to the bed and the fixed floor (the box's quarter
+    pulse of frequency ``nu`` [sqrt(g/d)], as Janssen experiments pull the tube
+    or lower the piston), which turns the walls' friction upward wherever a
+    bead rubs them; then the bed settles again. With friction the walls carry
+    a share of the weight that Janssen's 2D slice balance predicts from
+    ``lambda = W / (2 mu_w K)`` (`janssen_floor_share`): ``mu_w`` is the
+    mobilised friction measured at the walls (beads also roll along them, so
+    it is below ``mu``), ``K`` is fitted to the measured wall push vs depth
+    (`janssen_wall_push`). Without friction the floor carries the weight.
+
+    pymunk runs the same scene (fixed floor disks, side walls on a kinematic
+    body sliding at the box's velocity); its friction is a rigid Coulomb cone
+    without the DEM's tangential spring, so its mobilisation differs.
+    """
+    name = "3 silo"
+    x0, y0, d0, nf = _silo_start(n, width, polydispersity, seed)
+    walls = LEFT | RIGHT
+    checks, traces = [], {"width": width, "profiles": {}}
+    slide_time = 0.25 / nu  # the walls rise by `slide` and stop there
+    omega = 2.0 * math.pi * nu
+    for mu_k in (0.0, mu):
+        cfg = SimConfig(system=System(n_particles=n + nf, width=width,
+                                      polydispersity=polydispersity),
+                        material=Material(mu=mu_k))
+        s = dem_state(cfg, x0, y0, d=d0, fixed=nf)
+        dem_run(s, cfg, fill_time, walls=walls, settle=True)
+        dem_run(s, cfg, slide_time, walls=walls, box=(slide, nu))
+        settled = dem_run(s, cfg, settle_time, walls=walls, settle=True)
+        c = contact_forces(s, cfg, walls=walls)
+        on_bed = c["i"] >= nf
+        from_floor = c["j"] < nf
+        # Pairs come once each: the floor's force on a bead is +f where the bead is i
+        # and -f where the floor disk is.
+        floor = float(c["fy"][on_bed & from_floor].sum() - c["fy"][~on_bed & ~from_floor].sum())
+        bed = slice(nf, None)
+        push = np.abs(c["wall_fx"][bed, 1:]).sum(axis=1)
+        rub = c["wall_fy"][bed, 1:].sum(axis=1)
+        label = f"mu={mu_k:g}, tapbed"
+        rows, profile = _janssen(name, label, s.y[bed], s.d[bed], d0[0], floor, push, rub,
+                                 c["net_fy"][bed], float(s.mass[bed].sum()), width, mu_k)
+        checks.extend(rows)
+        checks.append(check(name, f"settled, {label}", float(settled), NAN, 1.0, 0.0, "abs",
+                            "mechanical equilibrium within the run"))
+        traces[label] = np.column_stack([s.x, s.y, s.d])
+        if profile:
+            traces["profiles"][label] = profile
+
+        space, props, wall_props = pymunk_space(cfg.material, width, walls=walls,
+                                                sliding_sides=True)
+        for xf, yf, df in zip(x0[:nf], y0[:nf], d0[:nf]):
+            add_fixed_disk(space, wall_props, xf, yf, df)
+        bodies = [add_disk(space, props, xi, yi, d=di)
+                  for xi, yi, di in zip(x0[nf:], y0[nf:], d0[nf:])]
+        sides = next(b for b in space.bodies if b.body_type == b.KINEMATIC)
+        _pymunk_steps(space, fill_time, PYMUNK_REST_DT)
+        for k in range(int(round(slide_time / PYMUNK_REST_DT))):
+            # The box's velocity at the middle of the step, as the DEM samples it.
+            sides.velocity = (0.0, slide * omega * math.cos(omega * (k + 0.5) * PYMUNK_REST_DT))
+            space.step(PYMUNK_REST_DT)
+        sides.velocity = (0.0, 0.0)
+        _pymunk_steps(space, settle_time, PYMUNK_REST_DT)
+        _pairs, wall_fx, wall_fy, net_fy = pymunk_contacts(bodies, PYMUNK_REST_DT)
+        pos = np.array([(b.position.x, b.position.y) for b in bodies])
+        label = f"mu={mu_k:g}, pymunk"
+        rows, profile = _janssen(name, label, pos[:, 1], d0[nf:], d0[0],
+                                 float(wall_fy[:, 0].sum()), np.abs(wall_fx[:, 1:]).sum(axis=1),
+                                 wall_fy[:, 1:].sum(axis=1), net_fy, float(np.sum(d0[nf:] ** 2)),
+                                 width, mu_k, tilt=PYMUNK_WALL_TILT)
+        checks.extend(rows)
+        traces[label] = np.column_stack([np.r_[x0[:nf], pos[:, 0]], np.r_[y0[:nf], pos[:, 1]],
+                                         d0])
+        if profile:
+            traces["profiles"][label] = profile
+    return SceneResult(name, tuple(checks), traces)
+
+
+def _pymunk_collide(space, a, b, duration, dt):
+    """Step until ``duration``; returns the line of centres at impact (pymunk's normal)."""
+    normal = None
+    for _ in range(int(round(duration / dt))):
+        space.step(dt)
+        r = b.position - a.position
+        if normal is None and r.length < 1.0:
+            normal = np.array(r.normalized())
+    return normal
+
+
+def _dem_collide(s, cfg, duration):
+    """Sample every step; returns the samples and the index of the first after contact."""
+    t, xs, ys, vx, vy, w = dem_run(s, cfg, duration, gravity=(0.0, 0.0), walls=0,
+                                   sample=cfg.integration.dt)
+    touching = np.hypot(xs[:, 1] - xs[:, 0], ys[:, 1] - ys[:, 0]) < 1.0
+    end = int(np.argmax(touching)) + int(np.argmin(touching[np.argmax(touching):]))
+    return (t, xs, ys, vx, vy, w), end
+
+
+def oblique(u_n=0.01, u_t=0.03, mu=0.5):
     """Two disks meeting at relative normal speed ``u_n`` and slip ``u_t`` [sqrt(g d)].
 
     ``u_t > 6 J_t / m`` keeps the contact sliding throughout, so the friction
     impulse is ``mu`` times the normal one: ``mu J_n`` for pymunk's rigid
     impulse, ``mu integral |F_n| dt`` for the paper's Eq. 2 (the unclipped
-    dashpot's attractive tail also rubs, `normal_force_variation`).
+    dashpot's attractive tail also rubs, `normal_force_variation`). B starts
+    offset by ``u_t gap / u_n`` so that the line of centres lies along x as
+    the disks touch; the outgoing normal velocity is taken along the line of
+    centres where each engine's contact ends (pymunk: at impact).
+
+    Small speeds keep the geometry out of the comparison: the pair turns by
+    ``u_t t_c / d`` while our soft contact lasts ``t_c = pi / omega_d``, which
+    adds a centripetal ``< u_t^2 t_c / d`` to the normal velocity and tilts the
+    normal impulse into the slip direction by that angle. (At ``u_n = 0.1,
+    u_t = 0.3`` and a 1e-3 d gap without the offset, the normal at impact was
+    tilted by ``u_t gap / u_n = 3e-3``, and the outgoing slip's share of that
+    tilt read as pymunk's normal velocity coming out 14% below ``e u_n``.)
     """
     name = "4 oblique"
     material = Material(mu=mu)
-    e = restitution(material.k_n, material.gamma_n, 0.5)
-    j_n = 0.5 * (1.0 + e) * u_n
-    laws = {"tapbed": mu * normal_force_variation(material.k_n, material.gamma_n, 0.5, u_n),
-            "pymunk": mu * j_n}
-    # Disk A at the origin moving +x (normal) and +y (slip), B one diameter away.
+    k_n, gamma_n, m_eff = material.k_n, material.gamma_n, 0.5
+    # The disks touch half-way through the 11th step: a touch on a step boundary
+    # would put pymunk's first overlap (and tilt) right at the u_t dt bound.
+    gap = 10.5 * u_n * PYMUNK_DT
+    offset = u_t * gap / u_n
     va, vb = np.array([0.5 * u_n, 0.5 * u_t]), np.array([-0.5 * u_n, -0.5 * u_t])
-    gap = 1e-3
+    duration = gap / u_n + 3.0 * math.pi / _theory_omega(k_n, gamma_n, m_eff)
+    checks, traces = [], {}
+
     cfg = SimConfig(system=System(n_particles=2, width=100.0), material=material)
-    s = dem_state(cfg, [50.0, 51.0 + gap], [50.0, 50.0], vx=[va[0], vb[0]], vy=[va[1], vb[1]])
-    t, xs, ys, vx, vy, w = dem_run(s, cfg, 0.1, gravity=(0.0, 0.0), walls=0, sample=1e-3)
-    space, props = pymunk_space(material, 100.0, walls=0, gravity=(0.0, 0.0))
+    dt = cfg.integration.dt
+    s = dem_state(cfg, [50.0, 51.0 + gap], [50.0, 50.0 + offset], vx=[va[0], vb[0]],
+                  vy=[va[1], vb[1]])
+    (t, xs, ys, vx, vy, w), end = _dem_collide(s, cfg, duration)
+    normal = np.array([xs[end, 1] - xs[end, 0], ys[end, 1] - ys[end, 0]])
+    normal /= np.linalg.norm(normal)
+    traces["tapbed"] = (xs, ys)
+    e_dt = restitution(k_n, gamma_n, m_eff, dt)
+    beta_dt = 0.5 * gamma_n / m_eff * dt
+    j_t, tail = (mu * v for v in normal_force_variation(k_n, gamma_n, m_eff, u_n, dt))
+    t_c = math.pi / _theory_omega(k_n, gamma_n, m_eff)
+    turn = u_t * t_c  # [rad] the line of centres turns while the contact lasts
+    j_n = m_eff * (1.0 + e_dt) * u_n
+    # The contact ends scale the outgoing normal velocity by (1 +- beta dt) each
+    # (`restitution_band`); the entry scales the whole oscillation, so the rubbing's
+    # 2 |v_min| by (1 +- beta dt), and the half-step samples of v miss its extremum by
+    # (omega_0 dt)^2 at most; the exit changes the rubbing by the e' u_n change.
+    v_tol = e_dt * u_n * ((1.0 + beta_dt) ** 2 - 1.0)
+    jt_tol = 2.0 * tail * (beta_dt + k_n / m_eff * dt ** 2) + mu * m_eff * v_tol
+    dem = {"normal": ((vx[end, 1] - vx[end, 0]) * normal[0]
+                      + (vy[end, 1] - vy[end, 0]) * normal[1], e_dt * u_n,
+                      v_tol + u_t * turn, "e' of the step map +- beta dt per end; "
+                      "centripetal u_t^2 t_c"),
+           "spin A": (w[-1, 0], -4.0 * j_t, 4.0 * jt_tol,
+                      "J_t = mu int |F_n| dt of the step map; entry phase"),
+           "spin B": (w[-1, 1], -4.0 * j_t, 4.0 * jt_tol, "same impulse on B"),
+           "slip A": (vy[-1, 0], 0.5 * u_t - j_t, jt_tol + j_n * turn,
+                      "friction against the slip; normal impulse tilted by u_t t_c")}
+
+    space, props, _ = pymunk_space(material, 100.0, walls=0, gravity=(0.0, 0.0))
     a = add_disk(space, props, 50.0, 50.0, *va)
-    b = add_disk(space, props, 51.0 + gap, 50.0, *vb)
-    rows = _pymunk_steps(space, 0.1, PYMUNK_DT, every=1e-3, bodies=[a, b])
-    out = {"tapbed": (vx[-1], vy[-1], w[-1]),
-           "pymunk": (np.array([a.velocity.x, b.velocity.x]),
-                      np.array([a.velocity.y, b.velocity.y]),
-                      np.array([a.angular_velocity, b.angular_velocity]))}
-    # The DEM's contact lasts t_c = pi / omega_d; the slip turns the normal by
-    # u_t t_c / d meanwhile, tilting the impulse by that angle; and the dashpot's two
-    # force jumps misplace up to 2 gamma_n dt / m_eff of it.
-    beta = material.gamma_n
-    t_c = math.pi / math.sqrt(material.k_n / 0.5 - beta ** 2)
-    checks = []
-    for engine in ("tapbed", "pymunk"):
-        vxo, vyo, wo = out[engine]
-        j_t = laws[engine]
-        if engine == "tapbed":
-            tol = (u_t * t_c + 2.0 * material.gamma_n * 1e-4 / 0.5) * j_n
-        else:
-            # pymunk's bounce comes out 1e-3 u_n short of e u_n here (its sequential
-            # impulses with warm starting); an allowance, not derived from its model.
-            tol = 1e-2 * u_n
-        pair = {"tapbed": NAN, "pymunk": NAN}
-
-        def row(q, value, theory, why, tol=tol):
-            pair_v = dict(pair, **{engine: value})
-            checks.append(check(name, f"{q}, {engine}", pair_v["tapbed"], pair_v["pymunk"],
-                                theory, tol, "abs", why))
-
-        row("relative normal velocity out [sqrt(g d)]", vxo[1] - vxo[0], e * u_n,
-            "e closed form; normal turns by u_t t_c / d")
-        # Friction on A points against its slip (-y); it spins A clockwise and B alike:
-        # torque r x F with the contact at +x of A and -x of B.
-        row("A spin out [sqrt(g/d)]", wo[0], -0.5 * j_t * 8.0,
-            f"J_t = {'mu int |F_n| dt' if engine == 'tapbed' else 'mu J_n'}")
-        row("B spin out [sqrt(g/d)]", wo[1], -0.5 * j_t * 8.0, "same impulse on B")
-        row("A slip velocity out [sqrt(g d)]", vyo[0], 0.5 * u_t - j_t,
-            "friction impulse against the slip")
-    traces = {"tapbed": (xs, ys), "pymunk": rows}
+    b = add_disk(space, props, 51.0 + gap, 50.0 + offset, *vb)
+    rows = _pymunk_steps(space, gap / u_n - 2.0 * PYMUNK_DT, PYMUNK_DT, every=PYMUNK_DT,
+                         bodies=[a, b])
+    n_pm = _pymunk_collide(space, a, b, duration - rows[-1, 0], PYMUNK_DT)
+    traces["pymunk"] = rows
+    e = restitution(k_n, gamma_n, m_eff)
+    jn_pm = m_eff * (1.0 + e) * u_n
+    # One impulse resolves the contact exactly (a circle's normal and tangent do not
+    # couple); it acts along the line of centres at the first overlapping step, up to
+    # u_t dt / d off x, so v_in . n is u_n within u_t^2 dt / d.
+    tilt = u_t * PYMUNK_DT
+    dv = b.velocity - a.velocity
+    pm = {"normal": (dv.x * n_pm[0] + dv.y * n_pm[1], e * u_n, e * u_t * tilt,
+                     "e closed form; v_in . n within u_t^2 dt of u_n"),
+          "spin A": (a.angular_velocity, -4.0 * mu * jn_pm,
+                     4.0 * mu * m_eff * (1.0 + e) * u_t * tilt, "J_t = mu J_n"),
+          "spin B": (b.angular_velocity, -4.0 * mu * jn_pm,
+                     4.0 * mu * m_eff * (1.0 + e) * u_t * tilt, "same impulse on B"),
+          "slip A": (a.velocity.y, 0.5 * u_t - mu * jn_pm,
+                     (mu * m_eff * (1.0 + e) * u_t + jn_pm) * tilt,
+                     "friction against the slip; normal tilted by u_t dt")}
+    labels = {"normal": "relative normal velocity out [sqrt(g d)]",
+              "spin A": "A spin out [sqrt(g/d)]", "spin B": "B spin out [sqrt(g/d)]",
+              "slip A": "A slip velocity out [sqrt(g d)]"}
+    # Friction on A points against its slip (-y); it spins A clockwise and B alike:
+    # torque r x F with the contact at +x of A and -x of B (I = m d^2 / 8: w = 4 J_t).
+    for engine, rows_ in (("tapbed", dem), ("pymunk", pm)):
+        for key, (value, theory, tol, why) in rows_.items():
+            pair = (value, NAN) if engine == "tapbed" else (NAN, value)
+            checks.append(check(name, f"{labels[key]}, {engine}", *pair, theory, tol, "abs",
+                                why))
     return SceneResult(name, tuple(checks), traces)
+
+
+def _theory_omega(k_n, gamma_n, m_eff):
+    # omega_d of the continuous contact, [sqrt(g/d)].
+    return math.sqrt(k_n / m_eff - (0.5 * gamma_n / m_eff) ** 2)
