@@ -117,7 +117,7 @@ def _tol(c):
     if c.mode == "rel":
         return f"±{100 * c.tolerance:.3g}%"
     if c.mode == "below":
-        return f"< theory-{c.tolerance:.3g}"
+        return f"< theory - {c.tolerance:.3g}" if c.tolerance else "< theory"
     return f"±{c.tolerance:.3g}"
 
 
