@@ -464,19 +464,24 @@ def template_centre(t, r_px, symmetric_below=None):
     asymmetry : float
         The relative point asymmetry about the centre of symmetry.
     """
-    sx, sy, asym = _symmetry_centre(t, 0.9 * r_px)
-    symmetric = asym < (SYMMETRIC_BELOW if symmetric_below is None else symmetric_below)
+    below = SYMMETRIC_BELOW if symmetric_below is None else symmetric_below
+    sx, sy, asym = _symmetry_centre(t, 0.9 * r_px, give_up_above=4.0 * below)
+    symmetric = asym < below
     ax, ay, radius = _silhouette(t, r_px, fit=not symmetric)
     if symmetric:
         return sx, sy, radius, asym
     return ax, ay, radius, asym
 
 
-def _symmetry_centre(t, r_px, reach=0.6):
+def _symmetry_centre(t, r_px, reach=0.6, give_up_above=np.inf):
     # Minimise the mean of (T(s + u) - T(s - u))^2 over |u| < r_px, u on a
     # grid of ~1500 points (the template is smooth at that spacing): a 5x5
     # grid of shifts s up to `reach` px, then a finer one, each refined by a
-    # quadratic fit through the best shift and its neighbours.
+    # quadratic fit through the best shift and its neighbours. A template
+    # whose asymmetry after the coarse grid still exceeds `give_up_above`
+    # is lit from one side (0.3-0.6; the fine grid moves the shift by
+    # < 0.15 px, which cannot bring it near the ~0.02 of a symmetric bead):
+    # the fine grid is skipped and the coarse figure returned.
     c = (t.shape[0] - 1) / 2.0
     o = OVERSAMPLE
     spacing = max(0.25, r_px * math.sqrt(math.pi / 1500.0))
@@ -502,6 +507,8 @@ def _symmetry_centre(t, r_px, reach=0.6):
         fx = _parabola(-grid[iy, ix - 1], -grid[iy, ix], -grid[iy, ix + 1])
         fy = _parabola(-grid[iy - 1, ix], -grid[iy, ix], -grid[iy + 1, ix])
         best = (best[0] + (offs[ix] + fx * step), best[1] + (offs[iy] + fy * step))
+        if math.sqrt(grid.min() / 2.0) / spread > give_up_above:
+            break
     # 0 for a point-symmetric template, ~1 for an unrelated pair of halves.
     return best[0], best[1], float(math.sqrt(cost(*best) / 2.0) / spread)
 
