@@ -419,7 +419,9 @@ def _xx_dominates(states):
 def _shear_sign_change(states, minima):
     key, claim = "shear_sign_change", ("sigma_xy changes sign at a Gamma_shear=0 above "
                                        "Gamma_min, for each nu")
-    rule = (f"a sign change between points {SIGNIFICANT:g} error bars away from 0; "
+    rule = (f"the first sign change from + to - (the paper's Gamma_shear=0: the walls hold the "
+            f"bed up below it and push it down above it) between points {SIGNIFICANT:g} error "
+            "bars away from 0; "
             f"ln(Gamma_shear=0 / Gamma_min) > {SIGNIFICANT:g} combined errors (or one grid step). "
             "The sign is read from wall_support, the share of the weight the walls' friction "
             "holds up (> 0: the paper's sigma_xy > 0, the Janssen regime), where the tables "
@@ -437,7 +439,8 @@ def _shear_sign_change(states, minima):
         boot = None
         if states.boot is not None and (q, "mean") in states.boot:
             boot = states.boot[(q, "mean")][:, idx]
-        zc = zero_crossing(t.loc[idx, "gamma"], t.loc[idx, q], t.loc[idx, f"{q}_err"], boot)
+        zc = zero_crossing(t.loc[idx, "gamma"], t.loc[idx, q], t.loc[idx, f"{q}_err"], boot,
+                           direction=-1)
         if not zc.found:
             if zc.message.startswith("within"):
                 verdicts.append(NOT_ENOUGH)
@@ -447,16 +450,15 @@ def _shear_sign_change(states, minima):
             parts.append(f"nu={nu:.3g}: {q} {zc.message}")
             continue
         fm = minima.get(nu)
-        word = "- to +" if zc.direction > 0 else "+ to -"
         if fm is None or not fm.resolved:
             verdicts.append(NOT_ENOUGH)
             missing.append(f"a resolved phi minimum at nu={nu:.3g}")
-            parts.append(f"nu={nu:.3g}: {q} {word} at Gamma={zc.gamma_zero:.3g}")
+            parts.append(f"nu={nu:.3g}: {q} + to - at Gamma={zc.gamma_zero:.3g}")
             continue
         d = math.log(zc.gamma_zero / fm.gamma_min)
         e = math.hypot(zc.log_gamma_zero_err, fm.log_gamma_min_err)
         tol = SIGNIFICANT * e if math.isfinite(e) else _grid_step(t.loc[idx, "gamma"])
-        parts.append(f"nu={nu:.3g}: {q} {word} at Gamma_shear=0={zc.gamma_zero:.3g} vs Gamma_min="
+        parts.append(f"nu={nu:.3g}: {q} + to - at Gamma_shear=0={zc.gamma_zero:.3g} vs Gamma_min="
                      f"{fm.gamma_min:.3g} (ln ratio {d:+.2f}, tolerance {tol:.2f})")
         verdicts.append(SUPPORTED if d > tol else NOT_SUPPORTED if d < -tol else NOT_ENOUGH)
         if verdicts[-1] == NOT_ENOUGH:

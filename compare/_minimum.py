@@ -219,11 +219,11 @@ def fit_minimum(gamma, y, y_err=None, y_boot=None, *, quantity="phi", nu=math.na
                       frac, float(z_low), float(z_high), "; ".join(notes))
 
 
-def _crossing(x, y, sig):
-    """First significant sign change; returns (x_zero, direction) or (nan, 0)."""
+def _crossing(x, y, sig, direction=None):
+    """First significant sign change (of ``direction`` if given); (x_zero, direction) or (nan, 0)."""
     idx = np.flatnonzero(sig)
     for a, b in zip(idx, idx[1:]):
-        if np.sign(y[a]) != np.sign(y[b]):
+        if np.sign(y[a]) != np.sign(y[b]) and direction in (None, np.sign(y[b])):
             for i in range(a, b):
                 if np.sign(y[i]) != np.sign(y[i + 1]) or y[i + 1] == 0:
                     t = y[i] / (y[i] - y[i + 1])
@@ -231,7 +231,7 @@ def _crossing(x, y, sig):
     return math.nan, 0
 
 
-def zero_crossing(gamma, y, y_err, y_boot=None, z=2.0):
+def zero_crossing(gamma, y, y_err, y_boot=None, z=2.0, direction=None):
     """Where y(Gamma) changes sign between two points that differ from 0 significantly.
 
     Parameters
@@ -246,6 +246,8 @@ def zero_crossing(gamma, y, y_err, y_boot=None, z=2.0):
         Bootstrap replicates, for the error of the crossing.
     z : float
         A point counts as non-zero when ``|y| > z y_err``.
+    direction : {None, 1, -1}
+        Only crossings from - to + (1) or from + to - (-1); None: either.
 
     Returns
     -------
@@ -256,19 +258,22 @@ def zero_crossing(gamma, y, y_err, y_boot=None, z=2.0):
     y = np.asarray(y, dtype=float)[order]
     err = np.asarray(y_err, dtype=float)[order]
     sig = np.abs(y) > z * err
-    x0, direction = _crossing(x, y, sig)
+    wanted = direction
+    x0, direction = _crossing(x, y, sig, wanted)
     if direction == 0:
+        span = f"for Gamma in [{math.exp(x[0]):.3g}, {math.exp(x[-1]):.3g}]"
         if not sig.any():
             msg = f"within {z:g} error bars of 0 at every Gamma"
-        else:
+        elif np.all(y[sig] > 0) or np.all(y[sig] < 0):
             sign = "positive" if np.all(y[sig] > 0) else "negative"
-            msg = (f"significantly {sign} only, for Gamma in [{math.exp(x[0]):.3g}, "
-                   f"{math.exp(x[-1]):.3g}]")
+            msg = f"significantly {sign} only, {span}"
+        else:
+            msg = f"no sign change from {'- to +' if wanted > 0 else '+ to -'} {span}"
         return ZeroCrossing(False, math.nan, math.nan, 0, msg)
     xb = []
     if y_boot is not None:
         for r in np.asarray(y_boot, dtype=float)[:, order]:
-            a, d = _crossing(x, r, sig)
+            a, d = _crossing(x, r, sig, wanted)
             if d == direction:
                 xb.append(a)
     err_x = float(np.std(xb, ddof=1)) if len(xb) >= 2 else math.nan

@@ -77,6 +77,21 @@ def test_zero_crossing():
     assert not none.found and "every Gamma" in none.message
 
 
+def test_zero_crossing_of_one_direction():
+    # Negative at the lowest Gamma, positive, then negative above Gamma = 34.
+    y = 0.05 * (np.log(34.0) - np.log(GAMMA))
+    y[0] = -0.1
+    first = zero_crossing(GAMMA, y, np.full(11, 1e-3))
+    assert first.direction == 1 and first.gamma_zero < GAMMA[1]
+    down = zero_crossing(GAMMA, y, np.full(11, 1e-3), direction=-1)
+    assert down.direction == -1 and down.gamma_zero == pytest.approx(34.0, rel=1e-6)
+    rising = np.abs(y) * np.sign(np.log(GAMMA / 34.0))
+    up = zero_crossing(GAMMA, rising, np.full(11, 1e-3), direction=1)
+    assert up.direction == 1 and up.gamma_zero == pytest.approx(34.0, rel=1e-6)
+    assert "no sign change from + to -" in zero_crossing(GAMMA, rising, np.full(11, 1e-3),
+                                                         direction=-1).message
+
+
 def test_count_minima():
     e = np.full(11, 0.01)
     assert count_minima(np.log(GAMMA / 17.0) ** 2, e) == 1
