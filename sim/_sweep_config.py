@@ -39,6 +39,11 @@ def _need(ok, where, expected, value):
         raise InputError(None, where, f"expected {expected}, got {value!r}")
 
 
+def _folder_digits(runs):
+    # Digits of the replica in task folder names (r00, r01, ...; r000 from 101 runs).
+    return max(2, len(str(runs - 1)))
+
+
 def task_seed(sweep_seed, name):
     """The seed of one task: a function of the sweep seed and the task's name only.
 
@@ -236,7 +241,7 @@ class SweepConfig:
         tuple of Task
         """
         out = []
-        width = max(2, len(str(self.runs - 1)))
+        width = _folder_digits(self.runs)
         for g in self.gamma:
             for nu in self.nu:
                 proto = Protocol.constant(g, nu, self.equilibration_taps + self.measured_taps)
@@ -245,7 +250,7 @@ class SweepConfig:
                     out.append(Task(name, r, task_seed(self.seed, name), proto,
                                     self.equilibration_taps, gamma=g, nu=nu))
         for p in self.protocols:
-            pw = max(2, len(str(p.runs - 1)))
+            pw = _folder_digits(p.runs)
             for r in range(p.runs):
                 name = f"{p.name}_r{r:0{pw}d}"
                 out.append(Task(name, r, task_seed(self.seed, name), p.protocol,
@@ -401,9 +406,6 @@ def config_diff(old, new, prefix=""):
             return where, a, b
     return None
 
-
-def _folder_digits(runs):
-    return max(2, len(str(runs - 1)))
 
 
 def growth_diff(old, new):

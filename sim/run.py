@@ -62,7 +62,7 @@ def _snapshot(path, state, cfg):
 
 
 def _check_continuation(run_json, saved, config):
-    """Refuse to resume a run whose saved config ``cfg`` does not continue.
+    """Refuse to resume a run whose ``saved`` config the given ``config`` does not continue.
 
     Equal configs resume; so does a longer protocol that starts with every tap
     of the saved one (the run's taps so far are its first taps), which is how a
