@@ -26,12 +26,13 @@ read on 120 rays by fitting the blurred image of a step with a sloping inside
 so that the shading moves the slope, not the edge.
 """
 
+import functools
 import math
 
 import cv2
 import numpy as np
 from numba import njit
-from scipy import ndimage, special
+from scipy import ndimage, signal, special
 from scipy.spatial import cKDTree
 
 from ._raster import pixel_range
@@ -78,22 +79,34 @@ def find_candidates(grey, d_px, bounds):
         +1 for beads darker than their surroundings, -1 for brighter.
     """
     f = max(1, int(d_px // 12))
-    # Crop to whole blocks so INTER_AREA averages exact f x f blocks (any
-    # other ratio would stretch the grid and shift every candidate).
-    hs, ws = grey.shape[0] // f, grey.shape[1] // f
-    small = grey if f == 1 else cv2.resize(
-        grey[:hs * f, :ws * f], (ws, hs), interpolation=cv2.INTER_AREA)
+    r = 0.5 * d_px / f
+    half = int(math.ceil(r + 3))
+    # Only the cell's interior and the filters' reach around it (blur, Sobel
+    # and ring together reach half + 6 px of the small copy) are filtered:
+    # peaks are taken inside bounds. The crop is made of whole f x f blocks
+    # so INTER_AREA averages exact blocks (any other ratio would stretch the
+    # grid and shift every candidate).
+    left, right, top, bottom = bounds
+    reach = (half + 8) * f
+    c0 = max(0, int(left - reach) // f)
+    r0 = max(0, int(top - reach) // f)
+    c1 = min(grey.shape[1] // f, int(right + reach) // f + 1)
+    r1 = min(grey.shape[0] // f, int(bottom + reach) // f + 1)
+    crop = grey[r0 * f:r1 * f, c0 * f:c1 * f]
+    small = crop if f == 1 else cv2.resize(crop, (c1 - c0, r1 - r0), interpolation=cv2.INTER_AREA)
     small = cv2.GaussianBlur(small, (0, 0), 1.0)
     gx = cv2.Sobel(small, cv2.CV_32F, 1, 0, ksize=3) / 8.0
     gy = cv2.Sobel(small, cv2.CV_32F, 0, 1, ksize=3) / 8.0
-    r = 0.5 * d_px / f
-    half = int(math.ceil(r + 3))
     ky, kx = np.mgrid[-half:half + 1, -half:half + 1].astype(np.float32)
     rho = np.hypot(kx, ky)
     ring = np.exp(-0.5 * (rho - 0.9 * r) ** 2 / max(1.0, 0.15 * r) ** 2)
     rho[half, half] = 1.0
-    response = (cv2.filter2D(gx, -1, ring * kx / rho, borderType=cv2.BORDER_REPLICATE)
-                + cv2.filter2D(gy, -1, ring * ky / rho, borderType=cv2.BORDER_REPLICATE))
+    # The radial gradient on the ring, sum of gx * kx / rho + gy * ky / rho
+    # over the ring: the Sobel filters folded into the ring's kernel make it
+    # one filter of the blurred copy.
+    sobel = np.array([[-1, 0, 1], [-2, 0, 2], [-1, 0, 1]]) / 8.0
+    radial = (signal.convolve2d(sobel, ring * kx / rho) + signal.convolve2d(sobel.T, ring * ky / rho))
+    response = cv2.filter2D(small, -1, radial.astype(np.float32), borderType=cv2.BORDER_REPLICATE)
     # Normalised by the gradient energy on the same ring (Cauchy-Schwarz:
     # |response| <= sqrt(sum w * sum w |g|^2)), the response becomes the
     # coherence of the gradient with a centred circle, in [-1, 1]: a dim bead
@@ -103,7 +116,8 @@ def find_candidates(grey, d_px, bounds):
     size = max(3, int(0.5 * d_px / f) | 1)
     footprint = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (size, size))
     left, right, top, bottom = (b / f for b in bounds)
-    rows, cols = np.mgrid[0:small.shape[0], 0:small.shape[1]]
+    rows = np.arange(r0, r1)[:, None]
+    cols = np.arange(c0, c1)[None, :]
     inside = (cols >= left) & (cols <= right) & (rows >= top) & (rows <= bottom)
     peaks_hi = (coherence == cv2.dilate(coherence, footprint)) & inside
     peaks_lo = (coherence == cv2.erode(coherence, footprint)) & inside
@@ -132,8 +146,8 @@ def find_candidates(grey, d_px, bounds):
     pxc = np.clip(px, 1, w - 2)
     dx = _parabola(s[pyc, pxc - 1], s[pyc, pxc], s[pyc, pxc + 1])
     dy = _parabola(s[pyc - 1, pxc], s[pyc, pxc], s[pyc + 1, pxc])
-    x = (pxc + dx + 0.5) * f - 0.5
-    y = (pyc + dy + 0.5) * f - 0.5
+    x = (c0 + pxc + dx + 0.5) * f - 0.5
+    y = (r0 + pyc + dy + 0.5) * f - 0.5
     order = np.argsort(-values, kind="stable")
     # Strongest first, so a faint peak never suppresses a clear one: the
     # clear ones kept are those a search for clear ones alone would keep.
@@ -166,11 +180,19 @@ def suppress_close(x, y, min_dist):
     keep = np.ones(x.size, dtype=bool)
     if x.size == 0:
         return keep
-    tree = cKDTree(np.column_stack([x, y]))
-    for i, j in sorted(tree.query_pairs(min_dist)):
-        if keep[i]:
-            keep[j] = False
+    pairs = cKDTree(np.column_stack([x, y])).query_pairs(min_dist, output_type="ndarray")
+    # Pairs (i < j) in order of i: by the time point i suppresses, every
+    # stronger point has had its say on i.
+    pairs = pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
+    _suppress(pairs, keep)
     return keep
+
+
+@njit(cache=True)
+def _suppress(pairs, keep):
+    for k in range(pairs.shape[0]):
+        if keep[pairs[k, 0]]:
+            keep[pairs[k, 1]] = False
 
 
 @njit(cache=True)
@@ -182,29 +204,28 @@ def _label_pixels(xs, ys, rt, r_excl, bounds, label, best, inside):
     # fills label with -1, best with +inf and inside with 0.
     h, w = label.shape
     left, right, top, bottom = bounds[0], bounds[1], bounds[2], bounds[3]
+    r2 = r_excl * r_excl
     for i in range(xs.shape[0]):
-        x0, x1 = pixel_range(max(xs[i] - rt, left), min(xs[i] + rt, right), w)
         y0, y1 = pixel_range(max(ys[i] - rt, top), min(ys[i] + rt, bottom), h)
         for row in range(y0, y1 + 1):
+            # Only the columns of this row inside the footprint circle.
+            half = math.sqrt(max(rt * rt - (row - ys[i]) ** 2, 0.0))
+            x0, x1 = pixel_range(max(xs[i] - half, left), min(xs[i] + half, right), w)
+            uy = row - ys[i]
             for col in range(x0, x1 + 1):
                 ux = col - xs[i]
-                uy = row - ys[i]
                 d2 = ux * ux + uy * uy
-                if d2 > rt * rt:
-                    continue
-                if d2 < r_excl * r_excl:
+                if d2 < r2:
                     inside[row, col] += 1
                 if d2 < best[row, col]:
                     best[row, col] = d2
                     label[row, col] = i
-    for i in range(xs.shape[0]):
-        x0, x1 = pixel_range(max(xs[i] - rt, left), min(xs[i] + rt, right), w)
-        y0, y1 = pixel_range(max(ys[i] - rt, top), min(ys[i] + rt, bottom), h)
-        for row in range(y0, y1 + 1):
-            for col in range(x0, x1 + 1):
-                if label[row, col] != i:
-                    continue
-                own = 1 if best[row, col] < r_excl * r_excl else 0
+    # A pixel inside the grown disc of a bead other than its owner belongs to
+    # none (its owner's own disc counts once when the owner is that close).
+    for row in range(h):
+        for col in range(w):
+            if label[row, col] >= 0:
+                own = 1 if best[row, col] < r2 else 0
                 if inside[row, col] - own > 0:
                     label[row, col] = -1
 
@@ -225,9 +246,11 @@ def _stack_template(img, xs, ys, gain, offset, member, label, rt, o, acc, cnt):
     for i in range(xs.shape[0]):
         if not member[i]:
             continue
-        x0, x1 = pixel_range(xs[i] - rt, xs[i] + rt, w)
         y0, y1 = pixel_range(ys[i] - rt, ys[i] + rt, h)
         for row in range(y0, y1 + 1):
+            # A bead owns pixels within rt of its centre only.
+            half = math.sqrt(max(rt * rt - (row - ys[i]) ** 2, 0.0))
+            x0, x1 = pixel_range(xs[i] - half, xs[i] + half, w)
             for col in range(x0, x1 + 1):
                 if label[row, col] != i:
                     continue
@@ -240,25 +263,31 @@ def _stack_template(img, xs, ys, gain, offset, member, label, rt, o, acc, cnt):
 
 
 @njit(cache=True)
-def _bilinear3(tpl, qx, qy):
-    # Template value and gradient at fine-grid coordinate (qx, qy); tpl holds
-    # (value, d/dx, d/dy, use) interleaved per cell so one lookup touches one
-    # cache line (`use` is read when a bead's pixels are listed).
-    n = tpl.shape[0]
-    ix = int(qx)
-    iy = int(qy)
-    if ix < 0 or iy < 0 or ix >= n - 1 or iy >= n - 1:
-        return 0.0, 0.0, 0.0, False
-    ax = qx - ix
-    ay = qy - iy
-    w00 = (1 - ax) * (1 - ay)
-    w01 = ax * (1 - ay)
-    w10 = (1 - ax) * ay
-    w11 = ax * ay
-    v = w00 * tpl[iy, ix, 0] + w01 * tpl[iy, ix + 1, 0] + w10 * tpl[iy + 1, ix, 0] + w11 * tpl[iy + 1, ix + 1, 0]
-    gx = w00 * tpl[iy, ix, 1] + w01 * tpl[iy, ix + 1, 1] + w10 * tpl[iy + 1, ix, 1] + w11 * tpl[iy + 1, ix + 1, 1]
-    gy = w00 * tpl[iy, ix, 2] + w01 * tpl[iy, ix + 1, 2] + w10 * tpl[iy + 1, ix, 2] + w11 * tpl[iy + 1, ix + 1, 2]
-    return v, gx, gy, True
+def _bilinear_flat(t, qy, qx, out):
+    # out[k] = t linearly interpolated at (qy[k], qx[k]) (fine-grid cells),
+    # 0 outside t: scipy's map_coordinates(order=1) at a tenth of its cost.
+    h, w = t.shape
+    for k in range(qy.shape[0]):
+        y = qy[k]
+        x = qx[k]
+        if not (0.0 <= y <= h - 1 and 0.0 <= x <= w - 1):
+            out[k] = 0.0
+            continue
+        iy = min(int(y), h - 2)
+        ix = min(int(x), w - 2)
+        ay = y - iy
+        ax = x - ix
+        out[k] = ((1.0 - ay) * ((1.0 - ax) * t[iy, ix] + ax * t[iy, ix + 1])
+                  + ay * ((1.0 - ax) * t[iy + 1, ix] + ax * t[iy + 1, ix + 1]))
+
+
+def _sample(t, qy, qx):
+    # The template at fine-grid coordinates (qy, qx), any broadcastable shapes.
+    qy, qx = np.broadcast_arrays(np.asarray(qy, dtype=np.float64), np.asarray(qx, dtype=np.float64))
+    out = np.empty(qy.size)
+    _bilinear_flat(np.ascontiguousarray(t, dtype=np.float64), np.ascontiguousarray(qy).ravel(),
+                   np.ascontiguousarray(qx).ravel(), out)
+    return out.reshape(qy.shape)
 
 
 @njit(cache=True)
@@ -290,18 +319,24 @@ def _solve4(a, b, out):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath={"reassoc", "contract"})
 def _fit_beads(img, xs, ys, gain, offset, label, tpl, rt, o, iters, max_step, tol, quality):
     # Gauss-Newton on (x, y, gain, offset) of each bead against the template,
     # over the pixels it owns where the template has a gradient (listed once
     # per bead: the step of a round is far below the mask's 1 px margin).
     # Updates xs, ys, gain, offset and quality in place; stops a bead once
-    # its step is below tol [px].
+    # its step is below tol [px]. The template has o (an integer) cells per
+    # px, so all pixels of a bead sample it at one fractional phase: the
+    # bilinear weights are computed once per bead and step, and each pixel
+    # only adds its own whole-cell offset.
     h, w = img.shape
-    c = (tpl.shape[0] - 1) // 2
+    n = tpl.shape[0]
+    c = (n - 1) // 2
+    step_cells = int(o)
     n_max = (2 * int(rt) + 3) ** 2
-    rows = np.empty(n_max, dtype=np.int32)
-    cols = np.empty(n_max, dtype=np.int32)
+    cell_y = np.empty(n_max, dtype=np.int64)
+    cell_x = np.empty(n_max, dtype=np.int64)
+    vals = np.empty(n_max)
     a = np.empty((4, 4))
     b = np.empty(4)
     step = np.empty(4)
@@ -319,8 +354,9 @@ def _fit_beads(img, xs, ys, gain, offset, label, tpl, rt, o, iters, max_step, to
                 ix = int((col - xs[i]) * o + c)
                 if tpl[iy, ix, 3] == 0.0:
                     continue
-                rows[npx] = row
-                cols[npx] = col
+                cell_y[npx] = row * step_cells
+                cell_x[npx] = col * step_cells
+                vals[npx] = img[row, col]
                 npx += 1
         if npx < 8:
             quality[i] = 0.0
@@ -335,13 +371,30 @@ def _fit_beads(img, xs, ys, gain, offset, label, tpl, rt, o, iters, max_step, to
             yi = ys[i]
             gi = gain[i]
             oi = offset[i]
+            # Pixel (row, col) samples the template at cell (row o + by + fy,
+            # col o + bx + fx), fx and fy in [0, 1).
+            qx = c - xi * o
+            qy = c - yi * o
+            bx = int(math.floor(qx))
+            by = int(math.floor(qy))
+            fx = qx - bx
+            fy = qy - by
+            w00 = (1.0 - fx) * (1.0 - fy)
+            w01 = fx * (1.0 - fy)
+            w10 = (1.0 - fx) * fy
+            w11 = fx * fy
             for k in range(npx):
-                row = rows[k]
-                col = cols[k]
-                v, gx, gy, ok = _bilinear3(tpl, (col - xi) * o + c, (row - yi) * o + c)
-                if not ok:
+                ty = cell_y[k] + by
+                tx = cell_x[k] + bx
+                if tx < 0 or ty < 0 or tx >= n - 1 or ty >= n - 1:
                     continue
-                val = img[row, col]
+                v = (w00 * tpl[ty, tx, 0] + w01 * tpl[ty, tx + 1, 0]
+                     + w10 * tpl[ty + 1, tx, 0] + w11 * tpl[ty + 1, tx + 1, 0])
+                gx = (w00 * tpl[ty, tx, 1] + w01 * tpl[ty, tx + 1, 1]
+                      + w10 * tpl[ty + 1, tx, 1] + w11 * tpl[ty + 1, tx + 1, 1])
+                gy = (w00 * tpl[ty, tx, 2] + w01 * tpl[ty, tx + 1, 2]
+                      + w10 * tpl[ty + 1, tx, 2] + w11 * tpl[ty + 1, tx + 1, 2])
+                val = vals[k]
                 res = val - (gi * v + oi)
                 j0 = -gi * gx
                 j1 = -gi * gy
@@ -421,7 +474,8 @@ def _template(grey, x, y, gain, offset, member, label, rt):
 
 
 def _packed(t, informative=0.05):
-    # (value, d/dx, d/dy, use) per fine cell, gradients per px. Pixels where
+    # (value, d/dx, d/dy, use) per fine cell, gradients per px, interleaved
+    # so that one bilinear lookup touches two cache lines. Pixels where
     # the template is flat (|grad| under `informative` of its largest) carry
     # no position information and are skipped by the fit.
     ty, tx = np.gradient(t)
@@ -489,17 +543,20 @@ def _symmetry_centre(t, r_px, reach=0.6, give_up_above=np.inf):
     ux, uy = np.meshgrid(g, g)
     keep = ux ** 2 + uy ** 2 < r_px ** 2
     ux, uy = ux[keep], uy[keep]
-    spread = ndimage.map_coordinates(t, [c + o * uy, c + o * ux], order=1).std() + 1e-12
+    spread = _sample(t, c + o * uy, c + o * ux).std() + 1e-12
 
     def cost(sx, sy):
-        p = ndimage.map_coordinates(t, [c + o * (sy + uy), c + o * (sx + ux)], order=1)
-        m = ndimage.map_coordinates(t, [c + o * (sy - uy), c + o * (sx - ux)], order=1)
-        return np.mean((p - m) ** 2)
+        # One interpolation for a whole grid of shifts (arrays sx, sy).
+        sx = np.asarray(sx, dtype=float)[..., None]
+        sy = np.asarray(sy, dtype=float)[..., None]
+        p = _sample(t, c + o * (sy + uy), c + o * (sx + ux))
+        m = _sample(t, c + o * (sy - uy), c + o * (sx - ux))
+        return np.mean((p - m) ** 2, axis=-1)
 
     best = (0.0, 0.0)
     for step in (reach / 2.0, reach / 10.0):
         offs = np.arange(-2, 3) * step
-        grid = np.array([[cost(best[0] + dx, best[1] + dy) for dx in offs] for dy in offs])
+        grid = cost(best[0] + offs[None, :], best[1] + offs[:, None])
         iy, ix = np.unravel_index(np.argmin(grid), grid.shape)
         iy = min(max(iy, 1), len(offs) - 2)
         ix = min(max(ix, 1), len(offs) - 2)
@@ -538,7 +595,7 @@ def _silhouette(t, r_px, fit=True):
     radii = np.arange(0.85 * r_px, (FOOTPRINT_R - 0.05) * r_px, 0.05)
     qx = c + o * radii[None, :] * np.cos(theta)[:, None]
     qy = c + o * radii[None, :] * np.sin(theta)[:, None]
-    prof = ndimage.map_coordinates(t, [qy.ravel(), qx.ravel()], order=1).reshape(qx.shape)
+    prof = _sample(t, qy, qx)
     contrast = np.sign(np.median(prof[:, 0]) - np.median(prof[:, -1])) or 1.0
     slope = -contrast * np.gradient(prof, axis=1)
     k = np.argmax(np.where(radii <= 1.15 * r_px, slope, -np.inf), axis=1)
@@ -548,15 +605,15 @@ def _silhouette(t, r_px, fit=True):
     # to half: that flank is the blurred step alone, while shading inside
     # the bead (a dark limb on the side away from the lamp) moves the peak
     # itself by different amounts on different sides.
-    edge = np.full(len(theta), np.nan)
-    for ray in range(len(theta)):
-        half = 0.5 * peak[ray]
-        j = k[ray]
-        while j + 1 < len(radii) and slope[ray, j + 1] > half:
-            j += 1
-        if j + 1 < len(radii):
-            lo, hi = slope[ray, j], slope[ray, j + 1]
-            edge[ray] = radii[j] + 0.05 * (lo - half) / (lo - hi)
+    half = 0.5 * peak
+    # The first radius beyond the peak where the slope is down to half, and
+    # the linear interpolation between it and the radius before.
+    below = (np.arange(radii.size)[None, :] > k[:, None]) & (slope <= half[:, None])
+    j1 = np.argmax(below, axis=1)
+    j0 = np.maximum(j1 - 1, 0)
+    lo, hi = slope[rows, j0], slope[rows, j1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        edge = np.where(below.any(axis=1), radii[j0] + 0.05 * (lo - half) / (lo - hi), np.nan)
     ok = np.isfinite(edge)
     edge = np.where(ok, edge, radii[k])
     if fit:
@@ -588,34 +645,46 @@ def _fit_edges(t, theta, start, c):
     # every trial edge); the blur sigma is shared by all rays; the edge is
     # searched within 1.5 px of ``start`` and refined by a parabola.
     o = OVERSAMPLE
-    offsets = np.arange(-4.0, 4.0001, 0.1)
+    offsets, shifts, basis = _edge_basis()
     r = start[:, None] + offsets[None, :]
-    prof = ndimage.map_coordinates(
-        t, [(c + o * r * np.sin(theta)[:, None]).ravel(),
-            (c + o * r * np.cos(theta)[:, None]).ravel()], order=1).reshape(r.shape).T
-    shifts = np.arange(-1.5, 1.5001, 0.05)
+    prof = _sample(t, c + o * r * np.sin(theta)[:, None], c + o * r * np.cos(theta)[:, None]).T
     energy = (prof ** 2).sum(0)
-    best_total, best = np.inf, None
-    for sigma in np.arange(0.5, 3.01, 0.25):
-        z = (shifts[:, None] - offsets[None, :]) / sigma
-        cdf = special.ndtr(z)
-        ramp = sigma * (z * cdf + np.exp(-0.5 * z * z) / math.sqrt(2.0 * math.pi))
-        x = np.stack([np.ones_like(z), cdf, ramp], axis=-1)
-        # Residual sum of squares of every (trial edge, ray) least-squares
-        # fit at once, from the normal equations.
-        xt = x.transpose(0, 2, 1)
-        xtp = xt @ prof
-        coef = np.linalg.solve(xt @ x, xtp)
-        cost = energy[None, :] - (coef * xtp).sum(1)
-        total = cost.min(0).sum()
-        if total < best_total:
-            best_total, best = total, cost
+    # Residual sum of squares of every (blur, trial edge, ray) least-squares
+    # fit at once: the profile's energy less its projection on the
+    # orthonormal basis of the model for that blur and edge.
+    proj = (basis.reshape(-1, prof.shape[0]) @ prof).reshape(basis.shape[:3] + (-1,))
+    cost = energy - (proj ** 2).sum(2)
+    best = cost[np.argmin(cost.min(1).sum(-1))]
     i = np.clip(np.argmin(best, axis=0), 1, shifts.size - 2)
     rays = np.arange(theta.size)
     frac = _parabola(-best[i - 1, rays], -best[i, rays], -best[i + 1, rays])
     edge = start + shifts[i] + frac * 0.05
     edge[(np.argmin(best, axis=0) == 0) | (np.argmin(best, axis=0) == shifts.size - 1)] = np.nan
     return edge
+
+
+@functools.cache
+def _edge_basis():
+    # The profile's offsets from the start (+-4 px, every 0.1 px), the trial
+    # edges (within 1.5 px of the start, every 0.05 px) and, for each blur
+    # sigma (0.5-3 px) and trial edge, an orthonormal basis (Gram-Schmidt)
+    # of the model's terms 1, Phi(z), sigma (z Phi(z) + phi(z)) at the
+    # offsets: the same for every template, so computed once.
+    offsets = np.arange(-4.0, 4.0001, 0.1)
+    shifts = np.arange(-1.5, 1.5001, 0.05)
+    bases = []
+    for sigma in np.arange(0.5, 3.01, 0.25):
+        z = (shifts[:, None] - offsets[None, :]) / sigma
+        cdf = special.ndtr(z)
+        ramp = sigma * (z * cdf + np.exp(-0.5 * z * z) / math.sqrt(2.0 * math.pi))
+        q0 = np.full_like(z, 1.0 / math.sqrt(offsets.size))
+        q1 = cdf - (cdf @ q0[0])[:, None] * q0
+        q1 /= np.linalg.norm(q1, axis=1, keepdims=True)
+        q2 = ramp - (ramp @ q0[0])[:, None] * q0
+        q2 -= (q2 * q1).sum(1, keepdims=True) * q1
+        q2 /= np.linalg.norm(q2, axis=1, keepdims=True)
+        bases.append(np.stack([q0, q1, q2], axis=1))
+    return offsets, shifts, np.array(bases)
 
 
 def _circle(x, y):
@@ -667,7 +736,7 @@ def _at_centres(field, x, y):
 
 
 def refine_centres(grey, x, y, d_px, bounds, strength=None, min_quality=0.5, rounds=2,
-                   iters=(4, 2)):
+                   iters=(4, 2), symmetric_below=None):
     """Refine candidate centres against the photo's own mean bead.
 
     Parameters
@@ -693,6 +762,9 @@ def refine_centres(grey, x, y, d_px, bounds, strength=None, min_quality=0.5, rou
     iters : tuple of int
         Gauss-Newton iterations after each rebuild (the last entry repeats):
         the first round starts ~0.05 d off, later ones within ~0.002 d.
+    symmetric_below : float or None
+        Passed to `template_centre`: how point-symmetric the mean bead must
+        be to be centred on its point of symmetry.
 
     Returns
     -------
@@ -738,7 +810,7 @@ def refine_centres(grey, x, y, d_px, bounds, strength=None, min_quality=0.5, rou
             # No mean bead to fit (nothing like a bead anywhere).
             quality[alive] = 0.0
             break
-        dx, dy, radius, asymmetry = template_centre(t, 0.5 * d_px)
+        dx, dy, radius, asymmetry = template_centre(t, 0.5 * d_px, symmetric_below)
         # Move the template, not the beads: the fit then carries the centres
         # onto the anchored template in the same pass.
         t = ndimage.shift(t, (-dy * OVERSAMPLE, -dx * OVERSAMPLE), order=3, mode="nearest")
@@ -746,10 +818,11 @@ def refine_centres(grey, x, y, d_px, bounds, strength=None, min_quality=0.5, rou
                    iters[min(round_, len(iters) - 1)], 0.1 * d_px, 1e-3, qa)
         x[alive], y[alive], gain[alive], offset[alive], quality[alive] = xa, ya, ga, oa, qa
         good = qa >= min_quality
-        if round_ == 0 and good.sum() >= 30:
+        if round_ == 0 and rounds > 1 and good.sum() >= 30:
             # Light falls off across the photo (vignetting, a lamp to one
             # side); across one bead that slope would pull the fit toward the
-            # brighter side. The beads' gains map the light: divide it out.
+            # brighter side. The beads' gains map the light: divide it out
+            # for the rounds that follow.
             light = _light_field(xa[good], ya[good], ga[good], grey.shape)
             if light is not None:
                 grey = grey / light

@@ -8,7 +8,7 @@ import cv2
 import numpy as np
 from scipy.spatial import cKDTree
 
-from ._beads import CANDIDATE_SIGMA, find_candidates, refine_centres, suppress_close
+from ._beads import CANDIDATE_SIGMA, SYMMETRIC_BELOW, find_candidates, refine_centres, suppress_close
 from ._cell import find_cell, refine_edges
 from ._load import PhotoError, load_photo, to_grey
 from ._window import measurement_window, packing_fraction
@@ -133,19 +133,24 @@ def _reject_duplicates(x, y, quality, min_dist):
     return keep
 
 
-# The fit runs on a copy binned b x b, b the largest integer that leaves at
-# least this many px per bead: 26 px per bead at full resolution already give
-# the centres to 0.0025 d, a binned copy as fine resolves the edge as well
-# and averages the noise of the b^2 pixels it merges, and the fit runs ~b^2
-# times faster (at 48 px per bead 2x2 binning costs 0.0005 d of rms and
-# halves the time per photo).
+# The fit runs on copies binned b x b, b the largest integer that leaves at
+# least so many px per bead. The first two rounds only bring the candidates
+# from ~0.05 d to a few thousandths of d and map the light, which a copy with
+# 12 px per bead does as well at a quarter of the pixels of 24. The last
+# round gives the centres: 26 px per bead at full resolution give them to
+# 0.0025 d, a binned copy with at least 24 resolves the edge as well and
+# averages the noise of the b^2 pixels it merges (at 48 px per bead 2x2
+# binning costs 0.0005 d of rms and halves the time per photo).
+COARSE_FIT_PX = 12.0
 MIN_FIT_PX = 24.0
 
 
-def _refine(grey, x0, y0, strength, d_px, bounds, min_quality, **kw):
-    b = max(1, int(d_px // MIN_FIT_PX))
+def _refine(grey, x0, y0, strength, d_px, bounds, min_quality, min_px, **kw):
+    b = max(1, int(d_px // min_px))
     if b == 1:
-        return refine_centres(grey, x0, y0, d_px, bounds, strength, min_quality, **kw)
+        x, y, quality, anchor = refine_centres(grey, x0, y0, d_px, bounds, strength,
+                                               min_quality, **kw)
+        return x, y, quality, dict(anchor, binned=1)
     h, w = grey.shape[0] // b, grey.shape[1] // b
     binned = cv2.resize(grey[:h * b, :w * b], (w, h), interpolation=cv2.INTER_AREA)
 
@@ -161,19 +166,17 @@ def _refine(grey, x0, y0, strength, d_px, bounds, min_quality, **kw):
     return (x + 0.5) * b - 0.5, (y + 0.5) * b - 0.5, quality, anchor
 
 
-def _fill_holes(grey, x, y, quality, hx, hy, d_px, bounds, centre_bounds, min_quality):
-    # Beads the first pass missed (dim ones under low-contrast light) leave
-    # a bead-sized hole in the bed. Any ring response (hx, hy: every peak,
-    # however faint) that falls in such a
-    # hole, below the top of the bed, is fitted once more with everything
-    # found (which alone builds the mean bead) and kept when it matches as
-    # well as a bead must. The extra round refines the others too.
+def _hole_candidates(x, y, hx, hy, d_px, centre_bounds):
+    # Beads the first rounds missed (dim ones under low-contrast light) leave
+    # a bead-sized hole in the bed. Candidates for them: any ring response
+    # (hx, hy: every peak, however faint) that falls in such a hole below
+    # the top of the bed, and where the ring finds no peak at all, the
+    # deepest points of the hole itself.
     if x.size < 10:
-        return x, y, quality, 0
+        return np.empty(0), np.empty(0)
     tree = cKDTree(np.column_stack([x, y]))
-    # Where the ring finds no peak at all, the hole itself says where a bead
-    # would sit: the deepest points of the distance to the beads found, i.e.
-    # the local maxima of that distance within 0.6 d (on a 0.1 d grid).
+    # The deepest points of the distance to the beads found: the local
+    # maxima of that distance within 0.6 d (on a 0.1 d grid).
     step = 0.1 * d_px
     cols = np.arange(centre_bounds[0], centre_bounds[1], step)
     rows = np.arange(y.min(), centre_bounds[3], step)
@@ -190,24 +193,27 @@ def _fill_holes(grey, x, y, quality, hx, hy, d_px, bounds, centre_bounds, min_qu
     pits = (depth > 0.9 * d_px) & (depth == cv2.dilate(depth, disc))
     hx = np.r_[hx, gx[pits]]
     hy = np.r_[hy, gy[pits]]
-    if hx.size:
-        dist, _ = tree.query(np.column_stack([hx, hy]))
-        # A hole in the bed has beads around it (a settled bead rests on
-        # at least two and touches more): an empty stretch of cell does not.
-        around = np.array([len(n) for n in tree.query_ball_point(
-            np.column_stack([hx, hy]), 1.3 * d_px)])
-        hole = (dist > 0.8 * d_px) & (hy > y.min()) & (around >= 2)
-        hx, hy = hx[hole], hy[hole]
-        if hx.size:
-            # A ring peak and a pit in one hole are one candidate.
-            keep = suppress_close(hx, hy, 0.3 * d_px)
-            hx, hy = hx[keep], hy[keep]
     if hx.size == 0:
-        return x, y, quality, 0
+        return hx, hy
+    dist, _ = tree.query(np.column_stack([hx, hy]))
+    # A hole in the bed has beads around it (a settled bead rests on at
+    # least two and touches more): an empty stretch of cell does not.
+    around = np.array([len(n) for n in tree.query_ball_point(
+        np.column_stack([hx, hy]), 1.3 * d_px)])
+    hole = (dist > 0.8 * d_px) & (hy > y.min()) & (around >= 2)
+    hx, hy = hx[hole], hy[hole]
+    # A ring peak and a pit in one hole are one candidate.
+    keep = suppress_close(hx, hy, 0.3 * d_px)
+    return hx[keep], hy[keep]
+
+
+def _last_round(grey, x, y, hx, hy, d_px, bounds, min_quality):
+    # The last round refines the beads found, with a mean bead stacked from
+    # them alone, and tries the hole candidates (hx, hy) beside them.
     n = x.size
     strength = np.r_[np.ones(n), np.zeros(hx.size)]
     ax, ay, aq, info = _refine(grey, np.r_[x, hx], np.r_[y, hy], strength, d_px, bounds,
-                               min_quality, rounds=1, iters=(2,))
+                               min_quality, MIN_FIT_PX, rounds=1, iters=(2,))
     # A bead in a hole may be dim: its match explains less of its pixels'
     # variance (the noise stays, the contrast drops), so it must match half
     # as well as a bead must, with at least half the typical contrast and
@@ -222,7 +228,7 @@ def _fill_holes(grey, x, y, quality, hx, hy, d_px, bounds, centre_bounds, min_qu
         if np.hypot(ax[kept] - ax[k], ay[kept] - ay[k]).min() > 0.5 * d_px:
             kept.append(k)
     kept = np.asarray(kept)
-    return ax[kept], ay[kept], aq[kept], kept.size - n
+    return ax[kept], ay[kept], aq[kept], info, kept.size - n
 
 
 def process_image(image, config):
@@ -266,8 +272,8 @@ def process_image(image, config):
     clock["candidates"] = time.perf_counter()
     if x0.size == 0:
         raise PhotoError("no beads found in the cell")
-    x, y, quality, anchor = _refine(grey, x0, y0, strength, d_px, bounds, config.min_quality)
-    clock["refine"] = time.perf_counter()
+    x, y, quality, _ = _refine(grey, x0, y0, strength, d_px, bounds, config.min_quality,
+                               COARSE_FIT_PX, symmetric_below=4 * SYMMETRIC_BELOW)
 
     rejected = {}
     weak = quality < config.min_quality
@@ -282,11 +288,13 @@ def process_image(image, config):
     unique = _reject_duplicates(x, y, quality, 0.5 * d_px)
     rejected["duplicate"] = int((~unique).sum())
     x, y, quality = x[unique], y[unique], quality[unique]
-    x, y, quality, recovered = _fill_holes(grey, x, y, quality, x_ring, y_ring, d_px, bounds,
-                                           centre_bounds, config.min_quality)
     if x.size < 3:
         raise PhotoError(f"no beads found in the cell ({x0.size} candidates, none matched "
                          "the mean bead)")
+    hx, hy = _hole_candidates(x, y, x_ring, y_ring, d_px, centre_bounds)
+    x, y, quality, anchor, recovered = _last_round(grey, x, y, hx, hy, d_px, bounds,
+                                                   config.min_quality)
+    clock["refine"] = time.perf_counter()
 
     cell = refine_edges(grey, cell, x, y, d_px)
     scale = cell.px_per_mm(config.cell_width_mm)
@@ -300,7 +308,7 @@ def process_image(image, config):
         "recovered_in_second_pass": recovered,
         "template_anchor": anchor["anchor"], "template_asymmetry": anchor["asymmetry"],
         "silhouette_d_mm": anchor["d_silhouette_px"] / scale,
-        "fit_binning": anchor.get("binned", 1),
+        "fit_binning": anchor["binned"],
     }
     if config.px_per_mm is not None:
         mismatch = scale / config.px_per_mm - 1.0

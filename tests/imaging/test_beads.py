@@ -1,0 +1,111 @@
+"""The compiled pieces of the bead fit against direct (slow, obvious) versions."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy import ndimage
+
+from imaging import _beads
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(7)
+
+
+def test_sample_is_linear_interpolation(rng):
+    t = rng.random((41, 37))
+    qy = rng.uniform(0, 40, 500)
+    qx = rng.uniform(0, 36, 500)
+    expected = ndimage.map_coordinates(t, [qy, qx], order=1)
+    # Both are the same bilinear formula: only rounding differs.
+    assert np.allclose(_beads._sample(t, qy, qx), expected, rtol=0, atol=1e-12)
+    # Broadcasting keeps the shape; outside the grid is 0.
+    assert _beads._sample(t, qy[:3, None], qx[None, :4]).shape == (3, 4)
+    assert _beads._sample(t, np.array([-1.0, 10.0]), np.array([5.0, 37.5])).tolist() == [0, 0]
+
+
+def test_suppress_close_is_greedy_strongest_first(rng):
+    # A chain: b is within reach of a (stronger) and c of b, not of a. The
+    # greedy rule drops b, and b, dropped, suppresses nothing: c stays.
+    x = np.array([0.0, 1.0, 2.0])
+    y = np.zeros(3)
+    assert _beads.suppress_close(x, y, 1.5).tolist() == [True, False, True]
+    # Random points against the rule spelled out pair by pair.
+    x, y = rng.uniform(0, 30, (2, 300))
+    keep = np.ones(x.size, dtype=bool)
+    for i in range(x.size):
+        if keep[i]:
+            far = np.hypot(x[i + 1:] - x[i], y[i + 1:] - y[i]) > 2.0
+            keep[i + 1:] &= far
+    assert (_beads.suppress_close(x, y, 2.0) == keep).all()
+
+
+def test_edge_basis_gives_the_least_squares_residual(rng):
+    # The residual of the step model's least-squares fit, from the
+    # orthonormal basis, equals lstsq's on the raw terms.
+    offsets, shifts, basis = _beads._edge_basis()
+    assert basis.shape == (11, shifts.size, 3, offsets.size)
+    profile = rng.random(offsets.size)
+    for k_sigma, k_shift in ((0, 0), (4, 30), (10, 60)):
+        sigma = 0.5 + 0.25 * k_sigma
+        z = (shifts[k_shift] - offsets) / sigma
+        cdf = 0.5 * (1 + np.vectorize(math.erf)(z / math.sqrt(2)))
+        ramp = sigma * (z * cdf + np.exp(-0.5 * z * z) / math.sqrt(2 * math.pi))
+        design = np.column_stack([np.ones_like(z), cdf, ramp])
+        _, (rss,), *_ = np.linalg.lstsq(design, profile, rcond=None)
+        q = basis[k_sigma, k_shift]
+        assert np.allclose(q @ q.T, np.eye(3), atol=1e-12)
+        assert profile @ profile - ((q @ profile) ** 2).sum() == pytest.approx(rss, abs=1e-10)
+
+
+def test_labels_match_the_rule(rng):
+    # Each pixel goes to its nearest centre within rt, unless it lies within
+    # r_excl of another centre too.
+    h, w = 60, 80
+    xs, ys = rng.uniform(5, 75, 12), rng.uniform(5, 55, 12)
+    rt, r_excl = 9.0, 6.0
+    bounds = np.array([3.0, 76.0, 2.0, 57.0])
+    label = np.empty((h, w), dtype=np.int32)
+    best = np.empty((h, w), dtype=np.float32)
+    inside = np.empty((h, w), dtype=np.uint8)
+    _beads._label(xs, ys, rt, r_excl, bounds, label, best, inside)
+    rows, cols = np.mgrid[0:h, 0:w]
+    dist = np.hypot(cols[None] - xs[:, None, None], rows[None] - ys[:, None, None])
+    nearest = dist.argmin(0)
+    near = np.take_along_axis(dist, nearest[None], 0)[0]
+    within = (dist < r_excl).sum(0) - (near < r_excl)
+    expected = np.where((near <= rt) & (within == 0), nearest, -1)
+    in_bounds = (cols >= 3) & (cols <= 76) & (rows >= 2) & (rows <= 57)
+    expected[~in_bounds] = -1
+    assert (label == expected).all()
+
+
+def test_fit_recovers_a_bead_drawn_from_the_template(rng):
+    # A bead drawn with the fit's own model (gain x template + offset, the
+    # template read at the bead's subpixel position) is found where it was
+    # drawn, whatever its phase: Gauss-Newton on an exact model converges
+    # to the truth (to its 1e-3 px stopping step).
+    o = _beads.OVERSAMPLE
+    r_px = 6.0
+    n = 2 * int(math.ceil(1.3 * r_px * o)) + 5
+    c = (n - 1) / 2
+    fy, fx = np.mgrid[0:n, 0:n]
+    rho = np.hypot(fx - c, fy - c) / o
+    t = 1.0 / (1.0 + np.exp((rho - r_px) / 0.6))
+    tpl = _beads._packed(t)
+    h, w = 40, 50
+    for x_true, y_true in rng.uniform(18, 22, (5, 2)):
+        rows, cols = np.mgrid[0:h, 0:w]
+        img = 0.2 + 0.7 * _beads._sample(t, c + o * (rows - y_true), c + o * (cols - x_true))
+        label = np.zeros((h, w), dtype=np.int32)
+        xs, ys = np.array([x_true + 0.4]), np.array([y_true - 0.3])
+        gain, offset, quality = np.ones(1), np.zeros(1), np.zeros(1)
+        _beads._fit_beads(img.astype(np.float32), xs, ys, gain, offset, label, tpl,
+                          1.3 * r_px, float(o), 10, 1.0, 1e-4, quality)
+        # float32 pixels carry the model to ~1e-7 relative: far below 1e-3 px.
+        assert xs[0] == pytest.approx(x_true, abs=1e-3)
+        assert ys[0] == pytest.approx(y_true, abs=1e-3)
+        assert gain[0] == pytest.approx(0.7, rel=1e-3)
+        assert quality[0] > 0.999
