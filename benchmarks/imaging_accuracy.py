@@ -122,22 +122,28 @@ def tune_hough(image, truth):
     return best
 
 
+def timed(f, *args, repeat=3):
+    # CPU time of this process (one thread), the least of `repeat` runs: a
+    # fair "one core" figure on a shared machine, where other work only
+    # ever adds to it.
+    best = np.inf
+    for _ in range(repeat):
+        start = time.process_time()
+        out = f(*args)
+        best = min(best, time.process_time() - start)
+    return out, best
+
+
 def measure(style, px_per_bead, gap_d, seed):
     image, truth = make_photo(style, px_per_bead, gap_d, seed)
     mpix = image.size / 1e6
     config = ProcessConfig(cell_width_mm=CELL_MM)
-    # CPU time of this process (one thread): a fair "one core" figure even
-    # when the machine is shared.
-    start = time.process_time()
-    result = process_image(image, config)
-    ours_s = time.process_time() - start
+    result, ours_s = timed(process_image, image, config)
     ours = synthetic.score_detection(result.x_px, result.y_px, truth)
     ours.update(phi_err=result.phi - truth["phi"], s_per_mpix=ours_s / mpix)
     tune_image, tune_truth = make_photo(style, px_per_bead, gap_d, seed + 50)
     params = tune_hough(tune_image, tune_truth)
-    start = time.process_time()
-    hx, hy = hough(image, truth, *params)
-    hough_s = time.process_time() - start
+    (hx, hy), hough_s = timed(hough, image, truth, *params)
     theirs = synthetic.score_detection(hx, hy, truth)
     theirs.update(phi_err=score_phi(hx, hy, truth) - truth["phi"], s_per_mpix=hough_s / mpix,
                   params=f"{METHOD_NAMES[params[0]]} {params[1]}/{params[2]}")

@@ -190,7 +190,8 @@ def refine_edges(grey, cell, x_px, y_px, d_px):
         np.add.at(blocked, np.clip(np.ceil(y_px[near] + r + reach).astype(np.int64) + 1, 0, h),
                   -1)
         clean = (np.cumsum(blocked[:h]) == 0) & (rows < cell.floor_px - r - reach)
-        walls.append(_refined(grey[clean], 1, wall, lo, hi, half, sign)
+        lo, hi, a, b = _search_window(wall, lo, hi, half, w)
+        walls.append(_refined(grey[clean, a:b], a, wall, lo, hi, half, sign)
                      if clean.sum() >= 20 else None)
     cols = np.arange(w)
     clean = (cols > cell.left_px + reach) & (cols < cell.right_px - reach)
@@ -201,7 +202,8 @@ def refine_edges(grey, cell, x_px, y_px, d_px):
         u = cols[max(0, int(xb - r)):min(w, int(xb + r) + 2)]
         bottom = lift - np.sqrt(np.clip(r * r - (u - xb) ** 2, 0.0, None))
         clean[u[bottom < reach]] = False
-    floor = (_refined(grey[:, clean].T, 1, cell.floor_px, h // 2, h - 1, half, -cell.frame_sign)
+    lo, hi, a, b = _search_window(cell.floor_px, h // 2, h - 1, half, h)
+    floor = (_refined(grey[a:b, clean].T, a, cell.floor_px, lo, hi, half, -cell.frame_sign)
              if clean.sum() >= 20 else None)
     left, right = walls
     return CellEdges(
@@ -212,13 +214,22 @@ def refine_edges(grey, cell, x_px, y_px, d_px):
         coherence=cell.coherence, frame_sign=cell.frame_sign)
 
 
-def _refined(strips, axis, previous, lo, hi, half, sign):
-    # The edge across ``strips`` (one line per row), searched near the
-    # previous estimate only: other coherent edges (a crystalline row of
-    # beads) may be stronger on these lines than elsewhere.
+def _search_window(previous, lo, hi, half, n):
+    # An edge is searched near its previous estimate only: other coherent
+    # edges (a crystalline row of beads) may be stronger on the clean lines
+    # than elsewhere. Returns the gradient samples searched, [lo, hi), and
+    # the pixels a .. b - 1 the search and the edge's own width read.
     lo = max(lo, int(previous) - half)
     hi = min(hi, int(previous) + half + 1)
-    g = np.diff(strips, axis=axis)
-    edge = _edge(g.sum(0, dtype=np.float64), np.abs(g).sum(0, dtype=np.float64), lo, hi, half,
-                 sign)
-    return edge if edge is not None and abs(edge[0] - previous) < 2.0 else None
+    return lo, hi, max(0, lo - half - 1), min(n, hi + half + 2)
+
+
+def _refined(strips, first, previous, lo, hi, half, sign):
+    # The edge across ``strips`` (one line per row, its sample 0 the photo's
+    # pixel ``first``), within [lo, hi) and 2 px of the previous estimate.
+    g = np.diff(strips, axis=1)
+    edge = _edge(g.sum(0, dtype=np.float64), np.abs(g).sum(0, dtype=np.float64), lo - first,
+                 hi - first, half, sign)
+    if edge is None or abs(edge[0] + first - previous) >= 2.0:
+        return None
+    return (edge[0] + first,) + edge[1:]

@@ -25,6 +25,7 @@ Output (DESIGN section 7, extended for several runs in one DIR):
     Settings, versions, timings, and the problems each run folder has.
 """
 
+import contextlib
 import json
 import os
 import platform
@@ -33,8 +34,10 @@ import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pandas as pd
+from threadpoolctl import threadpool_limits
 from tqdm import tqdm
 
 import acquisition
@@ -98,6 +101,27 @@ def _done(record_path, image_path):
     except (OSError, ValueError):
         return False
     return record.get("source") == _stamp(image_path)
+
+
+def _one_thread():
+    # One photo is many small array operations: the thread pools of BLAS and
+    # OpenCV cost more than they give there (at 26 px per bead a photo took
+    # 2-4x longer beside other work), and N workers x N threads oversubscribe
+    # the cores. The parallelism is across photos.
+    limits = threadpool_limits(1)
+    threads = cv2.getNumThreads()
+    cv2.setNumThreads(1)
+    return limits, threads
+
+
+@contextlib.contextmanager
+def _single_threaded():
+    limits, threads = _one_thread()
+    try:
+        yield
+    finally:
+        limits.restore_original_limits()
+        cv2.setNumThreads(threads)
 
 
 def _process_one(task):
@@ -215,12 +239,14 @@ def process_runs(run_paths, output, *, workers=1, overlays=3, progress=True):
                file=sys.stderr)
     try:
         if workers == 1 or len(tasks) <= 1:
-            for task in tasks:
-                _process_one(task)
-                bar.update()
+            with _single_threaded():
+                for task in tasks:
+                    _process_one(task)
+                    bar.update()
         else:
             imaging.warm_up()
-            with ProcessPoolExecutor(max_workers=min(workers, len(tasks))) as pool:
+            with ProcessPoolExecutor(max_workers=min(workers, len(tasks)),
+                                     initializer=_one_thread) as pool:
                 for future in as_completed([pool.submit(_process_one, t) for t in tasks]):
                     future.result()
                     bar.update()
