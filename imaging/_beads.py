@@ -121,39 +121,45 @@ def find_candidates(grey, d_px, bounds):
     inside = (cols >= left) & (cols <= right) & (rows >= top) & (rows <= bottom)
     peaks_hi = (coherence == cv2.dilate(coherence, footprint)) & inside
     peaks_lo = (coherence == cv2.erode(coherence, footprint)) & inside
-    hi = response[peaks_hi]
-    lo = -response[peaks_lo]
-    if hi.size == 0 and lo.size == 0:
-        return np.empty(0), np.empty(0), np.empty(0), np.empty(0), 1
-    # Beads outnumber everything else that makes a strong ring response:
-    # the sign of the strongest peaks is the beads' contrast.
-    top_hi = np.sort(hi)[-50:].sum() if hi.size else 0.0
-    top_lo = np.sort(lo)[-50:].sum() if lo.size else 0.0
-    polarity = 1 if top_hi >= top_lo else -1
-    mask = peaks_hi if polarity == 1 else peaks_lo
-    py, px = np.nonzero(mask)
-    values = polarity * coherence[py, px]
     # Pure noise gives a coherence of ~1/sqrt(ring pixels) (~0.1 at 12 px
     # per bead).
     noise = 1.0 / math.sqrt(np.count_nonzero(ring > 0.1))
-    keep = values > 0.0
-    py, px, values = py[keep], px[keep], values[keep]
-    s = polarity * coherence
-    # Subpixel peak by a parabola through the neighbours (good enough as a
-    # start; the template fit does the real work).
-    h, w = s.shape
-    pyc = np.clip(py, 1, h - 2)
-    pxc = np.clip(px, 1, w - 2)
-    dx = _parabola(s[pyc, pxc - 1], s[pyc, pxc], s[pyc, pxc + 1])
-    dy = _parabola(s[pyc - 1, pxc], s[pyc, pxc], s[pyc + 1, pxc])
-    x = (c0 + pxc + dx + 0.5) * f - 0.5
-    y = (r0 + pyc + dy + 0.5) * f - 0.5
-    order = np.argsort(-values, kind="stable")
-    # Strongest first, so a faint peak never suppresses a clear one: the
-    # clear ones kept are those a search for clear ones alone would keep.
-    keep = suppress_close(x[order], y[order], 0.6 * d_px)
-    idx = order[keep]
-    return x[idx], y[idx], values[idx], values[idx] / noise, polarity
+
+    def peaks(mask, sign):
+        # One peak per bead-sized neighbourhood, strongest first, so a faint
+        # peak never suppresses a clear one: the clear ones kept are those a
+        # search for clear ones alone would keep. Subpixel by a parabola
+        # through the neighbours (good enough as a start; the template fit
+        # does the real work).
+        py, px = np.nonzero(mask)
+        values = sign * coherence[py, px]
+        keep = values > 0.0
+        py, px, values = py[keep], px[keep], values[keep]
+        s = sign * coherence
+        h, w = s.shape
+        pyc = np.clip(py, 1, h - 2)
+        pxc = np.clip(px, 1, w - 2)
+        dx = _parabola(s[pyc, pxc - 1], s[pyc, pxc], s[pyc, pxc + 1])
+        dy = _parabola(s[pyc - 1, pxc], s[pyc, pxc], s[pyc + 1, pxc])
+        x = (c0 + pxc + dx + 0.5) * f - 0.5
+        y = (r0 + pyc + dy + 0.5) * f - 0.5
+        order = np.argsort(-values, kind="stable")
+        idx = order[suppress_close(x[order], y[order], 0.6 * d_px)]
+        return x[idx], y[idx], values[idx]
+
+    # The beads' contrast is the sign whose clear peaks add up to the larger
+    # coherence: beads outnumber the gaps and vacancies of the other sign
+    # and ring more coherently (on the benchmark photos and beds full of
+    # vacancies the beads' sum is 1.4-3x the other's). Neither the sign of
+    # the strongest peaks (under back light a crystalline bed's bright
+    # vacancies ring as strongly as the beads) nor the count of clear peaks
+    # (a disordered bed has as many bright gaps as beads) tells them apart.
+    clear = CANDIDATE_SIGMA * noise
+    found = {sign: peaks(mask, sign) for sign, mask in ((1, peaks_hi), (-1, peaks_lo))}
+    totals = {sign: v[v > clear].sum() for sign, (_, _, v) in found.items()}
+    polarity = 1 if totals[1] >= totals[-1] else -1
+    x, y, values = found[polarity]
+    return x, y, values, values / noise, polarity
 
 
 def _parabola(a, b, c):
@@ -240,25 +246,29 @@ def _label(x, y, rt, r_excl, bounds, label, best, inside):
 @njit(cache=True)
 def _stack_template(img, xs, ys, gain, offset, member, label, rt, o, acc, cnt):
     # Accumulate every owned pixel of every member bead, normalised by the
-    # bead's gain and offset, into the nearest cell of the fine grid.
+    # bead's gain and offset, into the nearest cell of the fine grid (o, an
+    # integer, cells per px: pixel col lands in cell col o + a bead's own
+    # offset).
     h, w = img.shape
     c = (acc.shape[0] - 1) // 2
+    step = int(o)
     for i in range(xs.shape[0]):
         if not member[i]:
             continue
+        bx = int(math.floor(0.5 - xs[i] * o)) + c
+        by = int(math.floor(0.5 - ys[i] * o)) + c
+        scale = 1.0 / gain[i]
         y0, y1 = pixel_range(ys[i] - rt, ys[i] + rt, h)
         for row in range(y0, y1 + 1):
             # A bead owns pixels within rt of its centre only.
             half = math.sqrt(max(rt * rt - (row - ys[i]) ** 2, 0.0))
             x0, x1 = pixel_range(xs[i] - half, xs[i] + half, w)
+            fy = row * step + by
             for col in range(x0, x1 + 1):
                 if label[row, col] != i:
                     continue
-                ux = col - xs[i]
-                uy = row - ys[i]
-                fx = int(math.floor(ux * o + 0.5)) + c
-                fy = int(math.floor(uy * o + 0.5)) + c
-                acc[fy, fx] += (img[row, col] - offset[i]) / gain[i]
+                fx = col * step + bx
+                acc[fy, fx] += (img[row, col] - offset[i]) * scale
                 cnt[fy, fx] += 1.0
 
 

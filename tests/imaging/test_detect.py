@@ -16,8 +16,8 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from imaging import (PhotoError, ProcessConfig, draw_overlay, process_image, process_photo,
-                     synthetic, write_overlay)
+from imaging import (PhotoError, ProcessConfig, draw_overlay, packing_fraction, process_image,
+                     process_photo, synthetic, write_overlay)
 
 CONFIG = ProcessConfig(cell_width_mm=10.0, margin_mm=2.0)
 RMS_D = 0.005
@@ -54,6 +54,50 @@ def test_round_trip_larger_beads(photo, px_per_mm):
 def test_overlaps_of_a_tenth_of_a_bead(photo):
     # A 1.44 d gap lets projections overlap by up to 0.10 d.
     check(*photo(style="front", gap=1.44, seed=4))
+
+
+def test_back_light_over_a_large_crystalline_bed():
+    # Under back light the bright vacancies and gaps of a bed ring with the
+    # other sign, as strongly as the beads: in this photo (900 beads at 48
+    # px per bead, the benchmark's own) the sign of the strongest ring
+    # responses was theirs and every bead was lost. The beads' sign must win.
+    x, y, z = synthetic.dense_packing(900, 28.0, seed=21)
+    image, truth = synthetic.render(x, y, 1.0, 28.0, z_mm=z, style="back", px_per_mm=48.0,
+                                    seed=1021)
+    result = process_image(image, ProcessConfig(cell_width_mm=28.0))
+    assert result.diagnostics["polarity"] == "dark beads"
+    score = synthetic.score_detection(result.x_px, result.y_px, truth)
+    assert score["recall"] == 1.0 and score["precision"] == 1.0, score
+
+
+def _dim(image, truth, k, factor):
+    # Bead k's contrast against the dark gaps around it (under ring light),
+    # times factor.
+    h, w = image.shape
+    rows, cols = np.mgrid[0:h, 0:w]
+    dist = np.hypot(cols - truth["x_px"][k], rows - truth["y_px"][k]) / truth["px_per_mm"]
+    disc = dist < 0.55
+    dark = np.percentile(image[dist < 1.5], 5)
+    out = image.astype(float)
+    out[disc] = dark + factor * (out[disc] - dark)
+    return np.clip(out, 0, 255).astype(image.dtype)
+
+
+def test_dim_bead_in_the_bed_is_found_and_an_empty_hole_stays_empty(photo):
+    # A bead with 45% of the others' contrast (ring light, a bead deep in the
+    # gap) is too faint for the first rounds but fills a hole they leave; a
+    # bead taken out leaves a hole that must stay empty.
+    image, truth = photo(style="ring")
+    y_mm = np.array(truth["y_mm"])
+    k_dim, k_gone = np.argmin(np.abs(y_mm - 3.0)), np.argmin(np.abs(y_mm - 6.0))
+    image = _dim(image, truth, k_dim, 0.45)
+    image = _dim(image, truth, k_gone, 0.0)
+    keep = np.arange(len(y_mm)) != k_gone
+    truth = dict(truth, **{key: list(np.asarray(truth[key])[keep])
+                           for key in ("x_px", "y_px", "x_mm", "y_mm")})
+    truth["phi"] = packing_fraction(np.array(truth["x_mm"]), np.array(truth["y_mm"]), 1.0,
+                                    truth["window_mm"])
+    check(image, truth)
 
 
 def test_sixteen_bit_tiff_and_jpeg_files(photo, tmp_path):
