@@ -704,36 +704,47 @@ def _circle(x, y):
     return float(a), float(b), float(math.sqrt(c + a * a + b * b))
 
 
-def _poly_terms(u, v, degree=3):
+def _poly_terms(u, v, degree):
     return [u ** i * v ** j for i in range(degree + 1) for j in range(degree + 1 - i)]
 
 
-def _light_field(x, y, gain, shape):
-    # Smooth illumination from per-bead gains: a cubic surface fitted with
-    # outliers (beads in odd surroundings) dropped; None if it looks unsafe.
+def _fit_light(x, y, gain, shape):
+    # Smooth illumination from per-bead gains: a surface in the photo's
+    # fractional coordinates ((x + 0.5) / w: the same at any binning), fitted
+    # with outliers (beads in odd surroundings) dropped and scaled to the
+    # median bead. The cubic first; where it runs wild away from the beads
+    # (the empty cell above a small bed: a wrong light distorts every bead
+    # it is divided out of), the quadratic (vignetting, a lamp's falloff),
+    # then the plane. Returns the coefficients, or None.
     h, w = shape
-    u, v = x / w - 0.5, y / h - 0.5
-    a = np.column_stack(_poly_terms(u, v))
-    use = np.isfinite(gain) & (gain > 0)
-    for _ in range(3):
-        if use.sum() < 3 * a.shape[1]:
-            return None
-        coef, *_ = np.linalg.lstsq(a[use], gain[use], rcond=None)
-        resid = gain - a @ coef
-        mad = np.median(np.abs(resid[use])) + 1e-12
-        use &= np.abs(resid) < 4.0 * 1.4826 * mad
+    u, v = (x + 0.5) / w - 0.5, (y + 0.5) / h - 0.5
+    for degree in (3, 2, 1):
+        a = np.column_stack(_poly_terms(u, v, degree))
+        use = np.isfinite(gain) & (gain > 0)
+        for _ in range(3):
+            if use.sum() < 3 * a.shape[1]:
+                break
+            coef, *_ = np.linalg.lstsq(a[use], gain[use], rcond=None)
+            resid = gain - a @ coef
+            mad = np.median(np.abs(resid[use])) + 1e-12
+            use &= np.abs(resid) < 4.0 * 1.4826 * mad
+        else:
+            coef = coef / np.median(gain[use])
+            if _light_map(coef, shape) is not None:
+                return coef
+    return None
+
+
+def _light_map(coef, shape):
+    # The light at every pixel, or None if it falls below a fifth of the
+    # median bead's anywhere (no lamp does that: the surface ran wild).
     # Evaluated on a grid 16x coarser and interpolated: the field is smooth.
+    h, w = shape
+    degree = {10: 3, 6: 2, 3: 1}[len(coef)]
     gh, gw = max(2, h // 16), max(2, w // 16)
-    cols = ((np.arange(gw) + 0.5) * w / gw - 0.5) / w - 0.5
-    rows = ((np.arange(gh) + 0.5) * h / gh - 0.5) / h - 0.5
-    coarse = np.zeros((gh, gw))
-    k = 0
-    for i in range(4):
-        for j in range(4 - i):
-            coarse += coef[k] * np.outer(rows ** j, cols ** i)
-            k += 1
+    cols, rows = np.meshgrid((np.arange(gw) + 0.5) / gw - 0.5, (np.arange(gh) + 0.5) / gh - 0.5)
+    coarse = sum(c * term for c, term in zip(coef, _poly_terms(cols, rows, degree)))
     field = cv2.resize(coarse.astype(np.float32), (w, h), interpolation=cv2.INTER_LINEAR)
-    field /= np.float32(np.median(gain[use]))
     if not (np.isfinite(field).all() and field.min() > 0.2):
         return None
     return field
@@ -746,7 +757,7 @@ def _at_centres(field, x, y):
 
 
 def refine_centres(grey, x, y, d_px, bounds, strength=None, min_quality=0.5, rounds=2,
-                   iters=(4, 2), symmetric_below=None):
+                   iters=(4, 2), symmetric_below=None, light=None):
     """Refine candidate centres against the photo's own mean bead.
 
     Parameters
@@ -775,6 +786,10 @@ def refine_centres(grey, x, y, d_px, bounds, strength=None, min_quality=0.5, rou
     symmetric_below : float or None
         Passed to `template_centre`: how point-symmetric the mean bead must
         be to be centred on its point of symmetry.
+    light : ndarray or None
+        The light across the photo (``anchor["light"]`` of an earlier call,
+        at any binning), divided out before the first round. When None, the
+        first round maps it from the beads' gains for the rounds after it.
 
     Returns
     -------
@@ -786,8 +801,9 @@ def refine_centres(grey, x, y, d_px, bounds, strength=None, min_quality=0.5, rou
     anchor : dict
         How the mean bead was centred: ``"anchor"`` (``"symmetry"`` or
         ``"silhouette"``), its ``"asymmetry"``, ``"d_silhouette_px"``, the
-        diameter of its steepest edge, and ``"gain"``, each bead's contrast
-        relative to the mean bead's ((N,) array).
+        diameter of its steepest edge, ``"gain"``, each bead's contrast
+        relative to the mean bead's ((N,) array), and ``"light"``, the light
+        divided out (None if none was).
     """
     x = np.array(x, dtype=np.float64)
     y = np.array(y, dtype=np.float64)
@@ -810,6 +826,9 @@ def refine_centres(grey, x, y, d_px, bounds, strength=None, min_quality=0.5, rou
     if strength is not None and n >= 10:
         member = np.asarray(strength) >= np.median(strength)
     alive = np.arange(n)
+    if light is not None:
+        field = _light_map(light, grey.shape)
+        grey = grey if field is None else grey / field
     radius, asymmetry = float("nan"), float("nan")
     for round_ in range(rounds):
         xa, ya = x[alive], y[alive]
@@ -828,15 +847,16 @@ def refine_centres(grey, x, y, d_px, bounds, strength=None, min_quality=0.5, rou
                    iters[min(round_, len(iters) - 1)], 0.1 * d_px, 1e-3, qa)
         x[alive], y[alive], gain[alive], offset[alive], quality[alive] = xa, ya, ga, oa, qa
         good = qa >= min_quality
-        if round_ == 0 and rounds > 1 and good.sum() >= 30:
+        if light is None and round_ + 1 < rounds and good.sum() >= 30:
             # Light falls off across the photo (vignetting, a lamp to one
             # side); across one bead that slope would pull the fit toward the
-            # brighter side. The beads' gains map the light: divide it out
-            # for the rounds that follow.
-            light = _light_field(xa[good], ya[good], ga[good], grey.shape)
+            # brighter side, toward the middle of the photo. The beads' gains
+            # map the light: divide it out for the rounds that follow.
+            light = _fit_light(xa[good], ya[good], ga[good], grey.shape)
             if light is not None:
-                grey = grey / light
-                at = _at_centres(light, x, y)
+                field = _light_map(light, grey.shape)
+                grey = grey / field
+                at = _at_centres(field, x, y)
                 gain = gain / at
                 offset = offset / at
         # Only clear matches build the next mean bead; doubtful ones (dim,
@@ -849,4 +869,5 @@ def refine_centres(grey, x, y, d_px, bounds, strength=None, min_quality=0.5, rou
     anchor = None if not np.isfinite(asymmetry) else (
         "symmetry" if asymmetry < SYMMETRIC_BELOW else "silhouette")
     return x, y, quality, {"anchor": anchor, "gain": gain,
+                           "light": light,
                            "asymmetry": asymmetry, "d_silhouette_px": 2.0 * radius}

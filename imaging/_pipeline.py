@@ -215,13 +215,14 @@ def _hole_candidates(x, y, hx, hy, d_px, centre_bounds):
 HOLE_MIN_GAIN = 0.2
 
 
-def _last_round(grey, x, y, hx, hy, d_px, bounds, min_quality):
+def _last_round(grey, x, y, hx, hy, d_px, bounds, min_quality, light):
     # The last round refines the beads found, with a mean bead stacked from
-    # them alone, and tries the hole candidates (hx, hy) beside them.
+    # them alone and the light the first rounds mapped divided out, and
+    # tries the hole candidates (hx, hy) beside them.
     n = x.size
     strength = np.r_[np.ones(n), np.zeros(hx.size)]
     ax, ay, aq, info = _refine(grey, np.r_[x, hx], np.r_[y, hy], strength, d_px, bounds,
-                               min_quality, MIN_FIT_PX, rounds=1, iters=(2,))
+                               min_quality, MIN_FIT_PX, rounds=1, iters=(2,), light=light)
     # A bead in a hole may be dim (lit from its depth in the gap, its own
     # albedo): it needs the sign of a bead and a contrast g of at least
     # HOLE_MIN_GAIN of the typical one, and to match half as well as a bead
@@ -284,8 +285,8 @@ def process_image(image, config):
     clock["candidates"] = time.perf_counter()
     if x0.size == 0:
         raise PhotoError("no beads found in the cell")
-    x, y, quality, _ = _refine(grey, x0, y0, strength, d_px, bounds, config.min_quality,
-                               COARSE_FIT_PX, symmetric_below=4 * SYMMETRIC_BELOW)
+    x, y, quality, coarse = _refine(grey, x0, y0, strength, d_px, bounds, config.min_quality,
+                                    COARSE_FIT_PX, symmetric_below=4 * SYMMETRIC_BELOW)
 
     rejected = {}
     weak = quality < config.min_quality
@@ -305,7 +306,7 @@ def process_image(image, config):
                          "the mean bead)")
     hx, hy = _hole_candidates(x, y, x_ring, y_ring, d_px, centre_bounds)
     x, y, quality, anchor, recovered = _last_round(grey, x, y, hx, hy, d_px, bounds,
-                                                   config.min_quality)
+                                                   config.min_quality, coarse["light"])
     clock["refine"] = time.perf_counter()
 
     cell = refine_edges(grey, cell, x, y, d_px)

@@ -103,7 +103,8 @@ def _done(record_path, image_path):
     return record.get("source") == _stamp(image_path)
 
 
-def _one_thread():
+@contextlib.contextmanager
+def _single_threaded():
     # One photo is many small array operations: the thread pools of BLAS and
     # OpenCV cost more than they give there (at 26 px per bead a photo took
     # 2-4x longer beside other work), and N workers x N threads oversubscribe
@@ -111,12 +112,6 @@ def _one_thread():
     limits = threadpool_limits(1)
     threads = cv2.getNumThreads()
     cv2.setNumThreads(1)
-    return limits, threads
-
-
-@contextlib.contextmanager
-def _single_threaded():
-    limits, threads = _one_thread()
     try:
         yield
     finally:
@@ -238,18 +233,19 @@ def process_runs(run_paths, output, *, workers=1, overlays=3, progress=True):
     bar = tqdm(total=len(tasks), desc="tapbed process", unit="photo", disable=not progress,
                file=sys.stderr)
     try:
-        if workers == 1 or len(tasks) <= 1:
-            with _single_threaded():
+        # Set in this process before the workers fork, so they start with it:
+        # a fork that resizes thread pools which have run can hang.
+        with _single_threaded():
+            if workers == 1 or len(tasks) <= 1:
                 for task in tasks:
                     _process_one(task)
                     bar.update()
-        else:
-            imaging.warm_up()
-            with ProcessPoolExecutor(max_workers=min(workers, len(tasks)),
-                                     initializer=_one_thread) as pool:
-                for future in as_completed([pool.submit(_process_one, t) for t in tasks]):
-                    future.result()
-                    bar.update()
+            else:
+                imaging.warm_up()
+                with ProcessPoolExecutor(max_workers=min(workers, len(tasks))) as pool:
+                    for future in as_completed([pool.submit(_process_one, t) for t in tasks]):
+                        future.result()
+                        bar.update()
     finally:
         bar.close()
         table = _phi_table(rows, out)

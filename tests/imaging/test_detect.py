@@ -100,6 +100,25 @@ def test_dim_bead_in_the_bed_is_found_and_an_empty_hole_stays_empty(photo):
     check(image, truth)
 
 
+@pytest.mark.parametrize("seed", [1, 2])
+def test_light_falling_off_does_not_pull_beads_together(seed):
+    # Vignetting and a lamp gradient make every bead brighter on the side
+    # toward the middle of the photo; left in, that slope pulls each fit
+    # inward and the whole pattern contracts. A uniform contraction by s
+    # raises the number density by 2 s and so phi by ~1.6 s: |s| <= 2.5e-4
+    # keeps that within 4e-4 (left in, the light gives 4.6e-4 to 1e-3).
+    x, y, z = synthetic.dense_packing(150, 10.0, seed=seed)
+    image, truth = synthetic.render(x, y, 1.0, 10.0, z_mm=z, style="front", seed=100 + seed,
+                                    margin_mm=2.0, vignetting=0.4, gradient=0.3)
+    result = process_image(image, CONFIG)
+    tx, ty = np.array(truth["x_px"]), np.array(truth["y_px"])
+    j = np.argmin(np.hypot(result.x_px[:, None] - tx, result.y_px[:, None] - ty), axis=1)
+    h, w = image.shape
+    for found, true, middle in ((result.x_px, tx[j], w / 2), (result.y_px, ty[j], h / 2)):
+        scale = np.polyfit(true - middle, found - true, 1)[0]
+        assert abs(scale) <= 2.5e-4
+
+
 def test_sixteen_bit_tiff_and_jpeg_files(photo, tmp_path):
     image, truth = photo(style="back", bit_depth=16)
     synthetic.write_photo(tmp_path / "a.tif", image, truth)
