@@ -17,32 +17,34 @@ HOUGH_GRADIENT_ALT), Canny threshold and accumulator threshold are chosen by
 the best F1 score, then the lowest rms, on a separate tuning photo (another
 packing and noise seed) of the same style and size.
 
-Run:  python benchmarks/imaging_accuracy.py            (~7 min on one core)
+Run:  python benchmarks/imaging_accuracy.py            (~6 min on one core)
       python benchmarks/imaging_accuracy.py --quick    (26 and 48 px only)
 
 Last run (`OMP_NUM_THREADS=1 python benchmarks/imaging_accuracy.py`, seed 11, 2
-shared x86-64 cores at load ~4.7 from background jobs; timings are CPU
-seconds of one thread and read 10-40% high under such load):
+shared x86-64 cores, other jobs paused; timings are CPU seconds of one thread,
+the least of three runs of each photo):
 
   tapbed.imaging, every style and size, gap 1.15 d and 1.44 d:
-    recall 1.000 (ring light at 48 px: 0.999, one dim bead on the floor of
-    900 missed), precision 1.000, centroid rms 0.00052-0.0024 d
-    (0.035-0.097 px), |phi error| <= 1.1e-4;
-    0.28-0.43 s/MPix at 26 px per bead, 0.08-0.11 at 48 (fit on a 2x2
-    binned copy), 0.05-0.06 at 88 (3x3);
-    peak memory of one worker on a 12.2 MPix photo 0.42 GB (0.18 GB of it
+    recall 1.000, precision 1.000, centroid rms 0.00052-0.0026 d
+    (0.036-0.12 px), |phi error| <= 1.0e-4;
+    0.089-0.126 s/MPix at 26 px per bead (the first two fit rounds on a
+    copy binned to 12-13 px per bead, the last at full resolution), 0.029-
+    0.031 at 48 (last round 2x2 binned), 0.019 at 88 (3x3);
+    peak memory of one worker on a 12.2 MPix photo 0.42 GB (0.20 GB of it
     the interpreter and libraries);
-    pixel locking: fractional parts uniform (KS p 0.014-0.037, 900 beads),
-    residual pixel-phase error within +-0.007 px (0.0003 d).
+    pixel locking: fractional parts uniform (KS p 0.036-0.099, 900 beads),
+    residual pixel-phase error within +-0.010 px (0.0004 d).
   cv2.HoughCircles, tuned: front light recall 1.000 but rms 0.019-0.077 d
     and |phi error| 8.5e-5-2.0e-3; back and ring light recall 0.002-1.0,
     rms 0.006-0.16 d, phi off by 2e-4 to 0.87.
-Goals missed: speed at 26 px per bead. The cost follows the beads, not the
-pixels (~1000 beads per MPix at 26 px per bead, 300 at 48): 0.1 s/MPix leaves
-~90 us per bead, and the Gauss-Newton fit alone takes ~100 us per bead (up to
-8 iterations in 3 rounds over a ~900 px footprint), the mean bead's anchoring
-a fixed ~0.02 s per round, candidates, labelling and stacking another ~0.06 s
-per 0.9 MPix photo. Also one dim bead in the ring-light photo at 48 px.
+Goals: all met but speed at 26 px per bead, which sits at the goal: 0.089-
+0.105 s/MPix on five of the six photos, 0.126 on one (back light, gap 1.15 d,
+0.078-0.097 for the same photo in other runs); this machine's own speed
+drifts by +-15% from run to run. The cost
+follows the beads, not the pixels (~1000 beads per MPix at 26 px per bead):
+per 0.9 MPix photo ~8 ms for the walls and floor, ~16 ms for the candidates,
+~60 ms for the three fit rounds (labels, mean bead, its anchoring, the
+Gauss-Newton fit) and the hole search.
 """
 
 import argparse
