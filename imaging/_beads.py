@@ -715,7 +715,8 @@ def _fit_light(x, y, gain, shape):
     # median bead. The cubic first; where it runs wild away from the beads
     # (the empty cell above a small bed: a wrong light distorts every bead
     # it is divided out of), the quadratic (vignetting, a lamp's falloff),
-    # then the plane. Returns the coefficients, or None.
+    # then the plane. Returns the coefficients and the map at ``shape``, or
+    # (None, None).
     h, w = shape
     u, v = (x + 0.5) / w - 0.5, (y + 0.5) / h - 0.5
     for degree in (3, 2, 1):
@@ -730,9 +731,10 @@ def _fit_light(x, y, gain, shape):
             use &= np.abs(resid) < 4.0 * 1.4826 * mad
         else:
             coef = coef / np.median(gain[use])
-            if _light_map(coef, shape) is not None:
-                return coef
-    return None
+            field = _light_map(coef, shape)
+            if field is not None:
+                return coef, field
+    return None, None
 
 
 def _light_map(coef, shape):
@@ -852,9 +854,8 @@ def refine_centres(grey, x, y, d_px, bounds, strength=None, min_quality=0.5, rou
             # side); across one bead that slope would pull the fit toward the
             # brighter side, toward the middle of the photo. The beads' gains
             # map the light: divide it out for the rounds that follow.
-            light = _fit_light(xa[good], ya[good], ga[good], grey.shape)
+            light, field = _fit_light(xa[good], ya[good], ga[good], grey.shape)
             if light is not None:
-                field = _light_map(light, grey.shape)
                 grey = grey / field
                 at = _at_centres(field, x, y)
                 gain = gain / at

@@ -122,8 +122,8 @@ def test_light_map_is_the_same_at_any_binning(rng):
 
     x, y = rng.uniform(0, w - 1, 400), rng.uniform(0, h - 1, 400)
     gain = light(x, y)
-    fitted = _beads._fit_light(x, y, gain, (h, w))
-    full = _beads._light_map(fitted, (h, w))
+    fitted, full = _beads._fit_light(x, y, gain, (h, w))
+    assert np.array_equal(full, _beads._light_map(fitted, (h, w)))
     # Inside, the coarse grid (16 px cells) and its linear interpolation
     # leave errors of the curvature times a cell squared, ~1e-3; within half
     # a cell of the photo's edge the field is held at the last cell's value.
@@ -133,5 +133,5 @@ def test_light_map_is_the_same_at_any_binning(rng):
     # A binned copy puts the beads at the same fractions of the photo: the
     # same light, to rounding.
     xb, yb = (x + 0.5) / 2 - 0.5, (y + 0.5) / 2 - 0.5
-    assert np.allclose(_beads._fit_light(xb, yb, gain, (h // 2, w // 2)), fitted, rtol=0,
+    assert np.allclose(_beads._fit_light(xb, yb, gain, (h // 2, w // 2))[0], fitted, rtol=0,
                        atol=1e-9)
