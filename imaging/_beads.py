@@ -35,7 +35,7 @@ from numba import njit
 from scipy import ndimage, signal, special
 from scipy.spatial import cKDTree
 
-from ._raster import pixel_range
+from ._raster import disc_row, pixel_range
 
 __all__ = ["CANDIDATE_SIGMA", "find_candidates", "refine_centres", "suppress_close"]
 
@@ -211,13 +211,14 @@ def _label_pixels(xs, ys, rt, r_excl, bounds, label, best, inside):
     h, w = label.shape
     left, right, top, bottom = bounds[0], bounds[1], bounds[2], bounds[3]
     r2 = r_excl * r_excl
+    c_lo, c_hi = pixel_range(left, right, w)
     for i in range(xs.shape[0]):
         y0, y1 = pixel_range(max(ys[i] - rt, top), min(ys[i] + rt, bottom), h)
         for row in range(y0, y1 + 1):
-            # Only the columns of this row inside the footprint circle.
-            half = math.sqrt(max(rt * rt - (row - ys[i]) ** 2, 0.0))
-            x0, x1 = pixel_range(max(xs[i] - half, left), min(xs[i] + half, right), w)
             uy = row - ys[i]
+            # Only the columns of this row inside the footprint circle.
+            x0, x1 = disc_row(xs[i], uy, rt, w)
+            x0, x1 = max(x0, c_lo), min(x1, c_hi)
             for col in range(x0, x1 + 1):
                 ux = col - xs[i]
                 d2 = ux * ux + uy * uy
@@ -261,8 +262,7 @@ def _stack_template(img, xs, ys, gain, offset, member, label, rt, o, acc, cnt):
         y0, y1 = pixel_range(ys[i] - rt, ys[i] + rt, h)
         for row in range(y0, y1 + 1):
             # A bead owns pixels within rt of its centre only.
-            half = math.sqrt(max(rt * rt - (row - ys[i]) ** 2, 0.0))
-            x0, x1 = pixel_range(xs[i] - half, xs[i] + half, w)
+            x0, x1 = disc_row(xs[i], row - ys[i], rt, w)
             fy = row * step + by
             for col in range(x0, x1 + 1):
                 if label[row, col] != i:
@@ -355,8 +355,7 @@ def _fit_beads(img, xs, ys, gain, offset, label, tpl, rt, o, iters, max_step, to
         y0, y1 = pixel_range(ys[i] - rt, ys[i] + rt, h)
         for row in range(y0, y1 + 1):
             # Only the columns of this row inside the footprint circle.
-            half = math.sqrt(max(rt * rt - (row - ys[i]) ** 2, 0.0))
-            x0, x1 = pixel_range(xs[i] - half, xs[i] + half, w)
+            x0, x1 = disc_row(xs[i], row - ys[i], rt, w)
             iy = int((row - ys[i]) * o + c)
             for col in range(x0, x1 + 1):
                 if label[row, col] != i:

@@ -9,7 +9,7 @@ import math
 
 from numba import njit
 
-__all__ = ["paint_beads", "paint_coverage", "pixel_range", "STYLE_IDS"]
+__all__ = ["disc_row", "paint_beads", "paint_coverage", "pixel_range", "STYLE_IDS"]
 
 # Order matters: the kernel switches on these integers.
 STYLE_IDS = {"front": 0, "back": 1, "ring": 2}
@@ -32,6 +32,30 @@ def pixel_range(lo, hi, n):
         The first and last index (``last < first`` when none).
     """
     return max(0, int(math.ceil(lo))), min(n - 1, int(math.floor(hi)))
+
+
+@njit(cache=True)
+def disc_row(xc, dy, r, n):
+    """Columns of one row whose pixel centres lie within ``r`` of a disc's centre.
+
+    Parameters
+    ----------
+    xc : float, [px]
+        The centre's column.
+    dy : float, [px]
+        The row's offset from the centre's row.
+    r : float, [px]
+        The disc's radius.
+    n : int
+        Pixels along the row.
+
+    Returns
+    -------
+    first, last : int
+        As `pixel_range` (``last < first`` when none).
+    """
+    half = math.sqrt(max(r * r - dy * dy, 0.0))
+    return pixel_range(xc - half, xc + half, n)
 
 
 @njit(cache=True)
