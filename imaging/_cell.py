@@ -10,6 +10,7 @@ pixel (its centroid) and its width gives the blur.
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from ._load import PhotoError
 
@@ -116,9 +117,8 @@ def find_cell(grey):
         If no straight wall or floor edge is visible.
     """
     h, w = grey.shape
-    gx = np.diff(grey, axis=1)
-    profile = gx.sum(0, dtype=np.float64)
-    absolute = np.abs(gx).sum(0, dtype=np.float64)
+    grey = np.ascontiguousarray(grey, dtype=np.float32)
+    profile, absolute = _column_sums(grey)
     # The outermost edges, not the strongest: beads stacked against a wall
     # draw a frame -> bead edge of the other sign right beside it, as strong
     # as the wall's own where the bed is crystalline.
@@ -134,20 +134,48 @@ def find_cell(grey):
                          "halves of the photo have the same sign, so they are not the inner "
                          "faces of two walls of one frame")
     c0, c1 = int(np.ceil(left[0])) + 1, int(np.floor(right[0])) - 1
-    gy = np.diff(grey[:, c0:c1], axis=0)
     # The lowest edge of the floor's sign, not the strongest: the tops of a
     # crystalline row of beads (gap -> bead, the floor's sign) make a
     # straight edge too, stronger than the floor's where the row below a
     # disordered layer faces more gap; the bottom row's own scalloped edge
     # just above the floor has the other sign (bead -> gap).
-    floor = _edge(gy.sum(1, dtype=np.float64), np.abs(gy).sum(1, dtype=np.float64),
-                  h // 2, h - 1, sign=-left[3], pick="last")
+    floor = _edge(*_row_sums(grey, c0, c1), h // 2, h - 1, sign=-left[3], pick="last")
     if floor is None:
         raise PhotoError("no cell floor found: expected a straight horizontal edge in the "
                          "lower half of the photo between the walls")
     return CellEdges(left_px=left[0], right_px=right[0], floor_px=floor[0],
                      blur_px=0.5 * (left[1] + right[1]),
                      coherence=min(left[2], right[2], floor[2]), frame_sign=left[3])
+
+
+@njit(cache=True)
+def _column_sums(grey):
+    # The difference between horizontal neighbours summed down each column,
+    # and its absolute value: (W - 1,) each, in one pass over the photo.
+    h, w = grey.shape
+    total = np.zeros(w - 1)
+    absolute = np.zeros(w - 1)
+    for row in range(h):
+        for col in range(w - 1):
+            g = grey[row, col + 1] - grey[row, col]
+            total[col] += g
+            absolute[col] += abs(g)
+    return total, absolute
+
+
+@njit(cache=True)
+def _row_sums(grey, c0, c1):
+    # The difference between vertical neighbours summed along each row over
+    # columns c0 .. c1 - 1, and its absolute value: (H - 1,) each.
+    h = grey.shape[0]
+    total = np.zeros(h - 1)
+    absolute = np.zeros(h - 1)
+    for row in range(h - 1):
+        for col in range(c0, c1):
+            g = grey[row + 1, col] - grey[row, col]
+            total[row] += g
+            absolute[row] += abs(g)
+    return total, absolute
 
 
 def refine_edges(grey, cell, x_px, y_px, d_px):
