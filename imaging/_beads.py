@@ -35,7 +35,7 @@ from numba import njit
 from scipy import ndimage, signal, special
 from scipy.spatial import cKDTree
 
-from ._raster import disc_row, pixel_range
+from ._spans import owned_spans
 
 __all__ = ["CANDIDATE_SIGMA", "find_candidates", "refine_centres", "suppress_close"]
 
@@ -124,29 +124,6 @@ def find_candidates(grey, d_px, bounds):
     # Pure noise gives a coherence of ~1/sqrt(ring pixels) (~0.1 at 12 px
     # per bead).
     noise = 1.0 / math.sqrt(np.count_nonzero(ring > 0.1))
-
-    def peaks(mask, sign):
-        # One peak per bead-sized neighbourhood, strongest first, so a faint
-        # peak never suppresses a clear one: the clear ones kept are those a
-        # search for clear ones alone would keep. Subpixel by a parabola
-        # through the neighbours (good enough as a start; the template fit
-        # does the real work).
-        py, px = np.nonzero(mask)
-        values = sign * coherence[py, px]
-        keep = values > 0.0
-        py, px, values = py[keep], px[keep], values[keep]
-        s = sign * coherence
-        h, w = s.shape
-        pyc = np.clip(py, 1, h - 2)
-        pxc = np.clip(px, 1, w - 2)
-        dx = _parabola(s[pyc, pxc - 1], s[pyc, pxc], s[pyc, pxc + 1])
-        dy = _parabola(s[pyc - 1, pxc], s[pyc, pxc], s[pyc + 1, pxc])
-        x = (c0 + pxc + dx + 0.5) * f - 0.5
-        y = (r0 + pyc + dy + 0.5) * f - 0.5
-        order = np.argsort(-values, kind="stable")
-        idx = order[suppress_close(x[order], y[order], 0.6 * d_px)]
-        return x[idx], y[idx], values[idx]
-
     # The beads' contrast is the sign whose clear peaks add up to the larger
     # coherence: beads outnumber the gaps and vacancies of the other sign
     # and ring more coherently (on the benchmark photos and beds full of
@@ -155,11 +132,37 @@ def find_candidates(grey, d_px, bounds):
     # vacancies ring as strongly as the beads) nor the count of clear peaks
     # (a disordered bed has as many bright gaps as beads) tells them apart.
     clear = CANDIDATE_SIGMA * noise
-    found = {sign: peaks(mask, sign) for sign, mask in ((1, peaks_hi), (-1, peaks_lo))}
+    found = {sign: _peaks(coherence, mask, sign, (r0, c0), f, 0.6 * d_px)
+             for sign, mask in ((1, peaks_hi), (-1, peaks_lo))}
     totals = {sign: v[v > clear].sum() for sign, (_, _, v) in found.items()}
     polarity = 1 if totals[1] >= totals[-1] else -1
     x, y, values = found[polarity]
     return x, y, values, values / noise, polarity
+
+
+def _peaks(coherence, mask, sign, origin, f, min_dist):
+    # The peaks of sign * coherence at the pixels of mask, one per
+    # min_dist-sized neighbourhood [px of the photo], strongest first, so a
+    # faint peak never suppresses a clear one: the clear ones kept are those
+    # a search for clear ones alone would keep. Subpixel by a parabola
+    # through the neighbours (good enough as a start; the template fit does
+    # the real work), then mapped to the photo: coherence is a copy binned
+    # f x f whose pixel (0, 0) is the photo's block origin = (row, col).
+    py, px = np.nonzero(mask)
+    values = sign * coherence[py, px]
+    keep = values > 0.0
+    py, px, values = py[keep], px[keep], values[keep]
+    h, w = coherence.shape
+    pyc = np.clip(py, 1, h - 2)
+    pxc = np.clip(px, 1, w - 2)
+    centre = coherence[pyc, pxc]
+    dx = _parabola(sign * coherence[pyc, pxc - 1], sign * centre, sign * coherence[pyc, pxc + 1])
+    dy = _parabola(sign * coherence[pyc - 1, pxc], sign * centre, sign * coherence[pyc + 1, pxc])
+    x = (origin[1] + pxc + dx + 0.5) * f - 0.5
+    y = (origin[0] + pyc + dy + 0.5) * f - 0.5
+    order = np.argsort(-values, kind="stable")
+    idx = order[suppress_close(x[order], y[order], min_dist)]
+    return x[idx], y[idx], values[idx]
 
 
 def _parabola(a, b, c):
@@ -183,74 +186,49 @@ def suppress_close(x, y, min_dist):
     -------
     keep : (N,) bool ndarray
     """
-    keep = np.ones(x.size, dtype=bool)
-    if x.size == 0:
-        return keep
-    pairs = cKDTree(np.column_stack([x, y])).query_pairs(min_dist, output_type="ndarray")
-    # Pairs (i < j) in order of i: by the time point i suppresses, every
-    # stronger point has had its say on i.
-    pairs = pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))]
-    _suppress(pairs, keep)
+    keep = np.zeros(len(x), dtype=bool)
+    if len(x):
+        _suppress(np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64),
+                  float(min_dist), keep)
     return keep
 
 
 @njit(cache=True)
-def _suppress(pairs, keep):
-    for k in range(pairs.shape[0]):
-        if keep[pairs[k, 0]]:
-            keep[pairs[k, 1]] = False
+def _suppress(x, y, r, keep):
+    # Points in order; each is kept unless a point kept before lies within
+    # r. The kept points are filed in cells of side r (a linked list per
+    # cell), so each point looks at the kept points of its 3 x 3 cells only.
+    n = x.shape[0]
+    x0, y0 = x.min(), y.min()
+    nx = int((x.max() - x0) / r) + 1
+    ny = int((y.max() - y0) / r) + 1
+    head = np.full(nx * ny, -1, dtype=np.int64)
+    following = np.empty(n, dtype=np.int64)
+    r2 = r * r
+    for i in range(n):
+        cx = int((x[i] - x0) / r)
+        cy = int((y[i] - y0) / r)
+        free = True
+        for gy in range(max(cy - 1, 0), min(cy + 2, ny)):
+            for gx in range(max(cx - 1, 0), min(cx + 2, nx)):
+                j = head[gy * nx + gx]
+                while j >= 0 and free:
+                    dx = x[j] - x[i]
+                    dy = y[j] - y[i]
+                    free = dx * dx + dy * dy > r2
+                    j = following[j]
+        keep[i] = free
+        if free:
+            following[i] = head[cy * nx + cx]
+            head[cy * nx + cx] = i
 
 
 @njit(cache=True)
-def _label_pixels(xs, ys, rt, r_excl, bounds, label, best, inside):
-    # label[p] = the bead that owns pixel p, or -1: the nearest centre within
-    # rt, provided p lies inside no other bead's disc grown by the blur
-    # (r_excl). Pixels where two beads meet belong to neither, so a
-    # neighbour's edge never enters a bead's template or fit. The caller
-    # fills label with -1, best with +inf and inside with 0.
-    h, w = label.shape
-    left, right, top, bottom = bounds[0], bounds[1], bounds[2], bounds[3]
-    r2 = r_excl * r_excl
-    c_lo, c_hi = pixel_range(left, right, w)
-    for i in range(xs.shape[0]):
-        y0, y1 = pixel_range(max(ys[i] - rt, top), min(ys[i] + rt, bottom), h)
-        for row in range(y0, y1 + 1):
-            uy = row - ys[i]
-            # Only the columns of this row inside the footprint circle.
-            x0, x1 = disc_row(xs[i], uy, rt, w)
-            x0, x1 = max(x0, c_lo), min(x1, c_hi)
-            for col in range(x0, x1 + 1):
-                ux = col - xs[i]
-                d2 = ux * ux + uy * uy
-                if d2 < r2:
-                    inside[row, col] += 1
-                if d2 < best[row, col]:
-                    best[row, col] = d2
-                    label[row, col] = i
-    # A pixel inside the grown disc of a bead other than its owner belongs to
-    # none (its owner's own disc counts once when the owner is that close).
-    for row in range(h):
-        for col in range(w):
-            if label[row, col] >= 0:
-                own = 1 if best[row, col] < r2 else 0
-                if inside[row, col] - own > 0:
-                    label[row, col] = -1
-
-
-def _label(x, y, rt, r_excl, bounds, label, best, inside):
-    label.fill(-1)
-    best.fill(np.inf)
-    inside.fill(0)
-    _label_pixels(x, y, rt, r_excl, bounds, label, best, inside)
-
-
-@njit(cache=True)
-def _stack_template(img, xs, ys, gain, offset, member, label, rt, o, acc, cnt):
-    # Accumulate every owned pixel of every member bead, normalised by the
-    # bead's gain and offset, into the nearest cell of the fine grid (o, an
-    # integer, cells per px: pixel col lands in cell col o + a bead's own
-    # offset).
-    h, w = img.shape
+def _stack_template(img, xs, ys, gain, offset, member, start, rows, first, last, o, acc, cnt):
+    # Accumulate every owned pixel (runs start[i] .. start[i + 1] - 1) of
+    # every member bead, normalised by the bead's gain and offset, into the
+    # nearest cell of the fine grid (o, an integer, cells per px: pixel col
+    # lands in cell col o + a bead's own offset).
     c = (acc.shape[0] - 1) // 2
     step = int(o)
     for i in range(xs.shape[0]):
@@ -259,36 +237,54 @@ def _stack_template(img, xs, ys, gain, offset, member, label, rt, o, acc, cnt):
         bx = int(math.floor(0.5 - xs[i] * o)) + c
         by = int(math.floor(0.5 - ys[i] * o)) + c
         scale = 1.0 / gain[i]
-        y0, y1 = pixel_range(ys[i] - rt, ys[i] + rt, h)
-        for row in range(y0, y1 + 1):
-            # A bead owns pixels within rt of its centre only.
-            x0, x1 = disc_row(xs[i], row - ys[i], rt, w)
+        for k in range(start[i], start[i + 1]):
+            row = rows[k]
             fy = row * step + by
-            for col in range(x0, x1 + 1):
-                if label[row, col] != i:
-                    continue
+            for col in range(first[k], last[k] + 1):
                 fx = col * step + bx
                 acc[fy, fx] += (img[row, col] - offset[i]) * scale
                 cnt[fy, fx] += 1.0
 
 
 @njit(cache=True)
-def _bilinear_flat(t, qy, qx, out):
-    # out[k] = t linearly interpolated at (qy[k], qx[k]) (fine-grid cells),
-    # 0 outside t: scipy's map_coordinates(order=1) at a tenth of its cost.
+def _bilinear(t, y, x):
+    # t linearly interpolated at (y, x) (fine-grid cells), 0 outside t.
+    # Plain comparisons and clamps: written as a chained comparison and
+    # min(), the same test compiled 4x slower.
     h, w = t.shape
+    if y < 0.0 or y > h - 1 or x < 0.0 or x > w - 1:
+        return 0.0
+    iy = int(y)
+    if iy > h - 2:
+        iy = h - 2
+    ix = int(x)
+    if ix > w - 2:
+        ix = w - 2
+    ay = y - iy
+    ax = x - ix
+    return ((1.0 - ay) * ((1.0 - ax) * t[iy, ix] + ax * t[iy, ix + 1])
+            + ay * ((1.0 - ax) * t[iy + 1, ix] + ax * t[iy + 1, ix + 1]))
+
+
+@njit(cache=True)
+def _bilinear_flat(t, qy, qx, out):
+    # out[k] = t at (qy[k], qx[k]): scipy's map_coordinates(order=1) at a
+    # tenth of its cost.
     for k in range(qy.shape[0]):
-        y = qy[k]
-        x = qx[k]
-        if not (0.0 <= y <= h - 1 and 0.0 <= x <= w - 1):
-            out[k] = 0.0
-            continue
-        iy = min(int(y), h - 2)
-        ix = min(int(x), w - 2)
-        ay = y - iy
-        ax = x - ix
-        out[k] = ((1.0 - ay) * ((1.0 - ax) * t[iy, ix] + ax * t[iy, ix + 1])
-                  + ay * ((1.0 - ax) * t[iy + 1, ix] + ax * t[iy + 1, ix + 1]))
+        out[k] = _bilinear(t, qy[k], qx[k])
+
+
+@njit(cache=True)
+def _asymmetry(t, c, o, uy, ux, sy, sx, out):
+    # out[k] = mean over the points u of (T(s_k + u) - T(s_k - u))^2, T the
+    # template t (o cells per px, nominal centre at cell c), u and s in px.
+    for k in range(sy.shape[0]):
+        total = 0.0
+        for j in range(uy.shape[0]):
+            d = (_bilinear(t, c + o * (sy[k] + uy[j]), c + o * (sx[k] + ux[j]))
+                 - _bilinear(t, c + o * (sy[k] - uy[j]), c + o * (sx[k] - ux[j])))
+            total += d * d
+        out[k] = total / uy.shape[0]
 
 
 def _sample(t, qy, qx):
@@ -330,20 +326,26 @@ def _solve4(a, b, out):
 
 
 @njit(cache=True, fastmath={"reassoc", "contract"})
-def _fit_beads(img, xs, ys, gain, offset, label, tpl, rt, o, iters, max_step, tol, quality):
+def _fit_beads(img, xs, ys, gain, offset, start, rows, first, last, tpl, o, iters, max_step,
+               tol, quality):
     # Gauss-Newton on (x, y, gain, offset) of each bead against the template,
-    # over the pixels it owns where the template has a gradient (listed once
-    # per bead: the step of a round is far below the mask's 1 px margin).
+    # over the pixels it owns (runs start[i] .. start[i + 1] - 1) where the
+    # template has a gradient (listed once per bead: the step of a round is
+    # far below the mask's 1 px margin).
     # Updates xs, ys, gain, offset and quality in place; stops a bead once
     # its step is below tol [px]. The template has o (an integer) cells per
     # px, so all pixels of a bead sample it at one fractional phase: the
     # bilinear weights are computed once per bead and step, and each pixel
     # only adds its own whole-cell offset.
-    h, w = img.shape
     n = tpl.shape[0]
     c = (n - 1) // 2
     step_cells = int(o)
-    n_max = (2 * int(rt) + 3) ** 2
+    n_max = 1
+    for i in range(xs.shape[0]):
+        owned = 0
+        for k in range(start[i], start[i + 1]):
+            owned += last[k] - first[k] + 1
+        n_max = max(n_max, owned)
     cell_y = np.empty(n_max, dtype=np.int64)
     cell_x = np.empty(n_max, dtype=np.int64)
     vals = np.empty(n_max)
@@ -352,14 +354,10 @@ def _fit_beads(img, xs, ys, gain, offset, label, tpl, rt, o, iters, max_step, to
     step = np.empty(4)
     for i in range(xs.shape[0]):
         npx = 0
-        y0, y1 = pixel_range(ys[i] - rt, ys[i] + rt, h)
-        for row in range(y0, y1 + 1):
-            # Only the columns of this row inside the footprint circle.
-            x0, x1 = disc_row(xs[i], row - ys[i], rt, w)
+        for k in range(start[i], start[i + 1]):
+            row = rows[k]
             iy = int((row - ys[i]) * o + c)
-            for col in range(x0, x1 + 1):
-                if label[row, col] != i:
-                    continue
+            for col in range(first[k], last[k] + 1):
                 ix = int((col - xs[i]) * o + c)
                 if tpl[iy, ix, 3] == 0.0:
                     continue
@@ -459,11 +457,11 @@ def _fit_beads(img, xs, ys, gain, offset, label, tpl, rt, o, iters, max_step, to
                 break
 
 
-def _template(grey, x, y, gain, offset, member, label, rt):
+def _template(grey, x, y, gain, offset, member, spans, rt):
     n = 2 * int(math.ceil(rt * OVERSAMPLE)) + 5
     acc = np.zeros((n, n))
     cnt = np.zeros((n, n))
-    _stack_template(grey, x, y, gain, offset, member, label, rt, float(OVERSAMPLE), acc, cnt)
+    _stack_template(grey, x, y, gain, offset, member, *spans, float(OVERSAMPLE), acc, cnt)
     # Normalised smoothing (0.35 px): fills fine cells no pixel landed in and
     # averages the stack's noise; symmetric, so it moves no centre.
     sigma = 0.35 * OVERSAMPLE
@@ -553,14 +551,14 @@ def _symmetry_centre(t, r_px, reach=0.6, give_up_above=np.inf):
     keep = ux ** 2 + uy ** 2 < r_px ** 2
     ux, uy = ux[keep], uy[keep]
     spread = _sample(t, c + o * uy, c + o * ux).std() + 1e-12
+    tc = np.ascontiguousarray(t, dtype=np.float64)
 
     def cost(sx, sy):
-        # One interpolation for a whole grid of shifts (arrays sx, sy).
-        sx = np.asarray(sx, dtype=float)[..., None]
-        sy = np.asarray(sy, dtype=float)[..., None]
-        p = _sample(t, c + o * (sy + uy), c + o * (sx + ux))
-        m = _sample(t, c + o * (sy - uy), c + o * (sx - ux))
-        return np.mean((p - m) ** 2, axis=-1)
+        # The cost of a whole grid of shifts (arrays sx, sy) at once.
+        sx, sy = np.broadcast_arrays(np.asarray(sx, dtype=float), np.asarray(sy, dtype=float))
+        out = np.empty(sx.size)
+        _asymmetry(tc, c, float(o), uy, ux, sy.ravel().copy(), sx.ravel().copy(), out)
+        return out.reshape(sx.shape)
 
     best = (0.0, 0.0)
     for step in (reach / 2.0, reach / 10.0):
@@ -657,10 +655,12 @@ def _fit_edges(t, theta, start, c):
     offsets, shifts, basis = _edge_basis()
     r = start[:, None] + offsets[None, :]
     prof = _sample(t, c + o * r * np.sin(theta)[:, None], c + o * r * np.cos(theta)[:, None]).T
-    energy = (prof ** 2).sum(0)
     # Residual sum of squares of every (blur, trial edge, ray) least-squares
     # fit at once: the profile's energy less its projection on the
-    # orthonormal basis of the model for that blur and edge.
+    # orthonormal basis of the model for that blur and edge. The constant
+    # term is the same for all of them: the profile's energy about its mean
+    # less its projection on the two other terms' basis vectors.
+    energy = ((prof - prof.mean(0)) ** 2).sum(0)
     proj = (basis.reshape(-1, prof.shape[0]) @ prof).reshape(basis.shape[:3] + (-1,))
     cost = energy - (proj ** 2).sum(2)
     best = cost[np.argmin(cost.min(1).sum(-1))]
@@ -676,9 +676,10 @@ def _fit_edges(t, theta, start, c):
 def _edge_basis():
     # The profile's offsets from the start (+-4 px, every 0.1 px), the trial
     # edges (within 1.5 px of the start, every 0.05 px) and, for each blur
-    # sigma (0.5-3 px) and trial edge, an orthonormal basis (Gram-Schmidt)
-    # of the model's terms 1, Phi(z), sigma (z Phi(z) + phi(z)) at the
-    # offsets: the same for every template, so computed once.
+    # sigma (0.5-3 px) and trial edge, the two vectors that complete the
+    # constant to an orthonormal basis (Gram-Schmidt) of the model's terms
+    # 1, Phi(z), sigma (z Phi(z) + phi(z)) at the offsets: the same for
+    # every template, so computed once.
     offsets = np.arange(-4.0, 4.0001, 0.1)
     shifts = np.arange(-1.5, 1.5001, 0.05)
     bases = []
@@ -692,7 +693,7 @@ def _edge_basis():
         q2 = ramp - (ramp @ q0[0])[:, None] * q0
         q2 -= (q2 * q1).sum(1, keepdims=True) * q1
         q2 /= np.linalg.norm(q2, axis=1, keepdims=True)
-        bases.append(np.stack([q0, q1, q2], axis=1))
+        bases.append(np.stack([q1, q2], axis=1))
     return offsets, shifts, np.array(bases)
 
 
@@ -817,10 +818,6 @@ def refine_centres(grey, x, y, d_px, bounds, strength=None, min_quality=0.5, rou
     rt = FOOTPRINT_R * 0.5 * d_px
     # A neighbour's blurred edge reaches ~1 px + 2% of d beyond its disc.
     r_excl = 0.5 * d_px + 1.0 + 0.02 * d_px
-    bnd = np.asarray(bounds, dtype=np.float64)
-    label = np.empty(grey.shape, dtype=np.int32)
-    best = np.empty(grey.shape, dtype=np.float32)
-    inside = np.empty(grey.shape, dtype=np.uint8)
     gain = np.ones(n)
     offset = np.zeros(n)
     member = np.ones(n, dtype=bool)
@@ -834,8 +831,8 @@ def refine_centres(grey, x, y, d_px, bounds, strength=None, min_quality=0.5, rou
     for round_ in range(rounds):
         xa, ya = x[alive], y[alive]
         ga, oa, qa = gain[alive], offset[alive], quality[alive]
-        _label(xa, ya, rt, r_excl, bnd, label, best, inside)
-        t = _template(grey, xa, ya, ga, oa, member[alive], label, rt)
+        spans = owned_spans(xa, ya, rt, r_excl, bounds, grey.shape)
+        t = _template(grey, xa, ya, ga, oa, member[alive], spans, rt)
         if not t.std() > 0:
             # No mean bead to fit (nothing like a bead anywhere).
             quality[alive] = 0.0
@@ -844,7 +841,7 @@ def refine_centres(grey, x, y, d_px, bounds, strength=None, min_quality=0.5, rou
         # Move the template, not the beads: the fit then carries the centres
         # onto the anchored template in the same pass.
         t = ndimage.shift(t, (-dy * OVERSAMPLE, -dx * OVERSAMPLE), order=3, mode="nearest")
-        _fit_beads(grey, xa, ya, ga, oa, label, _packed(t), rt, float(OVERSAMPLE),
+        _fit_beads(grey, xa, ya, ga, oa, *spans, _packed(t), float(OVERSAMPLE),
                    iters[min(round_, len(iters) - 1)], 0.1 * d_px, 1e-3, qa)
         x[alive], y[alive], gain[alive], offset[alive], quality[alive] = xa, ya, ga, oa, qa
         good = qa >= min_quality

@@ -7,6 +7,7 @@ import pytest
 from scipy import ndimage
 
 from imaging import _beads
+from imaging._spans import owned_spans
 
 
 @pytest.fixture
@@ -43,11 +44,13 @@ def test_suppress_close_is_greedy_strongest_first(rng):
 
 
 def test_edge_basis_gives_the_least_squares_residual(rng):
-    # The residual of the step model's least-squares fit, from the
-    # orthonormal basis, equals lstsq's on the raw terms.
+    # The residual of the step model's least-squares fit, from the profile's
+    # energy about its mean and the two basis vectors, equals lstsq's on
+    # the raw terms.
     offsets, shifts, basis = _beads._edge_basis()
-    assert basis.shape == (11, shifts.size, 3, offsets.size)
+    assert basis.shape == (11, shifts.size, 2, offsets.size)
     profile = rng.random(offsets.size)
+    centred = profile - profile.mean()
     for k_sigma, k_shift in ((0, 0), (4, 30), (10, 60)):
         sigma = 0.5 + 0.25 * k_sigma
         z = (shifts[k_shift] - offsets) / sigma
@@ -56,30 +59,9 @@ def test_edge_basis_gives_the_least_squares_residual(rng):
         design = np.column_stack([np.ones_like(z), cdf, ramp])
         _, (rss,), *_ = np.linalg.lstsq(design, profile, rcond=None)
         q = basis[k_sigma, k_shift]
-        assert np.allclose(q @ q.T, np.eye(3), atol=1e-12)
-        assert profile @ profile - ((q @ profile) ** 2).sum() == pytest.approx(rss, abs=1e-10)
-
-
-def test_labels_match_the_rule(rng):
-    # Each pixel goes to its nearest centre within rt, unless it lies within
-    # r_excl of another centre too.
-    h, w = 60, 80
-    xs, ys = rng.uniform(5, 75, 12), rng.uniform(5, 55, 12)
-    rt, r_excl = 9.0, 6.0
-    bounds = np.array([3.0, 76.0, 2.0, 57.0])
-    label = np.empty((h, w), dtype=np.int32)
-    best = np.empty((h, w), dtype=np.float32)
-    inside = np.empty((h, w), dtype=np.uint8)
-    _beads._label(xs, ys, rt, r_excl, bounds, label, best, inside)
-    rows, cols = np.mgrid[0:h, 0:w]
-    dist = np.hypot(cols[None] - xs[:, None, None], rows[None] - ys[:, None, None])
-    nearest = dist.argmin(0)
-    near = np.take_along_axis(dist, nearest[None], 0)[0]
-    within = (dist < r_excl).sum(0) - (near < r_excl)
-    expected = np.where((near <= rt) & (within == 0), nearest, -1)
-    in_bounds = (cols >= 3) & (cols <= 76) & (rows >= 2) & (rows <= 57)
-    expected[~in_bounds] = -1
-    assert (label == expected).all()
+        assert np.allclose(q @ q.T, np.eye(2), atol=1e-12)
+        assert np.allclose(q.sum(1), 0.0, atol=1e-12)
+        assert centred @ centred - ((q @ profile) ** 2).sum() == pytest.approx(rss, abs=1e-10)
 
 
 def test_fit_recovers_a_bead_drawn_from_the_template(rng):
@@ -99,11 +81,11 @@ def test_fit_recovers_a_bead_drawn_from_the_template(rng):
     for x_true, y_true in rng.uniform(18, 22, (5, 2)):
         rows, cols = np.mgrid[0:h, 0:w]
         img = 0.2 + 0.7 * _beads._sample(t, c + o * (rows - y_true), c + o * (cols - x_true))
-        label = np.zeros((h, w), dtype=np.int32)
         xs, ys = np.array([x_true + 0.4]), np.array([y_true - 0.3])
+        spans = owned_spans(xs, ys, 1.3 * r_px, r_px + 1.0, (0, w - 1, 0, h - 1), (h, w))
         gain, offset, quality = np.ones(1), np.zeros(1), np.zeros(1)
-        _beads._fit_beads(img.astype(np.float32), xs, ys, gain, offset, label, tpl,
-                          1.3 * r_px, float(o), 10, 1.0, 1e-4, quality)
+        _beads._fit_beads(img.astype(np.float32), xs, ys, gain, offset, *spans, tpl,
+                          float(o), 10, 1.0, 1e-4, quality)
         # float32 pixels carry the model to ~1e-7 relative: far below 1e-3 px.
         assert xs[0] == pytest.approx(x_true, abs=1e-3)
         assert ys[0] == pytest.approx(y_true, abs=1e-3)
