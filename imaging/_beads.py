@@ -97,16 +97,8 @@ def find_candidates(grey, d_px, bounds):
     small = cv2.GaussianBlur(small, (0, 0), 1.0)
     gx = cv2.Sobel(small, cv2.CV_32F, 1, 0, ksize=3) / 8.0
     gy = cv2.Sobel(small, cv2.CV_32F, 0, 1, ksize=3) / 8.0
-    ky, kx = np.mgrid[-half:half + 1, -half:half + 1].astype(np.float32)
-    rho = np.hypot(kx, ky)
-    ring = np.exp(-0.5 * (rho - 0.9 * r) ** 2 / max(1.0, 0.15 * r) ** 2)
-    rho[half, half] = 1.0
-    # The radial gradient on the ring, sum of gx * kx / rho + gy * ky / rho
-    # over the ring: the Sobel filters folded into the ring's kernel make it
-    # one filter of the blurred copy.
-    sobel = np.array([[-1, 0, 1], [-2, 0, 2], [-1, 0, 1]]) / 8.0
-    radial = (signal.convolve2d(sobel, ring * kx / rho) + signal.convolve2d(sobel.T, ring * ky / rho))
-    response = cv2.filter2D(small, -1, radial.astype(np.float32), borderType=cv2.BORDER_REPLICATE)
+    ring, radial = _ring_kernels(round(r, 2), half)
+    response = cv2.filter2D(small, -1, radial, borderType=cv2.BORDER_REPLICATE)
     # Normalised by the gradient energy on the same ring (Cauchy-Schwarz:
     # |response| <= sqrt(sum w * sum w |g|^2)), the response becomes the
     # coherence of the gradient with a centred circle, in [-1, 1]: a dim bead
@@ -138,6 +130,26 @@ def find_candidates(grey, d_px, bounds):
     polarity = 1 if totals[1] >= totals[-1] else -1
     x, y, values = found[polarity]
     return x, y, values, values / noise, polarity
+
+
+@functools.lru_cache(maxsize=16)
+def _ring_kernels(r, half):
+    # The ring of radius 0.9 r [px of the small copy] the candidates are
+    # read on, and the radial gradient on it: sum of gx * kx / rho + gy * ky
+    # / rho over the ring, with the Sobel filters folded into the ring's
+    # kernel so that it is one filter of the blurred copy. The same for
+    # every photo of a series (r rounded to 0.01 px by the caller: a ring
+    # 0.005 px off moves no candidate).
+    ky, kx = np.mgrid[-half:half + 1, -half:half + 1].astype(np.float32)
+    rho = np.hypot(kx, ky)
+    ring = np.exp(-0.5 * (rho - 0.9 * r) ** 2 / max(1.0, 0.15 * r) ** 2)
+    rho[half, half] = 1.0
+    sobel = np.array([[-1, 0, 1], [-2, 0, 2], [-1, 0, 1]]) / 8.0
+    radial = (signal.convolve2d(sobel, ring * kx / rho) + signal.convolve2d(sobel.T, ring * ky / rho))
+    ring.flags.writeable = False
+    radial = radial.astype(np.float32)
+    radial.flags.writeable = False
+    return ring, radial
 
 
 def _peaks(coherence, mask, sign, origin, f, min_dist):
@@ -326,19 +338,19 @@ def _solve4(a, b, out):
 
 
 @njit(cache=True, fastmath={"reassoc", "contract"})
-def _fit_beads(img, xs, ys, gain, offset, start, rows, first, last, tpl, o, iters, max_step,
-               tol, quality):
+def _fit_beads(img, xs, ys, gain, offset, start, rows, first, last, tpl, cy, cx, o, iters,
+               max_step, tol, quality):
     # Gauss-Newton on (x, y, gain, offset) of each bead against the template,
     # over the pixels it owns (runs start[i] .. start[i + 1] - 1) where the
     # template has a gradient (listed once per bead: the step of a round is
-    # far below the mask's 1 px margin).
+    # far below the mask's 1 px margin). A bead's centre is the template's
+    # point (cy, cx) [cells].
     # Updates xs, ys, gain, offset and quality in place; stops a bead once
     # its step is below tol [px]. The template has o (an integer) cells per
     # px, so all pixels of a bead sample it at one fractional phase: the
     # bilinear weights are computed once per bead and step, and each pixel
     # only adds its own whole-cell offset.
     n = tpl.shape[0]
-    c = (n - 1) // 2
     step_cells = int(o)
     n_max = 1
     for i in range(xs.shape[0]):
@@ -356,9 +368,11 @@ def _fit_beads(img, xs, ys, gain, offset, start, rows, first, last, tpl, o, iter
         npx = 0
         for k in range(start[i], start[i + 1]):
             row = rows[k]
-            iy = int((row - ys[i]) * o + c)
+            iy = int((row - ys[i]) * o + cy)
             for col in range(first[k], last[k] + 1):
-                ix = int((col - xs[i]) * o + c)
+                ix = int((col - xs[i]) * o + cx)
+                if ix < 0 or iy < 0 or ix >= n or iy >= n:
+                    continue
                 if tpl[iy, ix, 3] == 0.0:
                     continue
                 cell_y[npx] = row * step_cells
@@ -380,8 +394,8 @@ def _fit_beads(img, xs, ys, gain, offset, start, rows, first, last, tpl, o, iter
             oi = offset[i]
             # Pixel (row, col) samples the template at cell (row o + by + fy,
             # col o + bx + fx), fx and fy in [0, 1).
-            qx = c - xi * o
-            qy = c - yi * o
+            qx = cx - xi * o
+            qy = cy - yi * o
             bx = int(math.floor(qx))
             by = int(math.floor(qy))
             fx = qx - bx
@@ -838,10 +852,11 @@ def refine_centres(grey, x, y, d_px, bounds, strength=None, min_quality=0.5, rou
             quality[alive] = 0.0
             break
         dx, dy, radius, asymmetry = template_centre(t, 0.5 * d_px, symmetric_below)
-        # Move the template, not the beads: the fit then carries the centres
-        # onto the anchored template in the same pass.
-        t = ndimage.shift(t, (-dy * OVERSAMPLE, -dx * OVERSAMPLE), order=3, mode="nearest")
-        _fit_beads(grey, xa, ya, ga, oa, *spans, _packed(t), float(OVERSAMPLE),
+        # The fit reads the template about its anchored centre, so it carries
+        # the centres onto it in the same pass.
+        c = (t.shape[0] - 1) // 2
+        _fit_beads(grey, xa, ya, ga, oa, *spans, _packed(t), c + dy * OVERSAMPLE,
+                   c + dx * OVERSAMPLE, float(OVERSAMPLE),
                    iters[min(round_, len(iters) - 1)], 0.1 * d_px, 1e-3, qa)
         x[alive], y[alive], gain[alive], offset[alive], quality[alive] = xa, ya, ga, oa, qa
         good = qa >= min_quality

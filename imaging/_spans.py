@@ -11,6 +11,8 @@ found from its neighbours alone, without visiting a pixel or holding an
 image-sized map.
 """
 
+import math
+
 import numpy as np
 from numba import njit
 
@@ -141,42 +143,60 @@ def _runs(xs, ys, rt, r_excl, bounds, h, w, nstart, neighbours, degree, start, r
     capacity = row_of.shape[0]
     c_lo, c_hi = pixel_range(bounds[0], bounds[1], w)
     r2 = r_excl * r_excl
-    cut_lo = np.empty(max(degree, 1), dtype=np.int64)
-    cut_hi = np.empty(max(degree, 1), dtype=np.int64)
+    size = max(degree, 1)
+    # Per neighbour of the bead at hand: its centre, and the bisector's
+    # terms (pixel col is nearer the bead than the neighbour where
+    # 2 col dx < (xj + xi) dx + vy^2 - uy^2, vy and uy the row's offsets
+    # from the two centres).
+    nx = np.empty(size)
+    ny = np.empty(size)
+    ndx = np.empty(size)
+    nsum = np.empty(size)
+    cut_lo = np.empty(size, dtype=np.int64)
+    cut_hi = np.empty(size, dtype=np.int64)
     k = 0
     for i in range(xs.shape[0]):
         start[i] = k
         xi = xs[i]
         yi = ys[i]
+        m_n = nstart[i + 1] - nstart[i]
+        for q in range(m_n):
+            j = neighbours[nstart[i] + q]
+            nx[q] = xs[j]
+            ny[q] = ys[j]
+            ndx[q] = xs[j] - xi
+            nsum[q] = (xs[j] + xi) * (xs[j] - xi)
         y0, y1 = pixel_range(max(yi - rt, bounds[2]), min(yi + rt, bounds[3]), h)
         for row in range(y0, y1 + 1):
             uy = row - yi
             a, b = disc_row(xi, uy, rt, w)
-            a = max(a, c_lo)
-            b = min(b, c_hi)
+            if a < c_lo:
+                a = c_lo
+            if b > c_hi:
+                b = c_hi
             m = 0
-            for q in range(nstart[i], nstart[i + 1]):
-                j = neighbours[q]
-                dx = xs[j] - xi
-                vy = row - ys[j]
-                # Nearer to i than to j: 2 col dx < xj^2 - xi^2 + vy^2 - uy^2.
-                rhs = (xs[j] + xi) * dx + vy * vy - uy * uy
-                if dx != 0.0:
-                    # The bisector's column, held near the run (a nearly
-                    # vertical pair puts it far off) before it is rounded.
-                    t = min(max(rhs / (2.0 * dx), a - 1.0), b + 1.0)
-                    if dx > 0.0:
-                        b = min(b, int(np.ceil(t)) - 1)
-                    else:
-                        a = max(a, int(np.floor(t)) + 1)
+            for q in range(m_n):
+                vy = row - ny[q]
+                rhs = nsum[q] + vy * vy - uy * uy
+                dx = ndx[q]
+                # The bisector's column, rounded only where it falls inside
+                # the run (a nearly vertical pair puts it far off).
+                if dx > 0.0:
+                    if rhs <= 2.0 * dx * b:
+                        b = int(math.ceil(rhs / (2.0 * dx))) - 1
+                elif dx < 0.0:
+                    if rhs <= 2.0 * dx * a:
+                        a = int(math.floor(rhs / (2.0 * dx))) + 1
                 elif rhs <= 0.0:
                     b = a - 1
-                # Outside j's grown disc: the open chord it cuts from the row.
+                if a > b:
+                    break
+                # Outside the neighbour's grown disc: the open chord it cuts
+                # from the row, filed by its first column.
                 if vy * vy < r2:
-                    half = np.sqrt(r2 - vy * vy)
-                    lo = int(np.floor(xs[j] - half)) + 1
-                    hi = int(np.ceil(xs[j] + half)) - 1
-                    # Insertion by the chord's first column.
+                    half = math.sqrt(r2 - vy * vy)
+                    lo = int(math.floor(nx[q] - half)) + 1
+                    hi = int(math.ceil(nx[q] + half)) - 1
                     p = m
                     while p > 0 and cut_lo[p - 1] > lo:
                         cut_lo[p] = cut_lo[p - 1]
@@ -199,7 +219,8 @@ def _runs(xs, ys, rt, r_excl, bounds, h, w, nstart, neighbours, degree, start, r
                     first_of[k] = col
                     last_of[k] = cut_lo[p] - 1
                     k += 1
-                col = max(col, cut_hi[p] + 1)
+                if cut_hi[p] + 1 > col:
+                    col = cut_hi[p] + 1
             if col <= b:
                 if k == capacity:
                     return -1

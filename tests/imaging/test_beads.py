@@ -64,27 +64,30 @@ def test_edge_basis_gives_the_least_squares_residual(rng):
         assert centred @ centred - ((q @ profile) ** 2).sum() == pytest.approx(rss, abs=1e-10)
 
 
-def test_fit_recovers_a_bead_drawn_from_the_template(rng):
+@pytest.mark.parametrize("anchor", [(0.0, 0.0), (0.3, -0.45)])
+def test_fit_recovers_a_bead_drawn_from_the_template(rng, anchor):
     # A bead drawn with the fit's own model (gain x template + offset, the
     # template read at the bead's subpixel position) is found where it was
-    # drawn, whatever its phase: Gauss-Newton on an exact model converges
-    # to the truth (to its 1e-3 px stopping step).
+    # drawn, whatever its phase and wherever in the template its centre
+    # lies (anchor, [px] from the middle): Gauss-Newton on an exact model
+    # converges to the truth (to its 1e-3 px stopping step).
     o = _beads.OVERSAMPLE
     r_px = 6.0
     n = 2 * int(math.ceil(1.3 * r_px * o)) + 5
     c = (n - 1) / 2
+    cy, cx = c + o * anchor[0], c + o * anchor[1]
     fy, fx = np.mgrid[0:n, 0:n]
-    rho = np.hypot(fx - c, fy - c) / o
+    rho = np.hypot(fx - cx, fy - cy) / o
     t = 1.0 / (1.0 + np.exp((rho - r_px) / 0.6))
     tpl = _beads._packed(t)
     h, w = 40, 50
     for x_true, y_true in rng.uniform(18, 22, (5, 2)):
         rows, cols = np.mgrid[0:h, 0:w]
-        img = 0.2 + 0.7 * _beads._sample(t, c + o * (rows - y_true), c + o * (cols - x_true))
+        img = 0.2 + 0.7 * _beads._sample(t, cy + o * (rows - y_true), cx + o * (cols - x_true))
         xs, ys = np.array([x_true + 0.4]), np.array([y_true - 0.3])
         spans = owned_spans(xs, ys, 1.3 * r_px, r_px + 1.0, (0, w - 1, 0, h - 1), (h, w))
         gain, offset, quality = np.ones(1), np.zeros(1), np.zeros(1)
-        _beads._fit_beads(img.astype(np.float32), xs, ys, gain, offset, *spans, tpl,
+        _beads._fit_beads(img.astype(np.float32), xs, ys, gain, offset, *spans, tpl, cy, cx,
                           float(o), 10, 1.0, 1e-4, quality)
         # float32 pixels carry the model to ~1e-7 relative: far below 1e-3 px.
         assert xs[0] == pytest.approx(x_true, abs=1e-3)
