@@ -35,6 +35,7 @@ from numba import njit
 from scipy import ndimage, signal, special
 from scipy.spatial import cKDTree
 
+from ._light import divide_light, fit_light, light_at
 from ._spans import owned_spans
 
 __all__ = ["CANDIDATE_SIGMA", "find_candidates", "refine_centres", "suppress_close"]
@@ -718,60 +719,6 @@ def _circle(x, y):
     return float(a), float(b), float(math.sqrt(c + a * a + b * b))
 
 
-def _poly_terms(u, v, degree):
-    return [u ** i * v ** j for i in range(degree + 1) for j in range(degree + 1 - i)]
-
-
-def _fit_light(x, y, gain, shape):
-    # Smooth illumination from per-bead gains: a surface in the photo's
-    # fractional coordinates ((x + 0.5) / w: the same at any binning), fitted
-    # with outliers (beads in odd surroundings) dropped and scaled to the
-    # median bead. The cubic first; where it runs wild away from the beads
-    # (the empty cell above a small bed: a wrong light distorts every bead
-    # it is divided out of), the quadratic (vignetting, a lamp's falloff),
-    # then the plane. Returns the coefficients and the map at ``shape``, or
-    # (None, None).
-    h, w = shape
-    u, v = (x + 0.5) / w - 0.5, (y + 0.5) / h - 0.5
-    for degree in (3, 2, 1):
-        a = np.column_stack(_poly_terms(u, v, degree))
-        use = np.isfinite(gain) & (gain > 0)
-        for _ in range(3):
-            if use.sum() < 3 * a.shape[1]:
-                break
-            coef, *_ = np.linalg.lstsq(a[use], gain[use], rcond=None)
-            resid = gain - a @ coef
-            mad = np.median(np.abs(resid[use])) + 1e-12
-            use &= np.abs(resid) < 4.0 * 1.4826 * mad
-        else:
-            coef = coef / np.median(gain[use])
-            field = _light_map(coef, shape)
-            if field is not None:
-                return coef, field
-    return None, None
-
-
-def _light_map(coef, shape):
-    # The light at every pixel, or None if it falls below a fifth of the
-    # median bead's anywhere (no lamp does that: the surface ran wild).
-    # Evaluated on a grid 16x coarser and interpolated: the field is smooth.
-    h, w = shape
-    degree = {10: 3, 6: 2, 3: 1}[len(coef)]
-    gh, gw = max(2, h // 16), max(2, w // 16)
-    cols, rows = np.meshgrid((np.arange(gw) + 0.5) / gw - 0.5, (np.arange(gh) + 0.5) / gh - 0.5)
-    coarse = sum(c * term for c, term in zip(coef, _poly_terms(cols, rows, degree)))
-    field = cv2.resize(coarse.astype(np.float32), (w, h), interpolation=cv2.INTER_LINEAR)
-    if not (np.isfinite(field).all() and field.min() > 0.2):
-        return None
-    return field
-
-
-def _at_centres(field, x, y):
-    # The field at bead centres (nearest pixel is plenty: it varies slowly).
-    h, w = field.shape
-    return field[np.clip(np.rint(y).astype(int), 0, h - 1), np.clip(np.rint(x).astype(int), 0, w - 1)]
-
-
 def refine_centres(grey, x, y, d_px, bounds, strength=None, min_quality=0.5, rounds=2,
                    iters=(4, 2), symmetric_below=None, light=None):
     """Refine candidate centres against the photo's own mean bead.
@@ -839,8 +786,7 @@ def refine_centres(grey, x, y, d_px, bounds, strength=None, min_quality=0.5, rou
         member = np.asarray(strength) >= np.median(strength)
     alive = np.arange(n)
     if light is not None:
-        field = _light_map(light, grey.shape)
-        grey = grey if field is None else grey / field
+        grey = divide_light(grey, light)
     radius, asymmetry = float("nan"), float("nan")
     for round_ in range(rounds):
         xa, ya = x[alive], y[alive]
@@ -865,10 +811,10 @@ def refine_centres(grey, x, y, d_px, bounds, strength=None, min_quality=0.5, rou
             # side); across one bead that slope would pull the fit toward the
             # brighter side, toward the middle of the photo. The beads' gains
             # map the light: divide it out for the rounds that follow.
-            light, field = _fit_light(xa[good], ya[good], ga[good], grey.shape)
+            light = fit_light(xa[good], ya[good], ga[good], grey.shape)
             if light is not None:
-                grey = grey / field
-                at = _at_centres(field, x, y)
+                grey = divide_light(grey, light)
+                at = light_at(light, x, y, grey.shape)
                 gain = gain / at
                 offset = offset / at
         # Only clear matches build the next mean bead; doubtful ones (dim,

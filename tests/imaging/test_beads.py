@@ -94,29 +94,3 @@ def test_fit_recovers_a_bead_drawn_from_the_template(rng, anchor):
         assert ys[0] == pytest.approx(y_true, abs=1e-3)
         assert gain[0] == pytest.approx(0.7, rel=1e-3)
         assert quality[0] > 0.999
-
-
-def test_light_map_is_the_same_at_any_binning(rng):
-    # Gains sampled from a known smooth light come back as that light, scaled
-    # to the median bead, and as the same light from a 2x2 binned copy.
-    h, w = 300, 200
-
-    def light(x, y):
-        u, v = (x + 0.5) / w - 0.5, (y + 0.5) / h - 0.5
-        return 1.0 - 0.3 * u + 0.2 * v - 0.4 * (u * u + v * v)
-
-    x, y = rng.uniform(0, w - 1, 400), rng.uniform(0, h - 1, 400)
-    gain = light(x, y)
-    fitted, full = _beads._fit_light(x, y, gain, (h, w))
-    assert np.array_equal(full, _beads._light_map(fitted, (h, w)))
-    # Inside, the coarse grid (16 px cells) and its linear interpolation
-    # leave errors of the curvature times a cell squared, ~1e-3; within half
-    # a cell of the photo's edge the field is held at the last cell's value.
-    inner = (slice(8, h - 8), slice(8, w - 8))
-    rows, cols = np.mgrid[inner]
-    assert np.allclose(full[inner], light(cols, rows) / np.median(gain), atol=2e-3)
-    # A binned copy puts the beads at the same fractions of the photo: the
-    # same light, to rounding.
-    xb, yb = (x + 0.5) / 2 - 0.5, (y + 0.5) / 2 - 0.5
-    assert np.allclose(_beads._fit_light(xb, yb, gain, (h // 2, w // 2))[0], fitted, rtol=0,
-                       atol=1e-9)
