@@ -32,8 +32,7 @@ import math
 import cv2
 import numpy as np
 from numba import njit
-from scipy import ndimage, signal, special
-from scipy.spatial import cKDTree
+from scipy import signal, special
 
 from ._light import divide_light, fit_light, light_at
 from ._spans import owned_spans
@@ -480,8 +479,8 @@ def _template(grey, x, y, gain, offset, member, spans, rt):
     # Normalised smoothing (0.35 px): fills fine cells no pixel landed in and
     # averages the stack's noise; symmetric, so it moves no centre.
     sigma = 0.35 * OVERSAMPLE
-    acc = ndimage.gaussian_filter(acc, sigma, mode="constant")
-    cnt_s = ndimage.gaussian_filter(cnt, sigma, mode="constant")
+    acc = cv2.GaussianBlur(acc, (0, 0), sigma, borderType=cv2.BORDER_CONSTANT)
+    cnt_s = cv2.GaussianBlur(cnt, (0, 0), sigma, borderType=cv2.BORDER_CONSTANT)
     with np.errstate(invalid="ignore", divide="ignore"):
         t = np.where(cnt_s > 1e-3, acc / cnt_s, np.nan)
     finite = np.isfinite(t)
@@ -495,6 +494,13 @@ def _template(grey, x, y, gain, offset, member, spans, rt):
     return np.where(finite, t, fill)
 
 
+@functools.cache
+def _diamond(r):
+    # The cells within r steps of the middle, |dx| + |dy| <= r.
+    k = np.abs(np.arange(-r, r + 1))
+    return (k[:, None] + k[None, :] <= r).astype(np.uint8)
+
+
 def _packed(t, informative=0.05):
     # (value, d/dx, d/dy, use) per fine cell, gradients per px, interleaved
     # so that one bilinear lookup touches two cache lines. Pixels where
@@ -503,9 +509,11 @@ def _packed(t, informative=0.05):
     ty, tx = np.gradient(t)
     mag = np.hypot(tx, ty)
     use = mag >= informative * mag.max()
-    # Grow the mask by one pixel so a bilinear lookup near its border still
-    # counts, and keep the inside of the disc for the gain and offset.
-    use = ndimage.binary_dilation(use, iterations=OVERSAMPLE)
+    # Grow the mask by one pixel (OVERSAMPLE cells, as far as a cross
+    # dilation repeated that often reaches) so a bilinear lookup near its
+    # border still counts, and keep the inside of the disc for the gain and
+    # offset.
+    use = cv2.dilate(use.astype(np.uint8), _diamond(OVERSAMPLE)) > 0
     return np.ascontiguousarray(
         np.stack([t, tx * OVERSAMPLE, ty * OVERSAMPLE, use.astype(float)], axis=-1))
 
@@ -676,9 +684,17 @@ def _fit_edges(t, theta, start, c):
     # term is the same for all of them: the profile's energy about its mean
     # less its projection on the two other terms' basis vectors.
     energy = ((prof - prof.mean(0)) ** 2).sum(0)
-    proj = (basis.reshape(-1, prof.shape[0]) @ prof).reshape(basis.shape[:3] + (-1,))
-    cost = energy - (proj ** 2).sum(2)
-    best = cost[np.argmin(cost.min(1).sum(-1))]
+
+    def rss(b):
+        proj = (b.reshape(-1, prof.shape[0]) @ prof).reshape(b.shape[:-2] + (2, -1))
+        return energy - (proj ** 2).sum(-2)
+
+    # The blur from every other trial edge (0.1 px apart the search picks
+    # the blur the full one does on the benchmark photos; 0.2 px apart it
+    # took a neighbouring blur on one), half the products; then every trial
+    # edge at that blur.
+    blur = np.argmin(rss(basis[:, ::2]).min(1).sum(-1))
+    best = rss(basis[blur])
     i = np.clip(np.argmin(best, axis=0), 1, shifts.size - 2)
     rays = np.arange(theta.size)
     frac = _parabola(-best[i - 1, rays], -best[i, rays], -best[i + 1, rays])
