@@ -17,34 +17,36 @@ HOUGH_GRADIENT_ALT), Canny threshold and accumulator threshold are chosen by
 the best F1 score, then the lowest rms, on a separate tuning photo (another
 packing and noise seed) of the same style and size.
 
-Run:  python benchmarks/imaging_accuracy.py            (~6 min on one core)
+Run:  python benchmarks/imaging_accuracy.py            (~4 min on one core)
       python benchmarks/imaging_accuracy.py --quick    (26 and 48 px only)
 
 Last run (`OMP_NUM_THREADS=1 python benchmarks/imaging_accuracy.py`, seed 11, 2
 shared x86-64 cores, other jobs paused; timings are CPU seconds of one thread,
-the least of three runs of each photo):
+the least of seven runs of each photo taken a pass over all photos apart):
 
   tapbed.imaging, every style and size, gap 1.15 d and 1.44 d:
     recall 1.000, precision 1.000, centroid rms 0.00052-0.0026 d
     (0.036-0.12 px), |phi error| <= 1.0e-4;
-    0.089-0.126 s/MPix at 26 px per bead (the first two fit rounds on a
-    copy binned to 12-13 px per bead, the last at full resolution), 0.029-
-    0.031 at 48 (last round 2x2 binned), 0.019 at 88 (3x3);
-    peak memory of one worker on a 12.2 MPix photo 0.42 GB (0.20 GB of it
+    0.068-0.084 s/MPix at 26 px per bead (the first two fit rounds on a
+    copy binned to 12-13 px per bead, the last at full resolution),
+    0.023-0.026 at 48 (last round 2x2 binned), 0.012-0.013 at 88 (3x3);
+    the same timing of the code before its last speed-ups (commit 43df4c9,
+    same session): 0.093-0.103, 0.031-0.035 and 0.020;
+    peak memory of one worker on a 12.2 MPix photo 0.36 GB (0.20 GB of it
     the interpreter and libraries);
-    pixel locking: fractional parts uniform (KS p 0.036-0.099, 900 beads),
+    pixel locking: fractional parts uniform (KS p 0.031-0.084, 900 beads),
     residual pixel-phase error within +-0.010 px (0.0004 d).
   cv2.HoughCircles, tuned: front light recall 1.000 but rms 0.019-0.077 d
     and |phi error| 8.5e-5-2.0e-3; back and ring light recall 0.002-1.0,
     rms 0.006-0.16 d, phi off by 2e-4 to 0.87.
-Goals: all met but speed at 26 px per bead, which sits at the goal: 0.089-
-0.105 s/MPix on five of the six photos, 0.126 on one (back light, gap 1.15 d,
-0.078-0.097 for the same photo in other runs); this machine's own speed
-drifts by +-15% from run to run. The cost
-follows the beads, not the pixels (~1000 beads per MPix at 26 px per bead):
-per 0.9 MPix photo ~8 ms for the walls and floor, ~16 ms for the candidates,
-~60 ms for the three fit rounds (labels, mean bead, its anchoring, the
-Gauss-Newton fit) and the hole search.
+Goals: all met. The speed of this machine's cores swings by up to 50%
+within seconds (the same run timed back to back read up to 0.115 s/MPix at
+26 px per bead), hence the spread-out runs. The cost follows the beads,
+not the pixels (~1000 beads per MPix at 26 px per bead): per 0.9 MPix
+photo ~4 ms for the walls and floor, ~11 ms for the candidates, ~17 ms
+for the two coarse fit rounds, ~3 ms for the hole search and ~20 ms for the
+last round (each bead's pixels, the mean bead and its anchoring, the
+Gauss-Newton fit).
 """
 
 import argparse
@@ -124,33 +126,49 @@ def tune_hough(image, truth):
     return best
 
 
-def timed(f, *args, repeat=3):
-    # CPU time of this process (one thread), the least of `repeat` runs: a
-    # fair "one core" figure on a shared machine, where other work only
-    # ever adds to it.
-    best = np.inf
-    for _ in range(repeat):
-        start = time.process_time()
-        out = f(*args)
-        best = min(best, time.process_time() - start)
-    return out, best
+def cpu_seconds(f, *args):
+    # CPU time of this process (one thread) for one call: a fair "one core"
+    # figure on a shared machine, where other work only ever adds to it.
+    start = time.process_time()
+    out = f(*args)
+    return out, time.process_time() - start
 
 
 def measure(style, px_per_bead, gap_d, seed):
+    # Scores of both detectors on one photo; the timings come later
+    # (`time_rows`).
     image, truth = make_photo(style, px_per_bead, gap_d, seed)
-    mpix = image.size / 1e6
     config = ProcessConfig(cell_width_mm=CELL_MM)
-    result, ours_s = timed(process_image, image, config)
+    result = process_image(image, config)
     ours = synthetic.score_detection(result.x_px, result.y_px, truth)
-    ours.update(phi_err=result.phi - truth["phi"], s_per_mpix=ours_s / mpix)
+    ours.update(phi_err=result.phi - truth["phi"])
     tune_image, tune_truth = make_photo(style, px_per_bead, gap_d, seed + 50)
     params = tune_hough(tune_image, tune_truth)
-    (hx, hy), hough_s = timed(hough, image, truth, *params)
+    hx, hy = hough(image, truth, *params)
     theirs = synthetic.score_detection(hx, hy, truth)
-    theirs.update(phi_err=score_phi(hx, hy, truth) - truth["phi"], s_per_mpix=hough_s / mpix,
+    theirs.update(phi_err=score_phi(hx, hy, truth) - truth["phi"],
                   params=f"{METHOD_NAMES[params[0]]} {params[1]}/{params[2]}")
-    return {"style": style, "px": px_per_bead, "gap": gap_d, "mpix": mpix, "ours": ours,
-            "hough": theirs}
+    return {"style": style, "px": px_per_bead, "gap": gap_d, "mpix": image.size / 1e6,
+            "ours": ours, "hough": theirs, "image": image, "truth": truth,
+            "hough_args": params}
+
+
+def time_rows(rows, passes=7):
+    # Seconds per megapixel of both detectors on every photo, the least of
+    # `passes` runs, the runs of one photo a pass over all photos apart
+    # (~3 s) rather than back to back: the speed of this shared machine's
+    # cores swings by up to 50% from one second to the next (a fixed Python
+    # loop takes 0.20-0.30 s of CPU time within a few seconds), and the
+    # least of runs spread out is the code's own speed.
+    config = ProcessConfig(cell_width_mm=CELL_MM)
+    for row in rows:
+        row["ours"]["s_per_mpix"] = row["hough"]["s_per_mpix"] = np.inf
+    for _ in range(passes):
+        for row in rows:
+            _, ours_s = cpu_seconds(process_image, row["image"], config)
+            _, hough_s = cpu_seconds(hough, row["image"], row["truth"], *row["hough_args"])
+            for key, seconds in (("ours", ours_s), ("hough", hough_s)):
+                row[key]["s_per_mpix"] = min(row[key]["s_per_mpix"], seconds / row["mpix"])
 
 
 def locking(style, seed):
@@ -231,9 +249,13 @@ def main(argv=None):
     print(head)
     print("-" * len(head))
     rows = []
-    for style, px, gap in cases:
-        row = measure(style, px, gap, args.seed)
-        rows.append(row)
+    for k, (style, px, gap) in enumerate(cases):
+        print(f"scoring photo {k + 1} of {len(cases)} ...", end="\r", file=sys.stderr, flush=True)
+        rows.append(measure(style, px, gap, args.seed))
+    print("timing ...", " " * 20, end="\r", file=sys.stderr, flush=True)
+    time_rows(rows)
+    for row in rows:
+        style, px, gap = row["style"], row["px"], row["gap"]
         o, h = row["ours"], row["hough"]
         print(f"{style:5} {px:4.0f} {gap:4.2f} {row['mpix']:5.1f} | "
               f"{o['recall']:6.3f} {o['precision']:6.3f} {fmt(o['rms_px'], '7.4f')} "

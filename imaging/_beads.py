@@ -13,10 +13,11 @@ Two stages:
    the fine grid and no interpolation kernel imprints the pixel grid), then a
    Gauss-Newton fit per bead of position, gain and offset. Each bead uses
    only the pixels nearer its centre than any neighbour's and outside every
-   neighbour's (blurred) disc, so touching and overlapping neighbours do not
-   pull it. After the first round the light falling across the photo
-   (vignetting, a lamp to one side) is mapped from the beads' gains and
-   divided out, so its slope across a bead does not pull the fit either.
+   neighbour's (blurred) disc (`_spans`), so touching and overlapping
+   neighbours do not pull it. After the first round the light falling
+   across the photo (vignetting, a lamp to one side) is mapped from the
+   beads' gains and divided out (`_light`), so its slope across a bead does
+   not pull the fit either.
 
 The template's own centre is anchored on the bead, not on the pixels the
 candidates happened to start from: a bead that looks the same from opposite
