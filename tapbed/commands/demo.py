@@ -3,8 +3,10 @@
 1. process the bundled experiment's tap photos (``sample_data/experiment``);
 2. run a short companion simulation live (deposit + a few taps of 512 disks
    at Gamma 4.9, nu 0.5 sqrt(g/d), the paper's setup);
-3. combine it with the bundled simulation tables (``sample_data/simulation``);
-4. write the experiment-vs-simulation report and say where it is.
+3. write the experiment-vs-simulation report from the bundled simulation
+   tables (``sample_data/simulation``; the live run, a few taps from a fresh
+   deposit and so no steady state, is reported beside them, not pooled into
+   them) and say where it is.
 
 Everything goes under ``-o`` (default ``tapbed-demo``); running it again
 resumes: processed photos and finished taps are kept.
@@ -66,22 +68,30 @@ def run(args):
           f"disks at Gamma 4.9, nu 0.5 sqrt(g/d) -> {out / 'simulation-live'}")
     cfg = SimConfig(protocol=Protocol.constant(4.9, 0.5, args.taps))
     t = time.perf_counter()
-    simulate(cfg, out / "simulation-live", resume=True)
+    live = simulate(cfg, out / "simulation-live", resume=True)
     t_sim = time.perf_counter() - t
 
     bundled = sorted(p for p in (data / "simulation").glob("*")
                      if (p / "sweep.csv").is_file() or (p / "taps.csv").is_file())
-    sim_dirs = [*bundled, out / "simulation-live"]
+    # A few taps from a fresh deposit are no steady state: pooled with the
+    # bundled runs at the same Gamma and nu they would pull that state's phi
+    # toward the deposit's. The live run is reported beside the bundled
+    # tables, not mixed into them; without bundled tables it is all the
+    # report has.
+    sim_dirs = bundled or [out / "simulation-live"]
     labels = {str(p): "bundled (sample_data)" for p in bundled}
     labels[str(out / "simulation-live")] = (f"computed now by tapbed demo "
                                             f"({t_sim:.0f} s on this machine)")
     labels[str(out / "experiment")] = (f"bundled synthetic photos, processed now "
                                        f"({t_exp:.0f} s)")
-    notes = [f"The companion simulation (deposit + {args.taps} taps of 512 disks at Gamma 4.9, "
-             f"nu 0.5) was computed now, in {t_sim:.0f} s; the other simulation tables are "
-             f"bundled with tapbed (sample_data/simulation)." if bundled else
-             f"The companion simulation (deposit + {args.taps} taps) was computed now, in "
-             f"{t_sim:.0f} s; no bundled simulation tables were found.",
+    done = (f"The companion simulation (deposit + {args.taps} taps of 512 disks at Gamma 4.9, "
+            f"nu 0.5, in {out / 'simulation-live'}) was computed now, in {t_sim:.0f} s: phi = "
+            f"{live['phi'].iloc[-1]:.4f} after its last tap")
+    notes = [f"{done}. A fresh deposit after so few taps is not a steady state, so it is not "
+             f"pooled with the bundled simulation tables (sample_data/simulation), from which "
+             f"the steady states here come." if bundled else
+             f"{done}; no bundled simulation tables were found, so the simulation states here "
+             f"are this short run's alone (not a steady state).",
              f"The experiment is the bundled synthetic one (sample_data/experiment), its photos "
              f"processed now in {t_exp:.0f} s."]
     print(f"[3/3] writing the report from {len(sim_dirs)} simulation folder(s) and the experiment")

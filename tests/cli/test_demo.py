@@ -29,3 +29,7 @@ def test_demo_writes_the_report(tmp_path):
     assert (phi["status"] == "ok").mean() > 0.95
     live = json.loads((out / "simulation-live" / "run.json").read_text())
     assert live["status"] == "finished" and live["config"]["system"]["n_particles"] == 512
+    # One tap from a fresh deposit is no steady state: the report's states
+    # come from the bundled tables alone.
+    simulated = pd.read_csv(out / "report" / "tables" / "runs_simulation.csv")
+    assert len(simulated) and not simulated["origin"].str.contains("simulation-live").any()
