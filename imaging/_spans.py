@@ -100,18 +100,17 @@ def neighbour_lists(x, y, reach):
     ny = int(cell.max() // nx) + 1
     cell_start = np.searchsorted(cell[order], np.arange(nx * ny + 1))
     count = np.zeros(x.size, dtype=np.int64)
-    _scan(x, y, reach, cell, order, cell_start, nx, ny, start, count, np.zeros(0, np.int64))
+    _scan(x, y, reach, cell, order, cell_start, nx, ny, start, count, count, False)
     np.cumsum(count, out=start[1:])
     neighbours = np.empty(start[-1], dtype=np.int64)
-    _scan(x, y, reach, cell, order, cell_start, nx, ny, start, count, neighbours)
+    _scan(x, y, reach, cell, order, cell_start, nx, ny, start, count, neighbours, True)
     return start, neighbours
 
 
 @njit(cache=True)
-def _scan(x, y, reach, cell, order, cell_start, nx, ny, start, count, neighbours):
-    # With neighbours empty, counts each point's neighbours into count;
-    # given room, lists them from start on.
-    fill = neighbours.shape[0] > 0
+def _scan(x, y, reach, cell, order, cell_start, nx, ny, start, count, neighbours, fill):
+    # Counts each point's neighbours into count, or (fill) lists them in
+    # neighbours from start on.
     r2 = reach * reach
     for i in range(x.shape[0]):
         cx = cell[i] % nx
