@@ -184,18 +184,19 @@ def _hole_candidates(x, y, hx, hy, d_px, centre_bounds):
     # the grid points nearest the centres: <= 0.07 d off, far inside the
     # 0.3 d a hole candidate may move when fitted, in ~0.01 s where a k-d
     # tree query per grid point took ~0.1 s per photo at 26 px per bead.
+    def nearest(v, axis):
+        # Index of the grid point nearest each coordinate, clipped to the grid.
+        return np.clip(np.rint((v - axis[0]) / step).astype(int), 0, axis.size - 1)
+
     seeds = np.ones((rows.size, cols.size), dtype=np.uint8)
-    seeds[np.clip(np.rint((y - rows[0]) / step).astype(int), 0, rows.size - 1),
-          np.clip(np.rint((x - cols[0]) / step).astype(int), 0, cols.size - 1)] = 0
+    seeds[nearest(y, rows), nearest(x, cols)] = 0
     depth = cv2.distanceTransform(seeds, cv2.DIST_L2, cv2.DIST_MASK_PRECISE) * np.float32(step)
     disc = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (13, 13))
     pit_row, pit_col = np.nonzero((depth > 0.9 * d_px) & (depth == cv2.dilate(depth, disc)))
     # Most ring peaks sit on beads found: the depth at a peak's grid point
     # (within 0.14 d of its distance to the beads: both ends snapped to the
     # grid) sets those aside before the exact distance is asked.
-    row = np.clip(np.rint((hy - rows[0]) / step).astype(int), 0, rows.size - 1)
-    col = np.clip(np.rint((hx - cols[0]) / step).astype(int), 0, cols.size - 1)
-    maybe = depth[row, col] > 0.6 * d_px
+    maybe = depth[nearest(hy, rows), nearest(hx, cols)] > 0.6 * d_px
     hx = np.r_[hx[maybe], cols[pit_col]]
     hy = np.r_[hy[maybe], rows[pit_row]]
     if hx.size == 0:
