@@ -27,6 +27,11 @@ from ._states import build_states, experiment_series, history_segments, simulati
 
 __all__ = ["Report", "build_report"]
 
+# |drift| above which a run is reported as still relaxing: a steady run of
+# AR(1) taps passes it in 98-99% of cases at 100 taps (tests/compare/test_steady.py),
+# so a handful of flags in a sweep of dozens of runs is more than chance.
+DRIFT_Z = 3.0
+
 
 @dataclass(frozen=True)
 class Report:
@@ -151,6 +156,18 @@ def _minima_table(minima):
                                        "rise_high", "message"])
 
 
+def _drift_note(source, runs):
+    """A note naming the runs whose phi still drifts after their transient (empty if none)."""
+    flagged = runs[runs["phi_drift"].abs() > DRIFT_Z]
+    if flagged.empty:
+        return []
+    names = ", ".join(f"{r.run} ({r.phi_drift:+.1f})" for r in flagged.itertuples())
+    return [f"{source}: {len(flagged)} of {len(runs)} runs still drift after their transient "
+            f"(phi drift |z| > {DRIFT_Z:g}: second half of the kept taps against the first, "
+            f"runs table column phi_drift): {names}. Their states are not steady at this "
+            "length; a longer equilibration would move them."]
+
+
 _METHODS = """
 <h2 id="methods">How the numbers are made</h2>
 <ul>
@@ -161,7 +178,11 @@ cut (the larger). Override with <code>transient=</code> (<code>--transient</code
 <li><b>Steady state of a run.</b> mean; Delta = standard deviation over the kept taps (the
 paper's Delta); error bar of the mean = Delta sqrt(2 tau_int / n) with the integrated
 autocorrelation time tau_int from Sokal's automatic window (c = 5); block averaging is in
-<code>runs.csv</code> as a cross-check.</li>
+<code>tables/runs_*.csv</code> as a cross-check.</li>
+<li><b>Drift</b> (<code>*_drift</code> in <code>tables/runs_*.csv</code>): the second half of a run's
+kept taps minus the first, over its error (standard deviation and tau_int of the taps about a
+fitted straight line, so that a trend does not hide itself); about N(0, 1) for a steady run.
+Runs with |phi drift| &gt; 3 are listed at the top as still relaxing.</li>
 <li><b>Independent runs</b> of one (Gamma, nu) are averaged (means and Deltas); their standard
 deviation is the paper's error bar (<code>*_spread</code> in the tables). Error of the average: the
 larger of spread / sqrt(runs) and the runs' own correlated errors.</li>
@@ -285,6 +306,9 @@ def build_report(exp_dirs=(), sim_dirs=(), out_dir="report", *, notes=(), labels
         if bad:
             notes.append(f"{s.source}: {bad} taps did not reach mechanical equilibrium within the "
                          "cap (settled = False) and are left out.")
+    for source, states in (("experiment", exp), ("simulation", sim)):
+        if states is not None:
+            notes.extend(_drift_note(source, states.runs))
     if not exps:
         notes.append("No experiment folder was given (--exp): the experiment section is empty.")
     if not sims:

@@ -101,7 +101,8 @@ class States:
     runs : pandas.DataFrame
         One row per run: source, origin, run, replica, nu, gamma, state
         (row of ``table``), transient, n, and each quantity's mean, std, sem,
-        tau_int.
+        tau and drift (`SteadyState.drift`: second-half minus first-half mean of
+        the kept taps, in units of its error).
     boot : dict or None
         ``(Q, "mean" | "delta") -> (B, n_states)`` bootstrap replicates of the
         column ``Q`` or ``Q_delta``; None when not computed.
@@ -238,7 +239,7 @@ def build_states(series, transient=None, n_boot=200, seed=0, gamma_tol=0.03, nu_
                "transient": cut, "n": stats["phi"].n, "_series": s, "_stats": stats}
         for q, st in stats.items():
             row.update({f"{q}_mean": st.mean, f"{q}_std": st.std, f"{q}_sem": st.sem,
-                        f"{q}_tau": st.tau_int})
+                        f"{q}_tau": st.tau_int, f"{q}_drift": st.drift})
         rows.append(row)
     runs = pd.DataFrame(rows)
     if runs.empty:

@@ -56,6 +56,15 @@ class SteadyState:
     reliable : bool
         False when the series is shorter than about 20 ``tau_int`` (Sokal's
         window did not settle), so ``sem`` is a rough estimate.
+    drift : float
+        Mean of the second half of the kept taps minus that of the first, in
+        units of its error (each half's ``s sqrt(2 tau / n_half)``, with s and
+        tau the standard deviation and integrated autocorrelation time of the
+        kept taps about a fitted straight line): a z-score of a trend left
+        after the transient, about N(0, 1) for a steady series. NaN for fewer
+        than 30 kept taps, where tau is too poorly known for a z-score (a
+        steady AR(1) series of 15 taps, coefficient 0.3, crosses 3 in 4% of
+        cases).
     """
 
     n_total: int
@@ -67,6 +76,7 @@ class SteadyState:
     tau_int: float
     sem_block: float
     reliable: bool
+    drift: float
 
     @property
     def delta_err(self):
@@ -262,12 +272,30 @@ def steady_state(x, transient=None, min_transient=0):
     n = len(kept)
     if n == 0:
         nan = math.nan
-        return SteadyState(n_total, transient, 0, nan, nan, nan, nan, nan, False)
+        return SteadyState(n_total, transient, 0, nan, nan, nan, nan, nan, False, nan)
     mean = float(np.mean(kept))
     std = float(np.std(kept, ddof=1)) if n > 1 else math.nan
     tau, reliable = integrated_autocorr_time(kept)
     sem = std * math.sqrt(2.0 * tau / n) if n > 1 else math.nan
-    return SteadyState(n_total, transient, n, mean, std, sem, tau, block_sem(kept), reliable)
+    return SteadyState(n_total, transient, n, mean, std, sem, tau, block_sem(kept), reliable,
+                       _drift(kept))
+
+
+def _drift(kept):
+    """Second-half mean minus first-half mean over its error (see `SteadyState.drift`)."""
+    half = len(kept) // 2
+    if half < 15:
+        return math.nan
+    # The error comes from the residuals of a straight line: a trend left in
+    # would inflate both the variance and tau_int and hide itself.
+    t = np.arange(len(kept), dtype=float)
+    resid = kept - np.polyval(np.polyfit(t, kept, 1), t)
+    tau, _ = integrated_autocorr_time(resid)
+    var = 2.0 * np.var(resid, ddof=2) * 2.0 * tau / half
+    diff = float(kept[-half:].mean() - kept[:half].mean())
+    if var > 0:
+        return diff / math.sqrt(var)
+    return 0.0 if diff == 0 else math.copysign(math.inf, diff)
 
 
 def combine_runs(states):

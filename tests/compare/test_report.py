@@ -6,6 +6,7 @@ import re
 import shutil
 import subprocess
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -101,3 +102,19 @@ def test_command_bad_input(tmp_path):
     args = parser().parse_args(["report", "--exp", str(tmp_path), "-o", str(tmp_path / "r")])
     with pytest.raises(InputError, match="phi.csv"):
         report_command.run(args)
+
+
+def test_a_run_still_relaxing_is_named(make_sweep, tmp_path):
+    sweep = make_sweep(nus=(0.5,), gammas=(5.0, 14.0, 38.0), replicas=2, measured=100,
+                       history=False)
+    table = pd.read_csv(sweep / "sweep.csv")
+    # A slow compaction of ~5 Delta phi (0.004 at Gamma 14) over one run's measured taps.
+    slow = (table["run"] == "g14_nu0.5_r1") & table["measured"]
+    table.loc[slow, "phi"] += 0.02 * np.linspace(0.0, 1.0, int(slow.sum()))
+    table.to_csv(sweep / "sweep.csv", index=False)
+    rep = build_report([], [sweep], tmp_path / "r", n_boot=0)
+    drift = [n for n in rep.notes if "still drift" in n]
+    assert len(drift) == 1 and "1 of 6 runs" in drift[0] and "g14_nu0.5_r1" in drift[0]
+    runs = pd.read_csv(rep.tables["runs_simulation"])
+    assert (runs.set_index("run")["phi_drift"].abs() > 3).to_dict() == {
+        r: r == "g14_nu0.5_r1" for r in runs["run"]}

@@ -120,3 +120,36 @@ def test_combine_runs_with_a_single_tap_run():
     ens = combine_runs(runs)
     assert ens.n_runs == 2 and np.isfinite(ens.mean)
     assert ens.delta == pytest.approx(runs[0].std) and math.isnan(ens.delta_spread)
+
+
+def test_drift_of_steady_series_is_a_unit_z_score(ar1_series):
+    rng = np.random.default_rng(9)
+    z = np.array([steady_state(ar1_series(rng, 100, 0.3), transient=0).drift
+                  for _ in range(400)])
+    # 400 series give the spread of z to 3.5%; tau_int estimated from 100 taps
+    # runs low (Sokal's window), which widens z by a few percent more.
+    assert 0.9 < z.std() < 1.2
+    assert abs(z.mean()) < 3 * 1.2 / math.sqrt(400)
+    # The report's threshold of 3 flags a steady run rarely (N(0, 1): 0.3%).
+    assert np.mean(np.abs(z) > 3) < 0.03
+
+
+def test_drift_finds_a_slow_trend(ar1_series):
+    """A ramp of 2 sd over 100 taps: the half means differ by 2 * 50 / 99 sd."""
+    rng = np.random.default_rng(10)
+    a, n, ramp = 0.3, 100, 2.0
+    z = [steady_state(ar1_series(rng, n, a) + ramp * np.arange(n) / (n - 1), transient=0).drift
+         for _ in range(200)]
+    # Error of the difference: unit variance, tau = (1 + a) / (2 (1 - a)), halves of 50 taps.
+    expected = ramp * 50 / (n - 1) / math.sqrt(2 * 2 * tau_ar1(a) / 50)
+    # The per-series error bar runs ~8% low (the spread of z above is ~1.08), so
+    # the median may sit above the closed form; taking the error from the raw
+    # series instead (the trend inflating both std and tau) would give ~2.2.
+    assert 0.9 * expected < np.median(z) < 1.25 * expected
+
+
+def test_drift_needs_thirty_taps():
+    assert math.isnan(steady_state(np.linspace(0, 1, 29), transient=0).drift)
+    # A noiseless ramp: the residuals about the line are round-off, so z is huge.
+    assert steady_state(np.linspace(0, 1, 30), transient=0).drift > 1e6
+    assert steady_state(np.full(30, 0.82), transient=0).drift == 0.0
