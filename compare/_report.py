@@ -252,7 +252,9 @@ def build_report(exp_dirs=(), sim_dirs=(), out_dir="report", *, notes=(), labels
         segs = history_segments(run, transient)
         history.append(segs)
         rows = s.taps[(s.taps["run"] == run[0].run) & (s.taps["replica"] == run[0].replica)]
-        history_figs.append((f"{run[0].run}", rows[rows["settled"]], segs))
+        # Two folders may each hold a run of the same name (history_r00): the
+        # folder's name keeps their figures apart.
+        history_figs.append((f"{Path(s.source).name} {run[0].run}", rows[rows["settled"]], segs))
 
     sim_min = curve_minima(sim, "simulation") if sim is not None else {}
     exp_min = curve_minima(exp, "experiment") if exp is not None else {}

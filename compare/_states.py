@@ -326,13 +326,15 @@ def history_segments(protocol_run, transient=None):
     Returns
     -------
     pandas.DataFrame
-        One row per segment: ``segment, gamma, nu, first_tap, last_tap,
-        transient``, and for phi and Tr_Sigma ``Q, Q_delta, Q_err``.
+        One row per segment: ``origin`` (the folder), ``run, replica,
+        segment, gamma, nu, first_tap, last_tap, transient``, and for phi and
+        Tr_Sigma ``Q, Q_delta, Q_err``.
     """
     rows = []
     for s in protocol_run:
         stats, cut = _series_stats(s, transient)
-        row = {"run": s.run, "replica": s.replica, "segment": s.segment, "gamma": s.gamma,
+        row = {"origin": s.origin, "run": s.run, "replica": s.replica, "segment": s.segment,
+               "gamma": s.gamma,
                "nu": s.nu, "first_tap": int(s.taps[0]), "last_tap": int(s.taps[-1]),
                "transient": cut}
         for q in _TRANSIENT_KEYS:

@@ -35,7 +35,7 @@ def test_every_figure_has_its_table(report):
     for expected in ("exp_phi_vs_gamma", "exp_delta_phi_vs_gamma", "exp_phi_histograms",
                      "exp_phi_vs_tap", "sim_phi_vs_gamma", "sim_delta_phi_vs_phi",
                      "sim_sigma_vs_gamma", "sim_trace_vs_gamma", "sim_Sigma_vs_trace",
-                     "sim_delta_trace", "sim_phi_vs_trace", "sim_history_history",
+                     "sim_delta_trace", "sim_phi_vs_trace", "sim_history_sweep_history",
                      "compare_rescaled"):
         assert expected in names
     for f in report.figures:
@@ -118,3 +118,13 @@ def test_a_run_still_relaxing_is_named(make_sweep, tmp_path):
     runs = pd.read_csv(rep.tables["runs_simulation"])
     assert (runs.set_index("run")["phi_drift"].abs() > 3).to_dict() == {
         r: r == "g14_nu0.5_r1" for r in runs["run"]}
+
+
+def test_protocol_runs_of_the_same_name_in_two_folders_stay_apart(make_sweep, tmp_path):
+    small = dict(nus=(0.5,), gammas=(5.0, 14.0, 38.0), replicas=1, measured=60)
+    short, full = make_sweep(name="short", **small), make_sweep(name="full", seed=3, **small)
+    rep = build_report([], [short, full], tmp_path / "r", n_boot=0)
+    assert {"sim_history_short_history", "sim_history_full_history"} <= {
+        f.name for f in rep.figures}
+    segments = pd.read_csv(rep.tables["history_segments"])
+    assert segments.groupby("origin").size().to_dict() == {str(short): 3, str(full): 3}
