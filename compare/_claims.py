@@ -519,7 +519,9 @@ def _history_recovered(history):
     key, claim = "history_recovered", ("after the high-Gamma segment the low-Gamma steady state "
                                        "is recovered (same phi and Tr Sigma)")
     rule = f"first and last segment differ by < {STRICT:g} error bars in phi and Tr Sigma"
-    for h in history or ():
+    # The longest protocol run is the strongest test (a full-length run beside a shortened one).
+    for h in sorted(history or (), key=lambda h: h["last_tap"].max() - h["first_tap"].min(),
+                    reverse=True):
         if len(h) >= 3 and abs(h.iloc[0]["gamma"] - h.iloc[-1]["gamma"]) < 1e-9 and \
                 "Tr_Sigma" in h:
             a, b = h.iloc[0], h.iloc[-1]

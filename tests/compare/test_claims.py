@@ -2,6 +2,7 @@
 
 import math
 
+import pandas as pd
 import pytest
 
 from compare import (NOT_ENOUGH, NOT_SUPPORTED, SUPPORTED, build_states, evaluate_claims,
@@ -133,3 +134,17 @@ def test_rescaled_curves_of_different_shape_do_not_collapse(make_sweep, make_exp
     c = by_key(evaluate_claims(sim, exp_states(make_experiment(phi=deep))),
                "experiment + simulation")
     assert c["rescaled_collapse"].verdict == NOT_SUPPORTED
+
+
+def test_history_claim_reads_the_longest_protocol_run():
+    def protocol(taps, phi_last):
+        """Segments of a low -> high -> low Gamma run of ``taps`` per segment."""
+        first = [1, taps + 1, 2 * taps + 1]
+        return pd.DataFrame({"gamma": [4.9, 61.5, 4.9], "nu": 0.5, "first_tap": first,
+                             "last_tap": [f + taps - 1 for f in first],
+                             "phi": [0.848, 0.858, phi_last], "phi_err": 0.001,
+                             "Tr_Sigma": [1.5e4, 1.9e4, 1.5e4], "Tr_Sigma_err": 300.0})
+    short, full = protocol(40, 0.858), protocol(200, 0.8485)  # only the full one recovers
+    for order in ([short, full], [full, short]):
+        c = by_key(evaluate_claims(None, None, order))["history_recovered"]
+        assert c.verdict == SUPPORTED and "0.8485" in c.evidence
