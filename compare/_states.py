@@ -334,9 +334,8 @@ def history_segments(protocol_run, transient=None):
     for s in protocol_run:
         stats, cut = _series_stats(s, transient)
         row = {"origin": s.origin, "run": s.run, "replica": s.replica, "segment": s.segment,
-               "gamma": s.gamma,
-               "nu": s.nu, "first_tap": int(s.taps[0]), "last_tap": int(s.taps[-1]),
-               "transient": cut}
+               "gamma": s.gamma, "nu": s.nu, "first_tap": int(s.taps[0]),
+               "last_tap": int(s.taps[-1]), "transient": cut}
         for q in _TRANSIENT_KEYS:
             if q in stats:
                 st = stats[q]
