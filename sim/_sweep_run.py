@@ -288,7 +288,7 @@ def _refresh(bar, ledger, outstanding, shown):
             shown[name] = done
 
 
-def run_sweep(config, out_dir, workers=None, scheduler=None, progress=True):
+def run_sweep(config, out_dir, workers=None, scheduler=None, progress=True, device="cpu"):
     """Run a sweep into ``out_dir``, resuming whatever an earlier run of it left.
 
     Parameters
@@ -309,6 +309,10 @@ def run_sweep(config, out_dir, workers=None, scheduler=None, progress=True):
         the same path (a shared file system).
     progress : bool
         Show a bar: taps done, taps per second, ETA; tasks done / running / left.
+    device : {"cpu", "gpu"}
+        ``"gpu"`` runs the tasks as replicas of the batched engine on one GPU
+        (`sim.replicas`; Warp's CPU device, with a notice, where there is none)
+        instead of a pool or a cluster.
 
     Returns
     -------
@@ -326,7 +330,12 @@ def run_sweep(config, out_dir, workers=None, scheduler=None, progress=True):
     if workers is not None and scheduler is not None:
         raise InputError("--workers/--scheduler", None, "give one of them: a local pool of "
                                                         "workers or a Dask scheduler")
-    if scheduler is None:
+    if device not in ("cpu", "gpu"):
+        raise InputError("--device", None, f'expected "cpu" or "gpu", got {device!r}')
+    if device == "gpu" and (workers is not None or scheduler is not None):
+        raise InputError("--device gpu", None, "runs the tasks on one GPU: give no --workers "
+                                               "or --scheduler with it")
+    if scheduler is None and device == "cpu":
         if workers is None:
             workers = os.cpu_count() or 1
         if not isinstance(workers, int) or isinstance(workers, bool) or workers < 1:
@@ -335,12 +344,16 @@ def run_sweep(config, out_dir, workers=None, scheduler=None, progress=True):
     # Through JSON, as run.json holds them, so the comparison is like for like.
     configs = {t.name: json.loads(json.dumps(t.config(cfg.base).to_dict())) for t in tasks}
     out = Path(out_dir)
-    label = (f"dask {scheduler}" if scheduler is not None
-             else f"process pool of {workers} workers")
-    if scheduler is None:
+    if device == "gpu":
+        from .replicas.runs import replica_backend
+        backend, label = replica_backend(cfg.base, tasks), "replicas of the batched engine"
+    elif scheduler is not None:
+        backend, label = _dask(scheduler), f"dask {scheduler}"
+    else:
         warm_up()
+        backend, label = _pool(workers), f"process pool of {workers} workers"
     # The backend first: an unreachable scheduler is refused before anything is written.
-    with _dask(scheduler) if scheduler is not None else _pool(workers) as (submit, slots):
+    with backend as (submit, slots):
         out.mkdir(parents=True, exist_ok=True)
         with _sweep_lock(out):
             ledger = _Ledger(out, cfg, tasks, configs, _previous(out, cfg.to_dict()), label)
@@ -350,7 +363,7 @@ def run_sweep(config, out_dir, workers=None, scheduler=None, progress=True):
                 if todo:
                     _drive(ledger, todo, submit, slots, progress)
                 lost = [t for t in todo if _lost_worker(ledger.state[t.name])]
-                if lost and scheduler is None:
+                if lost and scheduler is None and device == "cpu":
                     # A worker process died (a crash, an OOM kill) and took its pool down
                     # with every task in flight. Those resume from their checkpoints, once,
                     # in a fresh pool; a task that kills its worker again stays failed.

@@ -23,13 +23,16 @@ def register(sub):
     where.add_argument("--scheduler", metavar="ADDRESS",
                        help="run on this Dask distributed scheduler (tcp://host:8786); its "
                             "workers must see -o at the same path")
+    p.add_argument("--device", choices=("cpu", "gpu"), default="cpu",
+                   help="gpu: every task as a replica of the batched engine on one GPU (needs "
+                        "the gpu extra; Warp's CPU device where there is no GPU)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
 
 def run(args):
     summary = run_sweep(args.config, args.out, workers=args.workers, scheduler=args.scheduler,
-                        progress=not args.quiet)
+                        progress=not args.quiet, device=args.device)
     n_done, n_failed = len(summary.finished), len(summary.failed)
     print(f"{n_done + n_failed} tasks: {n_done} finished, {n_failed} failed "
           f"-> {summary.out_dir / 'sweep.csv'}")
