@@ -37,6 +37,10 @@ ERRORS = {K.NOT_FINITE: "a non-finite position", K.OVERLAP: "an overlap above {m
 
 _ROW = 5  # leg, steps, settled, steps since the contact network changed, rebuilds
 
+GRAPH_STEPS = 50
+"""Steps in one CUDA graph (200 launches): long enough that a replay's cost is the
+kernels', short enough to capture in milliseconds."""
+
 
 @dataclass(frozen=True)
 class Leg:
@@ -286,20 +290,24 @@ class Replicas:
 
     def advance(self, steps):
         """Run ``steps`` steps of every replica (those done or waiting skip them)."""
+        whole = 0
         if self.device.startswith("cuda"):
-            # On a GPU the steps are one CUDA graph: no host work between launches.
-            if self._graph is None or self._graph[0] != steps:
+            # On a GPU, GRAPH_STEPS steps are one CUDA graph, replayed: the host queues
+            # one launch per GRAPH_STEPS steps and reads nothing in between.
+            if self._graph is None:
                 with wp.ScopedCapture(device=self.device) as capture:
-                    for _ in range(steps):
-                        for cmd in self._commands:
-                            cmd.launch()
-                self._graph = (steps, capture.graph)
-            wp.capture_launch(self._graph[1])
-        else:
-            for _ in range(steps):
-                for cmd in self._commands:
-                    cmd.launch()
+                    self._steps(GRAPH_STEPS)
+                self._graph = capture.graph
+            whole = steps // GRAPH_STEPS
+            for _ in range(whole):
+                wp.capture_launch(self._graph)
+        self._steps(steps - whole * GRAPH_STEPS)
         wp.launch(K.snapshot, self.slots * self.n, [self.bed], device=self.device)
+
+    def _steps(self, steps):
+        for _ in range(steps):
+            for cmd in self._commands:
+                cmd.launch()
 
     def phases(self):
         """Each slot's phase (`sim.replicas.kernels` RUN, WAIT, DONE, FAILED)."""
