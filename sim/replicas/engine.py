@@ -188,7 +188,8 @@ class Replicas:
         ring = total * self.ring_slots
         for name, size, dtype in (("ring_f", ring * 10, f64), ("ring_n", ring, i32),
                                   ("ring_j", ring * cap, i32), ("ring_zeta", ring * cap, f64),
-                                  ("ring_touch", ring * cap, i32), ("ring_wall_zeta", ring * 3, f64),
+                                  ("ring_touch", ring * cap, i32),
+                                  ("ring_wall_zeta", ring * 3, f64),
                                   ("ring_wall_touch", ring * 3, i32)):
             a[name] = zeros(size, dtype)
         for name in ("phase", "err", "who", "rebuild", "changed", "fast", "ended", "leg", "n_legs",

@@ -22,6 +22,19 @@ contact-network hold, equilibrium or cap, next leg of the protocol, the box's
 motion for the next step). The state of a replica whose leg just ended is
 copied to its ring slot at the start of the next `kick_drift`, or by
 `snapshot` after a batch's last step.
+
+Designed for a GPU: a thread per disk, every replica in the same launches, a
+block's threads in one replica (so the branches on a replica's phase agree),
+no atomics (a flag raised by many threads is written with the same value by
+all), and the k-major neighbour list. The neighbour rebuild scans the
+replica's N disks instead of a cell list: at N = 512 a rebuild costs 512
+distance checks a disk every ~100 or more steps (the skin is 0.3 d), a few a
+disk-step, below the pair forces; a cell list would pay only for much larger
+beds. A disk-step moves ~0.5 kB through memory (its state, its neighbour
+row with histories, its walls; the neighbours' states come from cache), so
+an H100's ~3 TB/s bounds the engine near 5e9 disk-steps/s with thousands of
+replicas; with few replicas the four launches a step (~10 us in a CUDA
+graph) bound it instead.
 """
 
 import math
@@ -191,6 +204,15 @@ def copy_to_ring(b: Bed, p: i32, r: i32):
         b.ring_wall_touch[g * 3 + k] = b.wall_touch[p * 3 + k]
 
 
+@wp.func
+def half_kick(b: Bed, p: i32):
+    """Half a step of velocity Verlet's kick with the last forces, as `sim.integrate`."""
+    half = HALF * b.dt
+    b.vx[p] = b.vx[p] + half * b.fx[p] * b.inv_m[p]
+    b.vy[p] = b.vy[p] + half * b.fy[p] * b.inv_m[p]
+    b.w[p] = b.w[p] + half * b.tq[p] * b.inv_i[p]
+
+
 @wp.kernel
 def kick_drift(b: Bed):
     p = wp.tid()
@@ -201,10 +223,7 @@ def kick_drift(b: Bed):
         copy_to_ring(b, p, r)
     if b.phase[r] != RUN:
         return
-    half = HALF * b.dt
-    b.vx[p] = b.vx[p] + half * b.fx[p] * b.inv_m[p]
-    b.vy[p] = b.vy[p] + half * b.fy[p] * b.inv_m[p]
-    b.w[p] = b.w[p] + half * b.tq[p] * b.inv_i[p]
+    half_kick(b, p)
     b.x[p] = b.x[p] + b.dt * b.vx[p]
     b.y[p] = b.y[p] + b.dt * b.vy[p]
     if not (wp.isfinite(b.x[p]) and wp.isfinite(b.y[p])):
@@ -411,10 +430,7 @@ def kick(b: Bed):
     r = p // b.n
     if b.phase[r] != RUN or b.err[r] != 0:
         return
-    half = HALF * b.dt
-    b.vx[p] = b.vx[p] + half * b.fx[p] * b.inv_m[p]
-    b.vy[p] = b.vy[p] + half * b.fy[p] * b.inv_m[p]
-    b.w[p] = b.w[p] + half * b.tq[p] * b.inv_i[p]
+    half_kick(b, p)
     if b.vx[p] * b.vx[p] + b.vy[p] * b.vy[p] >= b.tol2:
         b.fast[r] = 1
 

@@ -244,40 +244,57 @@ def test_short_taps_are_the_numba_cores_to_rounding(deposited, tangential):
             np.testing.assert_allclose(state.vy, ref.vy, rtol=0, atol=1e-3)
 
 
-@pytest.mark.slow
-def test_steady_state_is_the_numba_cores_within_error_bars(deposited):
-    """Six replicas, 14 taps each at Gamma 4.9: the mean phi and Tr Sigma of taps 5-14
-    through both engines, from the same deposits, agree within three standard errors.
+def core_taps(start, cfg, gamma, nu, n_taps):
+    """The numba core's measurements after each of ``n_taps`` taps from ``start``."""
+    state, out = clone(start), []
+    for _ in range(n_taps):
+        run_tap(state, cfg, gamma, nu)
+        out.append(measure(state, cfg))
+    return out
 
-    The trajectories part after ~2e4 steps (rounding, amplified), so the two engines
-    sample the steady state independently: the runs are the independent samples (the
-    taps of one run are correlated), and the test is a two-sample z-test on the
-    per-run means. 4 taps of transient are dropped (the bed compacts within ~3).
+
+def run_means(runs, key, drop):
+    """Each run's mean of ``key`` ("trace" for Tr Sigma) over its taps after ``drop``."""
+    def value(m):
+        return m["Sigma_xx"] + m["Sigma_yy"] if key == "trace" else m[key]
+    return np.array([np.mean([value(m) for m in run[drop:]]) for run in runs])
+
+
+def z_score(a, b):
+    """Two-sample z of the means of independent samples ``a`` and ``b``."""
+    error = math.hypot(a.std(ddof=1) / math.sqrt(a.size), b.std(ddof=1) / math.sqrt(b.size))
+    return (a.mean() - b.mean()) / error
+
+
+@pytest.mark.slow
+def test_steady_state_is_the_numba_cores_within_error_bars():
+    """Twelve replicas of a 40-disk bed, 12 taps each at Gamma 2, nu 1: the mean phi and
+    Tr Sigma of taps 5-12 through both engines, from the same deposits, agree within
+    three standard errors.
+
+    The taps are capped 1 sqrt(d/g) after the pulse, so the bed is measured while it
+    still settles (the CPU device affords ~2e5 steps a replica here): a stationary
+    process all the same, which a correct engine samples as the core does. The
+    trajectories part after ~2e4 steps (rounding, amplified), so the runs are
+    independent samples (a run's taps are correlated: the test is on per-run means);
+    4 taps of transient are dropped. The test has teeth: the numba core at Gamma 4.9
+    from the same deposits must fail it, a change of phi by ~0.05.
     """
-    cfg = SMALL.replace(material={"tangential": "truncated"}, equilibrium={"max_settle_time": 4.0})
-    starts = deposited + [deposit(cfg.replace(seed=seed))[0] for seed in (4, 5, 6)]
-    n_taps, drop = 14, 4
-    legs = [[tap_leg(cfg, 4.9, 0.5)] * n_taps] * len(starts)
+    cfg = SimConfig().replace(system={"n_particles": 40, "width": 8.0},
+                              material={"tangential": "truncated"},
+                              equilibrium={"max_settle_time": 1.0})
+    starts = [deposit(cfg.replace(seed=seed))[0] for seed in range(1, 13)]
+    n_taps, drop = 12, 4
     engine = [[measure(state, cfg) for _, _, state in own]
-              for own in run_legs([clone(s) for s in starts], cfg, legs, device=DEVICE)]
-    core = []
-    for start in starts:
-        state, run = clone(start), []
-        for _ in range(n_taps):
-            run_tap(state, cfg, 4.9, 0.5)
-            run.append(measure(state, cfg))
-        core.append(run)
+              for own in run_legs([clone(s) for s in starts], cfg,
+                                  [[tap_leg(cfg, 2.0, 1.0)] * n_taps] * len(starts),
+                                  device=DEVICE)]
+    core = [core_taps(s, cfg, 2.0, 1.0, n_taps) for s in starts]
     for key in ("phi", "trace"):
-        def per_run(runs):
-            return np.array([np.mean([m["Sigma_xx"] + m["Sigma_yy"] if key == "trace" else m[key]
-                                      for m in run[drop:]]) for run in runs])
-        a, b = per_run(engine), per_run(core)
-        error = math.hypot(a.std(ddof=1) / math.sqrt(a.size), b.std(ddof=1) / math.sqrt(b.size))
-        assert abs(a.mean() - b.mean()) < 3.0 * error, (key, a, b)
-        # The test has teeth: the error bars are well below the run-to-run spread of
-        # beds at other Gamma (phi moves by ~0.02 between Gamma 2 and 10).
-        if key == "phi":
-            assert error < 0.01
+        z = z_score(run_means(engine, key, drop), run_means(core, key, drop))
+        assert abs(z) < 3.0, (key, z)
+    other = [core_taps(s, cfg, 4.9, 1.0, n_taps) for s in starts]
+    assert abs(z_score(run_means(engine, "phi", drop), run_means(other, "phi", drop))) > 3.0
 
 
 # -- tapbed sweep --device gpu -------------------------------------------------------------
@@ -357,7 +374,8 @@ def test_sweep_on_the_device_resumes_after_sigkill_to_the_same_bytes(gpu_sweep, 
     assert sorted(summary.finished) == sorted(NAMES)
     assert (out / "sweep.csv").read_bytes() == (gpu_sweep / "sweep.csv").read_bytes()
     for name in NAMES:
-        assert (out / name / "taps.csv").read_bytes() == (gpu_sweep / name / "taps.csv").read_bytes()
+        taps = (gpu_sweep / name / "taps.csv").read_bytes()
+        assert (out / name / "taps.csv").read_bytes() == taps
 
 
 def test_without_warp_the_device_option_says_what_is_missing(sweep_toml, tmp_path, monkeypatch,
