@@ -21,13 +21,13 @@ import pytest
 import tomli_w
 
 from acquisition import InputError
-from sim import TAPS_COLUMNS, SimConfig, State, deposit, measure, run_tap
+from sim import TAPS_COLUMNS, SimConfig, State, deposit, measure, run_tap, simulate
 from sim.config import Equilibrium, Integration, Material, System, from_dict
 from sim.replicas import resolve_device
 from sim.replicas.engine import (Leg, deposition_leg, full_rows, half_rows, run_legs,
                                  tap_leg)
-from sim.replicas.runs import initial_state
-from sim.sweep import run_sweep
+from sim.replicas.runs import initial_state, replica_backend
+from sim.sweep import Task, run_sweep
 from tapbed import cli
 
 FLOOR = 1
@@ -376,6 +376,29 @@ def test_sweep_on_the_device_resumes_after_sigkill_to_the_same_bytes(gpu_sweep, 
     for name in NAMES:
         taps = (gpu_sweep / name / "taps.csv").read_bytes()
         assert (out / name / "taps.csv").read_bytes() == taps
+
+
+def test_run_folders_pass_between_the_numba_core_and_the_device(tmp_path):
+    """A run of the numba core continues on the device, and that one on the numba core:
+    the checkpoints are the same `sim.State`, and earlier taps are kept to the byte."""
+    base = from_dict({**SWEEP["base"], "seed": 11})
+
+    def config(taps):
+        return base.replace(protocol={"segments": [{"gamma": 4.9, "nu": 0.5, "taps": taps}]})
+    folder = tmp_path / "run"
+    simulate(config(1), folder, progress=False)
+    first = (folder / "taps.csv").read_text().splitlines()
+    task = Task("run", 0, 11, config(2).protocol, 0, gamma=4.9, nu=0.5)
+    with replica_backend(base, [task]) as (submit, _):
+        result = submit({"name": "run", "folder": str(folder),
+                         "config": config(2).to_dict()}).result(timeout=300)
+    assert result["status"] == "finished" and result["taps_done"] == 2
+    second = (folder / "taps.csv").read_text().splitlines()
+    assert second[:2] == first and len(second) == 3
+    assert json.loads((folder / "run.json").read_text())["engine"]["backend"] == "warp"
+    simulate(config(3), folder, resume=True, progress=False)
+    third = (folder / "taps.csv").read_text().splitlines()
+    assert third[:3] == second and len(third) == 4
 
 
 def test_without_warp_the_device_option_says_what_is_missing(sweep_toml, tmp_path, monkeypatch,
