@@ -27,7 +27,7 @@ from sim.replicas import resolve_device
 from sim.replicas.engine import (Leg, deposition_leg, full_rows, half_rows, run_legs,
                                  tap_leg)
 from sim.replicas.runs import initial_state, replica_backend
-from sim.sweep import Task, run_sweep
+from sim.sweep import Task, load_sweep, run_sweep
 from tapbed import cli
 
 FLOOR = 1
@@ -376,6 +376,21 @@ def test_sweep_on_the_device_resumes_after_sigkill_to_the_same_bytes(gpu_sweep, 
     for name in NAMES:
         taps = (gpu_sweep / name / "taps.csv").read_bytes()
         assert (out / name / "taps.csv").read_bytes() == taps
+
+
+def test_a_replica_does_not_depend_on_its_slot_or_its_neighbours(gpu_sweep, sweep_toml, tmp_path):
+    # One slot for two tasks: the second waits for the first's slot, runs alone, in
+    # slot 0 instead of 1, and still gives the bytes of the sweep that ran both at once.
+    sweep = load_sweep(sweep_toml)
+    tasks = sweep.tasks()
+    with replica_backend(sweep.base, tasks, slots=1) as (submit, slots):
+        assert slots == 1
+        futures = [submit({"name": t.name, "folder": str(tmp_path / t.name),
+                           "config": t.config(sweep.base).to_dict()}) for t in tasks]
+        assert [f.result(timeout=300)["status"] for f in futures] == ["finished"] * 2
+    for t in tasks:
+        assert (tmp_path / t.name / "taps.csv").read_bytes() == \
+            (gpu_sweep / t.name / "taps.csv").read_bytes()
 
 
 def test_run_folders_pass_between_the_numba_core_and_the_device(tmp_path):
