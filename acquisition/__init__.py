@@ -4,7 +4,8 @@ The ground floor of tapbed: run folders and their ``run.toml``, tap protocols
 shared with the simulation, accelerometer traces turned into per-tap Gamma and
 nu, and the cell and window geometry (the exact disk-rectangle area) that both
 `sim` and `imaging` measure the packing fraction with. It imports no other
-tapbed package.
+tapbed package. Every config of tapbed is read through its one TOML layer
+(`read_toml` and the checkers beside it), so bad input reads the same everywhere.
 """
 
 from ._io import atomic_path, atomic_write
@@ -19,6 +20,17 @@ from ._config import (
     read_run_config,
     write_run_config,
 )
+from ._toml import (
+    check_choice,
+    check_integer,
+    check_number,
+    describe,
+    did_you_mean,
+    read_toml,
+    require,
+    unknown_keys,
+)
+from ._versions import package_version, versions
 from ._run import IMAGE_SUFFIXES, RunFolder, load_run, tap_number
 from ._trace import PULSE_COLUMNS, Pulse, analyze_trace, from_g, measure_pulses, read_trace, to_g
 from .errors import InputError
@@ -56,13 +68,21 @@ __all__ = [
     "WindowConfig",
     "amplitude",
     "analyze_trace",
+    "check_choice",
+    "check_integer",
+    "check_number",
+    "describe",
+    "did_you_mean",
     "disk_rectangle_area",
     "from_g",
     "gamma_from_amplitude",
     "load_run",
     "measure_pulses",
+    "package_version",
     "read_run_config",
+    "read_toml",
     "read_trace",
+    "require",
     "synthetic_trace",
     "tap_number",
     "to_g",
@@ -70,6 +90,8 @@ __all__ = [
     "to_lab_nu",
     "to_sim_amplitude",
     "to_sim_nu",
+    "unknown_keys",
+    "versions",
     "window_packing_fraction",
     "write_run_config",
 ]

@@ -15,15 +15,14 @@ checks every field of a file before building them, so one bad file yields one
 expected); unknown keys are problems too, with a did-you-mean hint.
 """
 
-import difflib
 import math
-import tomllib
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 
 import tomli_w
 
 from ._io import atomic_path
+from ._toml import check_choice, check_integer, check_number, describe, read_toml, unknown_keys
 from .errors import InputError
 
 __all__ = [
@@ -42,83 +41,33 @@ ACCEL_UNITS = ("g", "m/s2", "V")
 PULSE_SHAPES = ("half-sine",)
 
 
-# --- one checker per kind of field; each returns (value, problem or None) ---
-
-def _describe(value):
-    if isinstance(value, str):
-        return f"the string {value!r}"
-    if isinstance(value, bool):
-        return f"the boolean {str(value).lower()}"
-    if isinstance(value, dict):
-        return "a table"
-    if isinstance(value, list):
-        return "a list"
-    return repr(value)
-
-
-def _number(value, unit, lo=None, lo_open=False, hi=None, hi_open=False):
-    rng = []
-    if lo is not None:
-        rng.append(f"{'>' if lo_open else '>='} {lo:g}")
-    if hi is not None:
-        rng.append(f"{'<' if hi_open else '<='} {hi:g}")
-    unit_s = f" {unit}" if unit else ""
-    want = f"a number{' ' + ' and '.join(rng) if rng else ''}{unit_s}"
-    # bool is an int in Python but never a meaningful length or frequency.
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        return None, f"expected {want}, got {_describe(value)}"
-    value = float(value)
-    bad = (not math.isfinite(value)
-           or (lo is not None and (value <= lo if lo_open else value < lo))
-           or (hi is not None and (value >= hi if hi_open else value > hi)))
-    if bad:
-        return None, f"expected {want}, got {value:g}"
-    return value, None
-
-
-def _integer(value, lo):
-    want = f"an integer >= {lo}"
-    if isinstance(value, bool) or not isinstance(value, int):
-        return None, f"expected {want}, got {_describe(value)}"
-    if value < lo:
-        return None, f"expected {want}, got {value}"
-    return value, None
-
-
-def _choice(value, choices):
-    want = "one of " + ", ".join(repr(c) for c in choices)
-    if value not in choices or not isinstance(value, str):
-        tip = _hint(str(value), choices, cutoff=0.3)
-        return None, f"expected {want}, got {_describe(value)}{tip}"
-    return value, None
-
-
 # Every field of every table: (checker, required, default). The dataclasses
 # and the file reader both use this table, so a rule is written once.
 _SPEC = {
     "cell": {
-        "width_mm": (lambda v: _number(v, "mm", 0, lo_open=True), True, None),
-        "height_mm": (lambda v: _number(v, "mm", 0, lo_open=True), True, None),
-        "gap_mm": (lambda v: _number(v, "mm", 0, lo_open=True), True, None),
+        "width_mm": (lambda v: check_number(v, "mm", 0, lo_open=True), True, None),
+        "height_mm": (lambda v: check_number(v, "mm", 0, lo_open=True), True, None),
+        "gap_mm": (lambda v: check_number(v, "mm", 0, lo_open=True), True, None),
     },
     "beads": {
-        "diameter_mm": (lambda v: _number(v, "mm", 0, lo_open=True), True, None),
-        "count": (lambda v: _integer(v, 1), True, None),
+        "diameter_mm": (lambda v: check_number(v, "mm", 0, lo_open=True), True, None),
+        "count": (lambda v: check_integer(v, 1), True, None),
     },
     "pulse": {
-        "nu_hz": (lambda v: _number(v, "Hz", 0, lo_open=True), True, None),
-        "gamma": (lambda v: _number(v, "(peak acceleration in g)", 0, lo_open=True), True, None),
-        "shape": (lambda v: _choice(v, PULSE_SHAPES), False, "half-sine"),
+        "nu_hz": (lambda v: check_number(v, "Hz", 0, lo_open=True), True, None),
+        "gamma": (lambda v: check_number(v, "(peak acceleration in g)", 0, lo_open=True),
+                  True, None),
+        "shape": (lambda v: check_choice(v, PULSE_SHAPES), False, "half-sine"),
     },
     "camera": {
-        "px_per_mm": (lambda v: _number(v, "px/mm", 0, lo_open=True), False, None),
+        "px_per_mm": (lambda v: check_number(v, "px/mm", 0, lo_open=True), False, None),
     },
     "window": {
-        "margin_mm": (lambda v: _number(v, "mm", 0), False, 4.0),
+        "margin_mm": (lambda v: check_number(v, "mm", 0), False, 4.0),
     },
     "accelerometer": {
-        "units": (lambda v: _choice(v, ACCEL_UNITS), False, "g"),
-        "sensitivity_mv_per_g": (lambda v: _number(v, "mV/g", 0, lo_open=True), False, None),
+        "units": (lambda v: check_choice(v, ACCEL_UNITS), False, "g"),
+        "sensitivity_mv_per_g": (lambda v: check_number(v, "mV/g", 0, lo_open=True), False, None),
     },
 }
 _REQUIRED_TABLES = ("cell", "beads", "pulse")
@@ -307,13 +256,6 @@ def _as_plain(table):
             if getattr(table, f.name) is not None}
 
 
-def _hint(key, known, cutoff=0.5):
-    # Case-blind: "G" for "g" and "nu_Hz" for "nu_hz" are the usual slips.
-    lower = {k.lower(): k for k in known}
-    close = difflib.get_close_matches(key.lower(), list(lower), n=1, cutoff=cutoff)
-    return f" (did you mean {lower[close[0]]!r}?)" if close else ""
-
-
 def config_from_dict(data, source=None):
     """Build a `RunConfig` from a parsed ``run.toml``, reporting every problem at once.
 
@@ -329,26 +271,19 @@ def config_from_dict(data, source=None):
     InputError
         Listing every missing, mistyped, out-of-range or unknown field.
     """
-    problems = []
-    for key in data:
-        if key not in _SPEC:
-            problems.append((key, f"unknown table{_hint(key, list(_SPEC))}; "
-                                  f"expected one of {', '.join(_SPEC)}"))
+    problems = unknown_keys(data, list(_SPEC), kind="table")
     tables = {}
     for table, spec in _SPEC.items():
         values = data.get(table, {})
         if not isinstance(values, dict):
-            problems.append((table, f"expected a table [{table}], got {_describe(values)}"))
+            problems.append((table, f"expected a table [{table}], got {describe(values)}"))
             values = {}
         elif table in _REQUIRED_TABLES and table not in data:
             problems.append((table, f"missing table [{table}] with "
                                     f"{', '.join(k for k, s in spec.items() if s[1])}"))
             tables[table] = {}
             continue
-        for key in values:
-            if key not in spec:
-                problems.append((f"{table}.{key}", f"unknown key{_hint(key, list(spec))}; "
-                                                   f"expected one of {', '.join(spec)}"))
+        problems.extend(unknown_keys(values, list(spec), f"{table}."))
         tables[table], found = _check_table(table, values)
         problems.extend(found)
     if not problems:
@@ -376,17 +311,7 @@ def read_run_config(path):
         When the file is missing, is not TOML, or has bad fields: one line
         per problem, naming the file, the field and what was expected.
     """
-    path = Path(path)
-    try:
-        with open(path, "rb") as fh:
-            data = tomllib.load(fh)
-    except FileNotFoundError:
-        raise InputError(path, None, "missing; a run folder needs a run.toml "
-                                     "with [cell], [beads] and [pulse]") from None
-    except IsADirectoryError:
-        raise InputError(path, None, "expected a run.toml file, got a directory") from None
-    except tomllib.TOMLDecodeError as err:
-        raise InputError(path, None, f"not valid TOML ({err})") from None
+    data = read_toml(path, "a run.toml with [cell], [beads] and [pulse]")
     return config_from_dict(data, source=path)
 
 

@@ -16,14 +16,12 @@ In TOML a protocol is a list of tables, e.g. the paper's Fig. 4 history::
                 {gamma = 4.9, nu = 0.5, taps = 200}]
 """
 
-import difflib
 import math
-import tomllib
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
+from ._toml import check_number, read_toml, require, unknown_keys
 from .errors import InputError
 
 __all__ = ["Segment", "Protocol", "to_sim_nu", "to_lab_nu", "G_MM_PER_S2",
@@ -36,6 +34,8 @@ G_MM_PER_S2 = 9806.65
 @dataclass(frozen=True)
 class Segment:
     """``taps`` identical half-sine taps.
+
+    Raises `InputError` naming the bad field (``"nu"``) on construction.
 
     Parameters
     ----------
@@ -53,15 +53,15 @@ class Segment:
     taps: int
 
     def __post_init__(self):
-        if not (math.isfinite(self.gamma) and self.gamma >= 0):
-            raise ValueError(f"segment gamma must be a finite number >= 0, got {self.gamma!r}")
-        if not (math.isfinite(self.nu) and self.nu > 0):
-            raise ValueError(f"segment nu must be a finite frequency > 0, got {self.nu!r}")
-        if int(self.taps) != self.taps or self.taps < 1:
-            raise ValueError(f"segment taps must be an integer >= 1, got {self.taps!r}")
-        object.__setattr__(self, "taps", int(self.taps))
-        object.__setattr__(self, "gamma", float(self.gamma))
-        object.__setattr__(self, "nu", float(self.nu))
+        gamma = require(check_number(self.gamma, "[g]", lo=0, what="a peak acceleration"),
+                        None, "gamma")
+        nu = require(check_number(self.nu, lo=0, lo_open=True, what="a frequency"), None, "nu")
+        taps = require(check_number(self.taps, lo=1, what="a number of taps"), None, "taps")
+        if taps != int(taps):
+            raise InputError(None, "taps", f"expected a whole number of taps >= 1, got {taps:g}")
+        object.__setattr__(self, "taps", int(taps))
+        object.__setattr__(self, "gamma", gamma)
+        object.__setattr__(self, "nu", nu)
 
     @property
     def amplitude(self):
@@ -157,7 +157,7 @@ class Protocol:
         Raises
         ------
         InputError
-            Naming ``field[k].key`` for the first bad or unknown key.
+            Naming ``field[k].key`` for the first missing, bad or unknown key.
         """
         if not isinstance(items, (list, tuple)) or not items:
             raise InputError(source, field, "expected a non-empty list of "
@@ -169,24 +169,17 @@ class Protocol:
             if not isinstance(item, dict):
                 raise InputError(source, where, f"expected a table {{gamma, nu, taps}}, "
                                                 f"got {item!r}")
-            for key in item:
-                if key not in keys:
-                    close = difflib.get_close_matches(key, keys, n=1, cutoff=0.5)
-                    hint = f" (did you mean {close[0]!r}?)" if close else ""
-                    raise InputError(source, f"{where}.{key}",
-                                     f"unknown key{hint}; expected gamma, nu and taps")
+            unknown = unknown_keys(item, keys, f"{where}.")
+            if unknown:
+                raise InputError(source, *unknown[0])
             for key in keys:
                 if key not in item:
                     raise InputError(source, f"{where}.{key}", "missing; every segment "
                                                                "needs gamma, nu and taps")
-                value = item[key]
-                if isinstance(value, bool) or not isinstance(value, (int, float)):
-                    raise InputError(source, f"{where}.{key}",
-                                     f"expected a number, got {value!r}")
             try:
-                segments.append(Segment(item["gamma"], item["nu"], item["taps"]))
-            except ValueError as err:
-                raise InputError(source, where, str(err)) from None
+                segments.append(Segment(**item))
+            except InputError as err:
+                raise InputError(source, f"{where}.{err.field}", err.expected) from None
         return cls(tuple(segments))
 
     @classmethod
@@ -198,14 +191,7 @@ class Protocol:
         InputError
             When the file is missing or not TOML, or the table or a segment is bad.
         """
-        path = Path(path)
-        try:
-            with open(path, "rb") as fh:
-                data = tomllib.load(fh)
-        except FileNotFoundError:
-            raise InputError(path, None, "missing; expected a TOML file") from None
-        except tomllib.TOMLDecodeError as err:
-            raise InputError(path, None, f"not valid TOML ({err})") from None
+        data = read_toml(path)
         section = data.get(table)
         if not isinstance(section, dict) or "segments" not in section:
             raise InputError(path, f"{table}.segments",

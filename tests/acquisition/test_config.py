@@ -1,5 +1,6 @@
 """run.toml validation: every bad field is one line naming file, field and expectation."""
 
+import numpy as np
 import pytest
 import tomli_w
 
@@ -10,7 +11,13 @@ from acquisition import (
     InputError,
     PulseConfig,
     RunConfig,
+    check_choice,
+    check_integer,
+    check_number,
+    did_you_mean,
     read_run_config,
+    require,
+    unknown_keys,
     write_run_config,
 )
 
@@ -122,12 +129,45 @@ def test_table_of_wrong_type(tmp_path, valid_run):
         read_run_config(_write(tmp_path, valid_run))
 
 
-def test_missing_file_and_bad_toml(tmp_path):
-    with pytest.raises(InputError, match="run.toml: missing; a run folder needs a run.toml"):
-        read_run_config(tmp_path / "run.toml")
-    (tmp_path / "run.toml").write_text("[cell\nwidth_mm = 3\n")
-    with pytest.raises(InputError, match="not valid TOML"):
-        read_run_config(tmp_path / "run.toml")
+@pytest.mark.parametrize(("make", "words"), [
+    (None, "missing; expected a run.toml with [cell], [beads] and [pulse]"),
+    (lambda p: p.write_text("[cell\nwidth_mm = 3\n"), "not valid TOML (Expected ']'"),
+    (lambda p: p.mkdir(), "is a folder; expected a run.toml"),
+    # A Latin-1 degree sign in a comment: 0xb0 is no UTF-8 start byte.
+    (lambda p: p.write_bytes("[cell] # 20 \u00b0C\n".encode("latin-1")),
+     "not UTF-8 text (byte 0xb0 on line 1)"),
+    (lambda p: p.write_bytes(b"[cell]\nwidth_mm = 3\n\x89PNG\r\n\x1a\n\xff\x00"),
+     "not UTF-8 text (byte 0x89 on line 3)"),
+    # Valid UTF-8 that is still no TOML text: a NUL byte.
+    (lambda p: p.write_bytes(b"[cell]\x00\n"), "not valid TOML"),
+])
+def test_unreadable_files_are_one_line_naming_the_file(tmp_path, make, words):
+    path = tmp_path / "run.toml"
+    if make:
+        make(path)
+    with pytest.raises(InputError) as info:
+        read_run_config(path)
+    assert info.value.source == str(path) and info.value.field is None
+    assert words in info.value.expected and "\n" not in str(info.value)
+
+
+def test_the_toml_layer_checkers():
+    # Each checker must reject what it exists to reject, and return clean values.
+    assert check_number(3, "mm", lo=0, lo_open=True) == (3.0, None)
+    assert check_number(0, "mm", lo=0, lo_open=True)[1] == "expected a number > 0 mm, got 0"
+    assert check_number(float("nan"))[1] == "expected a number, got nan"
+    assert check_number(True)[1] == "expected a number, got the boolean true"
+    assert check_number(2.0, lo=0, hi=2, hi_open=True, what="a spread")[1] == (
+        "expected a spread >= 0 and < 2, got 2")
+    assert check_integer(np.int64(4), lo=1) == (4, None)
+    assert check_integer(4.0, lo=1)[1] == "expected an integer >= 1, got 4.0"
+    assert check_choice("G", ("g", "V"))[1] == "expected one of 'g', 'V', got the string 'G' " \
+                                               "(did you mean 'g'?)"
+    assert unknown_keys({"nu_Hz": 1, "gamma": 2}, ["nu_hz", "gamma"], "pulse.") == [
+        ("pulse.nu_Hz", "unknown key (did you mean 'nu_hz'?); expected one of nu_hz, gamma")]
+    assert did_you_mean("zzz", ["gamma"]) == ""
+    with pytest.raises(InputError, match=r"^f\.toml: a\.b: expected an integer >= 0, got -1$"):
+        require(check_integer(-1, lo=0), "f.toml", "a.b")
 
 
 @pytest.mark.parametrize("accelerometer", [{"units": "g"}, {"units": "m/s2"},

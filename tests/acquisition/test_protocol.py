@@ -84,8 +84,13 @@ def test_protocol_from_toml(tmp_path):
     ([{"gamma": 4.9, "nu": 0.5, "tap": 3}], "protocol.segments[0].tap",
      "unknown key (did you mean 'taps'?)"),
     ([{"gamma": 4.9, "nu": 0.5, "taps": 2}, {"gamma": 1, "nu": -0.5, "taps": 2}],
-     "protocol.segments[1]", "nu must be a finite frequency > 0, got -0.5"),
-    ([{"gamma": "4.9", "nu": 0.5, "taps": 2}], "protocol.segments[0].gamma", "a number"),
+     "protocol.segments[1].nu", "expected a frequency > 0, got -0.5"),
+    ([{"gamma": "4.9", "nu": 0.5, "taps": 2}], "protocol.segments[0].gamma",
+     "expected a peak acceleration >= 0 [g], got the string '4.9'"),
+    ([{"gamma": 4.9, "nu": 0.5, "taps": 2.5}], "protocol.segments[0].taps",
+     "expected a whole number of taps >= 1, got 2.5"),
+    ([{"gamma": 4.9, "nu": 0.5, "taps": 0}], "protocol.segments[0].taps",
+     "expected a number of taps >= 1, got 0"),
     ([3], "protocol.segments[0]", "expected a table"),
 ])
 def test_bad_protocol_names_the_segment(tmp_path, segments, field, words):
@@ -116,3 +121,11 @@ def test_protocol_from_run_config():
     assert np.all(gamma == 10.0) and gamma.size == 200
     with pytest.raises(ValueError, match="units must be"):
         Protocol.from_run_config(cfg, 3, units="Hz")
+
+
+def test_segment_names_its_bad_field():
+    # Built directly (as synth and the simulate flags do), a bad segment still names the key.
+    with pytest.raises(InputError) as info:
+        Segment(4.9, 0.0, 3)
+    assert info.value.field == "nu" and "expected a frequency > 0, got 0" in str(info.value)
+    assert Segment(4.9, 0.5, 3.0).taps == 3 and isinstance(Segment(4.9, 0.5, 3.0).taps, int)
