@@ -5,20 +5,25 @@ and ``[base]`` (any key of a ``tapbed simulate`` config but ``seed`` and
 ``protocol``, which every task sets itself); see `sim.sweep`.
 """
 
-import difflib
 import hashlib
 import json
-import math
 import re
-import tomllib
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
-from acquisition import InputError, Protocol
+from acquisition import (
+    InputError,
+    Protocol,
+    check_integer,
+    check_number,
+    describe,
+    read_toml,
+    require,
+    unknown_keys,
+)
 
-from .config import SimConfig, from_dict
+from .config import SimConfig, config_diff, from_dict
 
 __all__ = ["SweepConfig", "SweepProtocol", "Task", "config_diff", "growth_diff", "load_sweep",
            "sweep_from_dict", "task_seed"]
@@ -26,17 +31,21 @@ __all__ = ["SweepConfig", "SweepProtocol", "Task", "config_diff", "growth_diff",
 _NAME = re.compile(r"[A-Za-z][A-Za-z0-9_-]*\Z")
 
 
-def _integer(value, minimum):
-    return isinstance(value, int) and not isinstance(value, bool) and value >= minimum
-
-
-def _number(value):
-    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
-
-
 def _need(ok, where, expected, value):
     if not ok:
-        raise InputError(None, where, f"expected {expected}, got {value!r}")
+        raise InputError(None, where, f"expected {expected}, got {describe(value)}")
+
+
+def _taps_before(value, n_taps, where):
+    # Equilibration must leave at least one measured tap.
+    require(check_integer(value, lo=0, hi=n_taps - 1,
+                          what=f"a number of taps (the protocol has {n_taps})"), None, where)
+
+
+def _known(table, known, where):
+    unknown = unknown_keys(table, known, where)
+    if unknown:
+        raise InputError(None, *unknown[0])
 
 
 def _folder_digits(runs):
@@ -93,10 +102,8 @@ class SweepProtocol:
               "a name of letters, digits, '_' and '-' that starts with a letter", self.name)
         _need(isinstance(self.protocol, Protocol), "segments", "an acquisition.Protocol",
               self.protocol)
-        _need(_integer(self.runs, 1), "runs", "an integer >= 1", self.runs)
-        _need(_integer(self.equilibration_taps, 0) and self.equilibration_taps < self.protocol.n_taps,
-              "equilibration_taps", f"an integer in [0, {self.protocol.n_taps}) (the protocol "
-                                    f"has {self.protocol.n_taps} taps)", self.equilibration_taps)
+        require(check_integer(self.runs, lo=1), None, "runs")
+        _taps_before(self.equilibration_taps, self.protocol.n_taps, "equilibration_taps")
 
     def to_dict(self):
         """The TOML/JSON form of one ``[[sweep.protocols]]`` entry."""
@@ -138,13 +145,11 @@ class Task:
     def __post_init__(self):
         _need(isinstance(self.name, str) and bool(_NAME.match(self.name.replace(".", "_"))),
               "task.name", "a folder name of letters, digits, '.', '_' and '-'", self.name)
-        _need(_integer(self.replica, 0), "task.replica", "an integer >= 0", self.replica)
-        _need(_integer(self.seed, 0), "task.seed", "an integer >= 0", self.seed)
+        require(check_integer(self.replica, lo=0), None, "task.replica")
+        require(check_integer(self.seed, lo=0), None, "task.seed")
         _need(isinstance(self.protocol, Protocol), "task.protocol", "an acquisition.Protocol",
               self.protocol)
-        _need(_integer(self.equilibration_taps, 0)
-              and self.equilibration_taps < self.protocol.n_taps, "task.equilibration_taps",
-              f"an integer in [0, {self.protocol.n_taps})", self.equilibration_taps)
+        _taps_before(self.equilibration_taps, self.protocol.n_taps, "task.equilibration_taps")
         grid = self.gamma is not None and self.nu is not None
         _need(grid != (self.protocol_name is not None), "task",
               "either a grid point (gamma and nu) or a protocol_name",
@@ -202,24 +207,21 @@ class SweepConfig:
 
     def __post_init__(self):
         _need(isinstance(self.base, SimConfig), "base", "a SimConfig", self.base)
-        for name, lowest, ok in (("gamma", ">= 0 [g]", lambda v: v >= 0),
-                                 ("nu", "> 0 [sqrt(g/d)]", lambda v: v > 0)):
+        for name, unit, lo_open in (("gamma", "[g]", False), ("nu", "[sqrt(g/d)]", True)):
             values = getattr(self, name)
             _need(isinstance(values, (list, tuple)), f"sweep.{name}", "a list of numbers", values)
-            for k, v in enumerate(values):
-                _need(_number(v) and ok(v), f"sweep.{name}[{k}]", f"a number {lowest}", v)
-            object.__setattr__(self, name, tuple(float(v) for v in values))
+            object.__setattr__(self, name, tuple(
+                require(check_number(v, unit, lo=0, lo_open=lo_open), None, f"sweep.{name}[{k}]")
+                for k, v in enumerate(values)))
             twice = sorted({v for v in getattr(self, name) if getattr(self, name).count(v) > 1})
             _need(not twice, f"sweep.{name}", "distinct values", twice)
         _need(bool(self.gamma) == bool(self.nu), "sweep.gamma" if not self.gamma else "sweep.nu",
               "both sweep.gamma and sweep.nu, or neither (a protocols-only sweep)",
               list(self.gamma or self.nu))
-        _need(_integer(self.runs, 1), "sweep.runs", "an integer >= 1", self.runs)
-        _need(_integer(self.equilibration_taps, 0), "sweep.equilibration_taps",
-              "an integer >= 0", self.equilibration_taps)
-        _need(_integer(self.measured_taps, 1), "sweep.measured_taps", "an integer >= 1",
-              self.measured_taps)
-        _need(_integer(self.seed, 0), "sweep.seed", "an integer >= 0", self.seed)
+        require(check_integer(self.runs, lo=1), None, "sweep.runs")
+        require(check_integer(self.equilibration_taps, lo=0), None, "sweep.equilibration_taps")
+        require(check_integer(self.measured_taps, lo=1), None, "sweep.measured_taps")
+        require(check_integer(self.seed, lo=0), None, "sweep.seed")
         object.__setattr__(self, "protocols", tuple(self.protocols))
         for k, p in enumerate(self.protocols):
             _need(isinstance(p, SweepProtocol), f"sweep.protocols[{k}]", "a SweepProtocol", p)
@@ -277,20 +279,11 @@ _SWEEP_KEYS = ("gamma", "nu", "runs", "equilibration_taps", "measured_taps", "se
 _PROTOCOL_KEYS = ("name", "segments", "runs", "equilibration_taps")
 
 
-def _known(keys, known, where):
-    for key in keys:
-        if key not in known:
-            hint = difflib.get_close_matches(key, known, n=1)
-            tip = f" (did you mean {hint[0]!r}?)" if hint else ""
-            raise InputError(None, f"{where}{key}",
-                             f"unknown key{tip}; known: {', '.join(sorted(known))}")
-
-
 def _protocol(k, entry, runs):
     where = f"sweep.protocols[{k}]"
     if not isinstance(entry, dict):
         raise InputError(None, where, f"expected a table {{name, segments, runs, "
-                                      f"equilibration_taps}}, got {entry!r}")
+                                      f"equilibration_taps}}, got {describe(entry)}")
     _known(entry, _PROTOCOL_KEYS, f"{where}.")
     for key in ("name", "segments"):
         if key not in entry:
@@ -318,14 +311,14 @@ def sweep_from_dict(data):
         Naming the first bad field, e.g. ``sweep.nu[1]`` or ``base.system.width``.
     """
     if not isinstance(data, dict):
-        raise InputError(None, None, f"expected a table with [sweep] and [base], got {data!r}")
+        raise InputError(None, None, f"expected a table with [sweep] and [base], got {describe(data)}")
     _known(data, ("sweep", "base"), "")
     sweep, base = data.get("sweep"), data.get("base", {})
     if not isinstance(sweep, dict):
         raise InputError(None, "sweep", "missing; expected a [sweep] table with gamma, nu, "
                                         "runs, equilibration_taps, measured_taps, seed")
     if not isinstance(base, dict):
-        raise InputError(None, "base", f"expected a table [base], got {base!r}")
+        raise InputError(None, "base", f"expected a table [base], got {describe(base)}")
     _known(sweep, _SWEEP_KEYS, "sweep.")
     for key, why in (("seed", "every task's seed derives from sweep.seed"),
                      ("protocol", "the tasks' taps come from sweep.gamma/nu or "
@@ -345,14 +338,14 @@ def sweep_from_dict(data):
     protocols = sweep.get("protocols", [])
     if not isinstance(protocols, list):
         raise InputError(None, "sweep.protocols", "expected a list of [[sweep.protocols]] "
-                                                  f"tables, got {protocols!r}")
+                                                  f"tables, got {describe(protocols)}")
     if "gamma" in sweep or "nu" in sweep:
         for key in ("equilibration_taps", "measured_taps"):
             if key not in sweep:
                 raise InputError(None, f"sweep.{key}", "missing; a gamma x nu grid needs "
                                                        "equilibration_taps and measured_taps")
     # Checked before the protocols, which take it as their default.
-    _need(_integer(runs, 1), "sweep.runs", "an integer >= 1", runs)
+    require(check_integer(runs, lo=1), None, "sweep.runs")
     specs = tuple(_protocol(k, p, runs) for k, p in enumerate(protocols))
     return SweepConfig(base=base_cfg, gamma=sweep.get("gamma", ()), nu=sweep.get("nu", ()),
                        runs=runs, equilibration_taps=sweep.get("equilibration_taps", 0),
@@ -368,44 +361,11 @@ def load_sweep(path):
     acquisition.InputError
         Naming the file and the field: ``sweep.toml: sweep.runs: expected ...``.
     """
-    path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise InputError(path, None, "sweep config not found") from None
-    except tomllib.TOMLDecodeError as err:
-        raise InputError(path, None, f"malformed TOML: {err}") from None
+    data = read_toml(path, "a sweep config (TOML with [sweep] and [base], DESIGN section 8)")
     try:
         return sweep_from_dict(data)
     except InputError as err:
         raise InputError(path, err.field, err.expected) from None
-
-
-def config_diff(old, new, prefix=""):
-    """The dotted path of the first key where two nested dicts differ, or None.
-
-    Parameters
-    ----------
-    old, new : dict
-        E.g. two `SweepConfig.to_dict` results.
-
-    Returns
-    -------
-    tuple (str, object, object) or None
-        The key (``"base.system.n_particles"``) and its old and new values
-        (`None` where one side lacks the key).
-    """
-    for key in sorted(set(old) | set(new)):
-        a, b = old.get(key), new.get(key)
-        where = f"{prefix}{key}"
-        if isinstance(a, dict) and isinstance(b, dict):
-            inner = config_diff(a, b, f"{where}.")
-            if inner:
-                return inner
-        elif a != b:
-            return where, a, b
-    return None
-
 
 
 def growth_diff(old, new):

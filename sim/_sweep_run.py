@@ -19,7 +19,7 @@ from pathlib import Path
 
 from tqdm.auto import tqdm
 
-from acquisition import InputError, atomic_write
+from acquisition import InputError, atomic_write, package_version
 
 from ._sweep_config import SweepConfig, growth_diff, load_sweep, sweep_from_dict
 from ._sweep_task import read_run_json, run_task
@@ -65,11 +65,6 @@ class SweepSummary:
     failed: tuple
     compute_seconds: float
     elapsed_seconds: float
-
-
-def _version():
-    from tapbed import __version__
-    return __version__
 
 
 def _as_config(config):
@@ -207,7 +202,8 @@ class _Ledger:
 
     def write_json(self):
         tasks = [{**t.to_dict(), **self.state[t.name]} for t in self.tasks]
-        meta = {"config": self.cfg.to_dict(), "version": _version(), "backend": self.backend,
+        meta = {"config": self.cfg.to_dict(), "version": package_version(),
+                "backend": self.backend,
                 "n_tasks": len(tasks), "n_finished": self.count("finished"),
                 "n_failed": self.count("failed"), "compute_seconds": self.compute_seconds(),
                 "elapsed_seconds": self.elapsed_seconds(), "tasks": tasks}

@@ -7,28 +7,31 @@ mass ``m``, accelerations in ``g``; time in ``sqrt(d/g)``, velocity in
 """
 
 import dataclasses
-import difflib
 import math
-import tomllib
 from dataclasses import dataclass, field
-from pathlib import Path
 
-from acquisition import InputError, Protocol
+from acquisition import (
+    InputError,
+    Protocol,
+    check_choice,
+    check_integer,
+    check_number,
+    describe,
+    read_toml,
+    require,
+    unknown_keys,
+)
 
 from .contact import TANGENTIAL_MODELS
+from .neighbours import max_neighbours
 
 __all__ = ["Deposition", "Equilibrium", "Integration", "Material", "Output", "SimConfig",
-           "System", "load_config", "stable_dt"]
+           "System", "config_diff", "footprint", "from_dict", "load_config", "stable_dt"]
 
 
-def _check(ok, section, name, expected, value):
-    if not ok:
-        where = f"{section}.{name}" if section else name
-        raise InputError(None, where, f"expected {expected}, got {value!r}")
-
-
-def _number(value):
-    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+def _need(field_, checked):
+    """Validate on construction: raise the checker's problem for ``field_`` (no file yet)."""
+    require(checked, None, field_)
 
 
 @dataclass(frozen=True)
@@ -55,17 +58,15 @@ class System:
     polydispersity: float = 0.0
 
     def __post_init__(self):
-        _check(isinstance(self.n_particles, int) and not isinstance(self.n_particles, bool)
-               and self.n_particles >= 1, "system", "n_particles", "an integer >= 1",
-               self.n_particles)
-        _check(_number(self.diameter) and self.diameter > 0, "system", "diameter",
-               "a diameter > 0 [d]", self.diameter)
-        _check(_number(self.polydispersity) and 0 <= self.polydispersity < 0.5, "system",
-               "polydispersity", "a relative spread in [0, 0.5)", self.polydispersity)
+        _need("system.n_particles", check_integer(self.n_particles, lo=1))
+        _need("system.diameter", check_number(self.diameter, "[d]", lo=0, lo_open=True,
+                                              what="a diameter"))
+        _need("system.polydispersity", check_number(self.polydispersity, lo=0, hi=0.5,
+                                                    hi_open=True, what="a relative spread"))
         d_max = self.diameter * (1 + self.polydispersity)
-        _check(_number(self.width) and self.width > 2 * d_max, "system", "width",
-               f"a box width > {2 * d_max:g} d (two of the largest disks side by side)",
-               self.width)
+        _need("system.width", check_number(
+            self.width, "d (two of the largest disks side by side)", lo=2 * d_max,
+            lo_open=True, what="a box width"))
 
 
 @dataclass(frozen=True)
@@ -96,18 +97,16 @@ class Material:
     tangential: str = "paper"
 
     def __post_init__(self):
-        _check(_number(self.mu) and self.mu >= 0, "material", "mu", "a friction coefficient >= 0",
-               self.mu)
-        _check(_number(self.k_n) and self.k_n > 0, "material", "k_n", "a stiffness > 0 [m g/d]",
-               self.k_n)
-        _check(_number(self.gamma_n) and self.gamma_n >= 0, "material", "gamma_n",
-               "a damping >= 0 [m sqrt(g/d)]", self.gamma_n)
-        _check(_number(self.k_s_ratio) and self.k_s_ratio > 0, "material", "k_s_ratio",
-               "a ratio k_s / k_n > 0", self.k_s_ratio)
-        _check(_number(self.gamma_s) and self.gamma_s >= 0, "material", "gamma_s",
-               "a damping >= 0 [m sqrt(g/d)]", self.gamma_s)
-        _check(self.tangential in TANGENTIAL_MODELS, "material", "tangential",
-               " or ".join(repr(k) for k in TANGENTIAL_MODELS), self.tangential)
+        _need("material.mu", check_number(self.mu, lo=0, what="a friction coefficient"))
+        _need("material.k_n", check_number(self.k_n, "[m g/d]", lo=0, lo_open=True,
+                                           what="a stiffness"))
+        _need("material.gamma_n", check_number(self.gamma_n, "[m sqrt(g/d)]", lo=0,
+                                               what="a damping"))
+        _need("material.k_s_ratio", check_number(self.k_s_ratio, lo=0, lo_open=True,
+                                                 what="a ratio k_s / k_n"))
+        _need("material.gamma_s", check_number(self.gamma_s, "[m sqrt(g/d)]", lo=0,
+                                               what="a damping"))
+        _need("material.tangential", check_choice(self.tangential, tuple(TANGENTIAL_MODELS)))
 
     @property
     def k_s(self):
@@ -143,12 +142,12 @@ class Integration:
     max_overlap: float = 0.25
 
     def __post_init__(self):
-        _check(_number(self.dt) and self.dt > 0, "integration", "dt", "a time step > 0 [sqrt(d/g)]",
-               self.dt)
-        _check(_number(self.skin) and self.skin > 0, "integration", "skin",
-               "a skin length > 0 [d]", self.skin)
-        _check(_number(self.max_overlap) and 0 < self.max_overlap < 1, "integration",
-               "max_overlap", "a fraction of d in (0, 1)", self.max_overlap)
+        _need("integration.dt", check_number(self.dt, "[sqrt(d/g)]", lo=0, lo_open=True,
+                                             what="a time step"))
+        _need("integration.skin", check_number(self.skin, "[d]", lo=0, lo_open=True,
+                                               what="a skin length"))
+        _need("integration.max_overlap", check_number(
+            self.max_overlap, "of d", lo=0, lo_open=True, hi=1, hi_open=True, what="a fraction"))
 
 
 @dataclass(frozen=True)
@@ -181,13 +180,13 @@ class Equilibrium:
     max_settle_time: float = 200.0
 
     def __post_init__(self):
-        _check(_number(self.hold_time) and self.hold_time >= 0, "equilibrium", "hold_time",
-               "a time >= 0 [sqrt(d/g)]", self.hold_time)
-        _check(_number(self.speed_tol) and self.speed_tol > 0, "equilibrium", "speed_tol",
-               "a speed > 0 [sqrt(g d)]", self.speed_tol)
-        _check(_number(self.max_settle_time) and self.max_settle_time > self.hold_time,
-               "equilibrium", "max_settle_time", "a time > hold_time [sqrt(d/g)]",
-               self.max_settle_time)
+        _need("equilibrium.hold_time", check_number(self.hold_time, "[sqrt(d/g)]", lo=0,
+                                                    what="a time"))
+        _need("equilibrium.speed_tol", check_number(self.speed_tol, "[sqrt(g d)]", lo=0,
+                                                    lo_open=True, what="a speed"))
+        _need("equilibrium.max_settle_time", check_number(
+            self.max_settle_time, "[sqrt(d/g)] (longer than hold_time)", lo=self.hold_time,
+            lo_open=True, what="a time"))
 
 
 @dataclass(frozen=True)
@@ -207,10 +206,10 @@ class Deposition:
     max_speed: float = 1.0
 
     def __post_init__(self):
-        _check(_number(self.spacing) and self.spacing > 1.0, "deposition", "spacing",
-               "a grid pitch > 1 d (no initial overlap)", self.spacing)
-        _check(_number(self.max_speed) and self.max_speed >= 0, "deposition", "max_speed",
-               "a speed >= 0 [sqrt(g d)]", self.max_speed)
+        _need("deposition.spacing", check_number(self.spacing, "d (no initial overlap)", lo=1,
+                                                 lo_open=True, what="a grid pitch"))
+        _need("deposition.max_speed", check_number(self.max_speed, "[sqrt(g d)]", lo=0,
+                                                   what="a speed"))
 
 
 @dataclass(frozen=True)
@@ -227,9 +226,9 @@ class Output:
 
     def __post_init__(self):
         s = self.snapshots
-        ok = s in ("last", "all", "none") or (isinstance(s, int) and not isinstance(s, bool)
-                                              and s >= 1)
-        _check(ok, "output", "snapshots", '"last", "all", "none" or an integer k >= 1', s)
+        if not (s in ("last", "all", "none") or check_integer(s, lo=1)[1] is None):
+            raise InputError(None, "output.snapshots", f'expected "last", "all", "none" or an '
+                                                       f'integer k >= 1, got {describe(s)}')
 
     def wants(self, tap, last_tap):
         """Whether tap ``tap`` (1-based) gets a snapshot."""
@@ -253,6 +252,46 @@ def stable_dt(material, system):
     """
     m_min = (1.0 - system.polydispersity) ** 2  # mass goes with the disk's area
     return math.pi * math.sqrt(m_min / (2.0 * material.k_n)) / 20.0
+
+
+# Bytes a run holds per disk besides its neighbour-list rows: 12 float64 vectors
+# of the state (positions, velocities, spin, forces, torque, size, mass, the
+# rebuild reference), 2 derived (inverse mass and inertia), 3 int64 of scratch
+# per rebuild, 3 wall contacts of history and flag, and the deposit's 12 float64
+# temporaries (slots, draws, velocities) alive while the state is built.
+_BYTES_PER_DISK = 8 * (12 + 2 + 3 + 12) + 3 * (8 + 1) + 2 * 4
+# Per neighbour-list slot: index (int32), shear history (float64), contact
+# flag (uint8), each twice (the copy a rebuild carries the history through).
+_BYTES_PER_SLOT = 2 * (4 + 8 + 1)
+
+
+def footprint(cfg):
+    """What a run of ``cfg`` needs at the least, known before it starts.
+
+    Parameters
+    ----------
+    cfg : SimConfig
+
+    Returns
+    -------
+    memory : float
+        Bytes the state of the run holds: the neighbour list's rows (one slot
+        per disk that can be within reach, `sim.neighbours.max_neighbours`) and
+        the per-disk arrays; the tables and snapshots add little to it.
+    deposit_steps : float
+        A lower bound on the deposit's time steps: the free fall of the top row
+        of the dilute starting grid to the floor, ``sqrt(2 h) / dt``
+        (the deposit then still settles, up to ``max_settle_time``).
+    """
+    s, dep = cfg.system, cfg.deposition
+    d_min = s.diameter * (1.0 - s.polydispersity)
+    d_max = s.diameter * (1.0 + s.polydispersity)
+    slots = max_neighbours(d_min, d_max, cfg.integration.skin, cfg.integration.max_overlap)
+    memory = float(s.n_particles) * (_BYTES_PER_DISK + _BYTES_PER_SLOT * slots)
+    # The grid of the deposit (sim.tap.deposit): columns of pitch `spacing` across the box.
+    cols = int((s.width - d_max) / dep.spacing) + 1
+    height = (-(-s.n_particles // cols) + 1) * dep.spacing
+    return memory, math.sqrt(2.0 * height) / cfg.integration.dt
 
 
 @dataclass(frozen=True)
@@ -280,12 +319,12 @@ class SimConfig:
     output: Output = field(default_factory=Output)
 
     def __post_init__(self):
-        _check(isinstance(self.seed, int) and not isinstance(self.seed, bool) and self.seed >= 0,
-               "", "seed", "an integer >= 0", self.seed)
+        _need("seed", check_integer(self.seed, lo=0))
         limit = stable_dt(self.material, self.system)
-        _check(self.integration.dt <= limit, "integration", "dt",
-               f"a time step <= {limit:.3g} sqrt(d/g) (a collision must span 20 steps at "
-               f"k_n = {self.material.k_n:g} m g/d)", self.integration.dt)
+        _need("integration.dt", check_number(
+            self.integration.dt, f"sqrt(d/g) (a collision must span 20 steps at "
+                                 f"k_n = {self.material.k_n:g} m g/d)",
+            hi=limit, what="a time step"))
 
     def to_dict(self):
         """Plain nested dict, the TOML/JSON form (``load_config`` reads it back)."""
@@ -316,54 +355,62 @@ def _merge(base, over):
     return out
 
 
-def _unknown(key, known, where):
-    hint = difflib.get_close_matches(key, known, n=1)
-    tip = f" (did you mean {hint[0]!r}?)" if hint else ""
-    raise InputError(None, f"{where}{key}", f"unknown key{tip}; known: {', '.join(sorted(known))}")
-
-
-def _coerce(cls, section, values):
+def _coerce(cls, section, values, source):
     # TOML has no int/float distinction a user thinks about: 1 means 1.0 for a float field.
-    out = {}
     types = {f.name: f.type for f in dataclasses.fields(cls)}
-    for key, value in values.items():
-        if key not in types:
-            _unknown(key, types, f"{section}.")
-        if types[key] in (float, "float") and isinstance(value, int) and not isinstance(value, bool):
-            value = float(value)
-        out[key] = value
-    return out
+    unknown = unknown_keys(values, list(types), f"{section}.")
+    if unknown:
+        raise InputError(source, *unknown[0])
+    return {key: float(value) if types[key] in (float, "float") and isinstance(value, int)
+            and not isinstance(value, bool) else value for key, value in values.items()}
 
 
-def from_dict(data):
-    """Build a `SimConfig` from the nested-dict (TOML) form; unknown keys are errors."""
-    known = {"seed", "protocol", *_SECTIONS}
-    for key in data:
-        if key not in known:
-            _unknown(key, known, "")
+def from_dict(data, source=None):
+    """Build a `SimConfig` from the nested-dict (TOML) form; unknown keys are errors.
+
+    Parameters
+    ----------
+    data : dict
+        ``{"seed": ..., "system": {...}, ..., "protocol": {"segments": [...]}}``;
+        missing tables and keys take the defaults.
+    source : str or path-like, optional
+        The file it came from, named in errors.
+
+    Raises
+    ------
+    acquisition.InputError
+        Naming the first unknown, missing or bad field (``material.mu``,
+        ``protocol.segments[0].taps``).
+    """
+    known = ["seed", *_SECTIONS, "protocol"]
+    unknown = unknown_keys(data, known)
+    if unknown:
+        raise InputError(source, *unknown[0])
     kwargs = {}
     if "seed" in data:
         kwargs["seed"] = data["seed"]
-    for name, cls in _SECTIONS.items():
-        section = data.get(name, {})
-        if not isinstance(section, dict):
-            raise InputError(None, name, f"expected a table [{name}], got {section!r}")
-        kwargs[name] = cls(**_coerce(cls, name, section))
-    if "protocol" in data:
-        proto = data["protocol"]
-        if not isinstance(proto, dict) or set(proto) - {"segments"}:
-            raise InputError(None, "protocol", "expected a table with only 'segments = [...]'")
-        segments = proto.get("segments")
-        if not isinstance(segments, list) or not segments:
-            raise InputError(None, "protocol.segments",
-                             "expected a list of {gamma, nu, taps} tables")
-        try:
-            kwargs["protocol"] = Protocol(tuple(
-                {k: (float(v) if k != "taps" and isinstance(v, int) else v) for k, v in s.items()}
-                for s in segments))
-        except (TypeError, ValueError) as err:
-            raise InputError(None, "protocol.segments", str(err)) from None
-    return SimConfig(**kwargs)
+    try:
+        for name, cls in _SECTIONS.items():
+            section = data.get(name, {})
+            if not isinstance(section, dict):
+                raise InputError(source, name, f"expected a table [{name}], got "
+                                               f"{describe(section)}")
+            kwargs[name] = cls(**_coerce(cls, name, section, source))
+        if "protocol" in data:
+            proto = data["protocol"]
+            if not isinstance(proto, dict):
+                raise InputError(source, "protocol", "expected a table [protocol] with "
+                                                     "segments = [{gamma, nu, taps}, ...]")
+            unknown = unknown_keys(proto, ["segments"], "protocol.")
+            if unknown:
+                raise InputError(source, *unknown[0])
+            kwargs["protocol"] = Protocol.from_list(proto.get("segments"), source,
+                                                    "protocol.segments")
+        return SimConfig(**kwargs)
+    except InputError as err:
+        if err.source is not None or source is None:
+            raise
+        raise InputError(source, err.field, err.expected) from None
 
 
 def load_config(path, overrides=None):
@@ -371,14 +418,31 @@ def load_config(path, overrides=None):
 
     Errors name the file: ``sim.toml: material.mu: expected ..., got ...``.
     """
-    path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise InputError(path, None, "config file not found") from None
-    except tomllib.TOMLDecodeError as err:
-        raise InputError(path, None, f"malformed TOML: {err}") from None
-    try:
-        return from_dict(_merge(data, overrides or {}))
-    except InputError as err:
-        raise InputError(path, err.field, err.expected) from None
+    data = read_toml(path, "a simulation config (TOML, DESIGN section 8)")
+    return from_dict(_merge(data, overrides or {}), source=path)
+
+
+def config_diff(old, new, prefix=""):
+    """The dotted path of the first key where two nested dicts differ, or None.
+
+    Parameters
+    ----------
+    old, new : dict
+        E.g. two `SimConfig.to_dict` results.
+
+    Returns
+    -------
+    tuple (str, object, object) or None
+        The key (``"system.n_particles"``) and its old and new values
+        (`None` where one side lacks the key).
+    """
+    for key in sorted(set(old) | set(new)):
+        a, b = old.get(key), new.get(key)
+        where = f"{prefix}{key}"
+        if isinstance(a, dict) and isinstance(b, dict):
+            inner = config_diff(a, b, f"{where}.")
+            if inner:
+                return inner
+        elif a != b:
+            return where, a, b
+    return None

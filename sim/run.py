@@ -18,20 +18,21 @@ import json
 import math
 import platform
 import time
+import zipfile
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 from tqdm.auto import tqdm
 
-from acquisition import InputError, Protocol, atomic_path, atomic_write
+from acquisition import InputError, Protocol, atomic_path, atomic_write, package_version
 
-from .config import SimConfig
+from .config import SimConfig, config_diff
 from .measure import contact_forces, measure
 from .state import State
 from .tap import deposit, run_tap
 
-__all__ = ["TAPS_COLUMNS", "simulate"]
+__all__ = ["TAPS_COLUMNS", "saved_meta", "simulate"]
 
 TAPS_COLUMNS = ("tap", "segment", "gamma", "nu", "phi", "Sigma_xx", "Sigma_xy", "Sigma_yx",
                 "Sigma_yy", "sigma_xx", "sigma_xy", "sigma_yx", "sigma_yy", "n_contacts", "z",
@@ -40,11 +41,6 @@ TAPS_COLUMNS = ("tap", "segment", "gamma", "nu", "phi", "Sigma_xx", "Sigma_xy", 
 
 EXTRA_COLUMNS = ("steps", "volume", "height", "n_wall_contacts", "floor_fy", "left_fx",
                  "left_fy", "right_fx", "right_fy", "max_speed")
-
-
-def _version():
-    from tapbed import __version__
-    return __version__
 
 
 def _taps_csv(rows):
@@ -81,8 +77,42 @@ def _check_continuation(run_json, saved, config):
             raise InputError(run_json, "config.protocol",
                              f"a protocol that starts with this run's {old.n_taps} taps "
                              f"({old.to_list()}) to continue it, got {new.to_list()}")
-    raise InputError(run_json, "config", "the run in this folder has a different config; "
-                                         "resume it with its own config or use another folder")
+    if not isinstance(saved, dict):
+        raise InputError(run_json, "config", "the run in this folder has no config that can be "
+                                             "read; use another folder")
+    key, old, new = config_diff(saved, config)
+    raise InputError(run_json, f"config.{key}",
+                     f"the run in this folder has a different config: {old!r} there, {new!r} "
+                     "now; resume it with its own config (leave out --config and the flag "
+                     "that sets this) or use another folder")
+
+
+def saved_meta(out_dir):
+    """The ``run.json`` record of the run in ``out_dir``, or None when it holds no run.
+
+    The checkpoint carries its own copy of ``run.json``: a kill between writing
+    the two must not make them disagree, so that copy is the one read. Without
+    a checkpoint (killed before the first one, or one written before
+    checkpoints held it) ``run.json`` tells what the run is.
+
+    Raises
+    ------
+    acquisition.InputError
+        Either file is there but cannot be read.
+    """
+    out = Path(out_dir)
+    ckpt, run_json = out / "checkpoint.npz", out / "run.json"
+    try:
+        if ckpt.exists():
+            with np.load(ckpt, allow_pickle=False) as data:
+                if "meta" in data.files:
+                    return json.loads(str(data["meta"]))
+        if run_json.exists():
+            return json.loads(run_json.read_text())
+    except (OSError, ValueError, zipfile.BadZipFile) as err:
+        raise InputError(out, None, f"holds a run whose checkpoint.npz or run.json cannot be "
+                                    f"read ({err}); use another output folder") from None
+    return {} if ckpt.exists() else None
 
 
 def simulate(cfg, out_dir, resume=False, progress=True):
@@ -124,7 +154,7 @@ def simulate(cfg, out_dir, resume=False, progress=True):
     config = cfg.to_dict()
     segments, gammas, nus = cfg.protocol.schedule()
     n_taps = cfg.protocol.n_taps
-    meta = {"config": config, "seed": cfg.seed, "version": _version(), "steps_total": 0,
+    meta = {"config": config, "seed": cfg.seed, "version": package_version(), "steps_total": 0,
             "wall_seconds": 0.0, "taps_done": 0, "n_taps": n_taps, "status": "running",
             "deposition": None, "platform": platform.platform(), "python": platform.python_version()}
     rows = []
@@ -133,14 +163,8 @@ def simulate(cfg, out_dir, resume=False, progress=True):
         if not resume:
             raise InputError(out, None, "already holds a run: pass --resume to continue it, "
                                         "or choose another output folder")
-        # The checkpoint carries its own copy of run.json: a kill between writing the
-        # two must not make them disagree. Without a checkpoint (killed before the first
-        # one, or one written before checkpoints held it) run.json tells what the run is.
         state, extra = State.load(ckpt) if ckpt.exists() else (None, {})
-        if "meta" in extra:
-            saved = json.loads(str(extra["meta"]))
-        else:
-            saved = json.loads(run_json.read_text()) if run_json.exists() else {}
+        saved = saved_meta(out)
         _check_continuation(run_json, saved.get("config"), config)
         if state is not None:
             rows = json.loads(str(extra["rows"]))
