@@ -71,9 +71,14 @@ from acquisition import (
     Segment,
     WindowConfig,
     atomic_write,
+    check_choice,
+    check_integer,
+    check_number,
     read_run_config,
+    require,
     synthetic_trace,
     to_sim_nu,
+    versions,
     write_run_config,
 )
 
@@ -95,19 +100,7 @@ def _seed_int(seed, tap, stream):
 
 
 def _versions():
-    import cv2
-    import numba
-    import scipy
-
-    import tapbed
-    return {"tapbed": tapbed.__version__, "python": platform.python_version(),
-            "numpy": np.__version__, "scipy": scipy.__version__, "numba": numba.__version__,
-            "opencv": cv2.__version__, "pandas": pd.__version__}
-
-
-def _need(ok, option, expected, value):
-    if not ok:
-        raise InputError(option, None, f"expected {expected}, got {value!r}")
+    return versions("numpy", "scipy", "numba", "cv2", "pandas")
 
 
 def _gammas(gamma, taps, jitter, seed):
@@ -190,24 +183,24 @@ def synth_run(out_dir, *, gamma, nu_hz, taps, photos=None, seed=1, width_mm=12.0
         For a bad setting, a folder that holds something else, or a resume
         with settings that differ from the folder's.
     """
-    _need(isinstance(taps, int) and not isinstance(taps, bool) and taps >= 1, "--taps",
-          "an integer >= 1", taps)
-    _need(photos is None or (isinstance(photos, int) and 1 <= photos <= taps), "--photos",
-          f"an integer in [1, taps = {taps}] or 'all'", photos)
-    _need(isinstance(seed, int) and seed >= 0, "--seed", "an integer >= 0", seed)
-    _need(style in imaging.synthetic.STYLES, "--style",
-          "one of " + ", ".join(imaging.synthetic.STYLES), style)
-    _need(tangential in ("paper", "truncated"), "--tangential", "'paper' or 'truncated'",
-          tangential)
-    _need(math.isfinite(jitter) and 0 <= jitter <= 0.2, "--jitter",
-          "a relative spread in [0, 0.2]", jitter)
-    _need(math.isfinite(noise) and noise >= 0, "--noise", "a fraction of Gamma >= 0", noise)
-    _need(math.isfinite(gamma) and gamma > 0, "--gamma", "a peak acceleration > 0 [g]", gamma)
-    _need(math.isfinite(nu_hz) and nu_hz > 0, "--nu-hz", "a pulse frequency > 0 [Hz]", nu_hz)
-    _need(math.isfinite(diameter_mm) and diameter_mm > 0, "--diameter-mm",
-          "a diameter > 0 [mm]", diameter_mm)
-    _need(math.isfinite(width_mm) and width_mm > 0, "--width-mm", "a width > 0 [mm]", width_mm)
-    _need(isinstance(count, int) and count >= 1, "--count", "an integer >= 1", count)
+    require(check_integer(taps, lo=1), "--taps", None)
+    if photos is not None:
+        require(check_integer(photos, lo=1, hi=taps, what="'all' or an integer"), "--photos",
+                None)
+    require(check_integer(seed, lo=0), "--seed", None)
+    require(check_choice(style, imaging.synthetic.STYLES), "--style", None)
+    require(check_choice(tangential, ("paper", "truncated")), "--tangential", None)
+    require(check_number(jitter, lo=0, hi=0.2, what="a relative spread"), "--jitter", None)
+    require(check_number(noise, lo=0, what="a fraction of Gamma"), "--noise", None)
+    require(check_number(gamma, "[g]", lo=0, lo_open=True, what="a peak acceleration"),
+            "--gamma", None)
+    require(check_number(nu_hz, "[Hz]", lo=0, lo_open=True, what="a pulse frequency"),
+            "--nu-hz", None)
+    require(check_number(diameter_mm, "[mm]", lo=0, lo_open=True, what="a diameter"),
+            "--diameter-mm", None)
+    require(check_number(width_mm, "[mm]", lo=0, lo_open=True, what="a width"), "--width-mm",
+            None)
+    require(check_integer(count, lo=1), "--count", None)
     if height_mm is None:
         bed_mm = count * math.pi / 4 * diameter_mm ** 2 / (_PHI_GUESS * width_mm)
         height_mm = 10.0 * math.ceil(3.0 * bed_mm / 10.0)

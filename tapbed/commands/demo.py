@@ -18,6 +18,7 @@ from pathlib import Path
 
 from acquisition import InputError, Protocol
 from sim import SimConfig, simulate
+from tapbed._output import check_output_folder
 
 __all__ = ["register", "run", "find_sample_data"]
 
@@ -47,6 +48,7 @@ def register(sub):
 
 
 def run(args):
+    check_output_folder(args.out)
     from compare import build_report
     from tapbed.commands.process import process_runs
 

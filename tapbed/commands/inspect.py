@@ -19,6 +19,7 @@ from tqdm import tqdm
 
 from acquisition import InputError, load_run, measure_pulses
 from acquisition._io import atomic_path
+from tapbed._output import check_output_folder
 
 __all__ = ["register", "run"]
 
@@ -83,6 +84,8 @@ def run(args):
         For a missing run folder or a bad ``run.toml`` (exit status 2 via the CLI),
         before any file is written.
     """
+    if args.output is not None:
+        check_output_folder(args.output)
     folders = [load_run(path) for path in args.runs]
     if args.output is not None:
         names = [f.name for f in folders]

@@ -43,6 +43,7 @@ from tqdm import tqdm
 import acquisition
 import imaging
 from acquisition import InputError
+from tapbed._output import check_output_folder
 
 __all__ = ["register", "run", "process_runs"]
 
@@ -69,6 +70,7 @@ def register(sub):
 
 def run(args):
     """Run ``tapbed process`` from parsed arguments; returns the exit status."""
+    check_output_folder(args.output)
     if args.workers < 1:
         raise InputError("--workers", None, f"expected an integer >= 1, got {args.workers}")
     if args.overlays < 0:

@@ -1,6 +1,7 @@
 """``tapbed report``: experiment and simulation folders -> DIR/index.html."""
 
 from acquisition import InputError
+from tapbed._output import check_output_folder
 
 __all__ = ["register", "run"]
 
@@ -30,6 +31,7 @@ def register(sub):
 
 def run(args):
     """Build the report; print where it is. Returns the exit status."""
+    check_output_folder(args.out)
     from compare import build_report
 
     if not args.exp and not args.sim:

@@ -1,9 +1,28 @@
-"""``tapbed simulate``: one DEM run of a tap protocol; flags override the config file."""
+"""``tapbed simulate``: one DEM run of a tap protocol; flags override the config file.
 
+The config is the ``--config`` file, else, with ``--resume``, the one of the
+run in ``-o`` (so a run goes on with more taps by ``--resume --taps N``
+alone), else the paper's setup; the flags override it. Before any work the
+run's memory and the least time of its deposit are estimated: a run that
+cannot fit in memory is refused, and one whose deposit alone takes hours is
+announced, each in one line.
+"""
+
+import os
+import sys
 from pathlib import Path
 
 from acquisition import InputError, Protocol
 from sim import BlowUpError, SimConfig, load_config, simulate
+from sim.config import footprint, from_dict
+from sim.run import saved_meta
+from tapbed._output import check_output_folder
+
+# The fastest whole-run throughput of our DEM on one core (benchmarks/dem_throughput.py
+# measures 27-35 M particle-steps/s): a time from it is a lower bound.
+PARTICLE_STEPS_PER_S = 3.5e7
+# A deposit expected to take longer than this gets a warning [s].
+WARN_SECONDS = 3600.0
 
 
 def register(sub):
@@ -63,9 +82,77 @@ def overrides(args, base):
     return over
 
 
+def _available_memory():
+    """Bytes of memory this process could still get: MemAvailable, else all of it."""
+    try:
+        with open("/proc/meminfo") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+
+
+def _duration(seconds):
+    for unit, size in (("days", 86400.0), ("h", 3600.0), ("min", 60.0)):
+        if seconds >= size:
+            return f"{seconds / size:.1f} {unit}"
+    return f"{seconds:.0f} s"
+
+
+def check_resources(cfg, where):
+    """Refuse a run that cannot fit in memory; warn, in one line, of a deposit of hours.
+
+    Parameters
+    ----------
+    cfg : SimConfig
+    where : str
+        What set ``n_particles`` (the flag or the config file), named in the error.
+
+    Raises
+    ------
+    acquisition.InputError
+        The run's state needs more memory than is available.
+    """
+    n = cfg.system.n_particles
+    memory, steps = footprint(cfg)
+    available = _available_memory()
+    if memory > available:
+        raise InputError(where, "system.n_particles",
+                         f"{n} disks need about {memory / 1e9:.3g} GB of memory, more than "
+                         f"the {available / 1e9:.3g} GB available here; expected at most "
+                         f"about {n * available / memory:.2g} disks")
+    seconds = n * steps / PARTICLE_STEPS_PER_S
+    if seconds > WARN_SECONDS:
+        print(f"tapbed simulate: warning: {n} disks: the deposit alone is at least "
+              f"{n * steps:.2g} particle-steps, {_duration(seconds)} at "
+              f"{PARTICLE_STEPS_PER_S / 1e6:.0f} M particle-steps/s on one core",
+              file=sys.stderr)
+
+
+def _base(args):
+    """The config the flags override: --config, the resumed run's own, or the paper's."""
+    if args.resume:
+        saved = saved_meta(args.out)
+        if saved is None:
+            raise InputError(args.out, "--resume", "holds no run to resume (no run.json or "
+                                                   "checkpoint.npz); leave out --resume to "
+                                                   "start one here")
+        if args.config is None:
+            return from_dict(saved.get("config", {}), source=args.out / "run.json")
+    return load_config(args.config) if args.config else SimConfig()
+
+
 def run(args):
-    base = load_config(args.config) if args.config else SimConfig()
+    check_output_folder(args.out)
+    base = _base(args)
     cfg = base.replace(**overrides(args, base))
+    if args.n_particles is not None:
+        where = "--n-particles"
+    else:
+        where = args.config or (args.out / "run.json" if args.resume else None)
+    check_resources(cfg, where)
     try:
         table = simulate(cfg, args.out, resume=args.resume, progress=not args.quiet)
     except BlowUpError as err:
@@ -75,4 +162,3 @@ def run(args):
     settled = int(table["settled"].sum())
     print(f"{len(table)} taps ({settled} settled) -> {args.out / 'taps.csv'}")
     return 0
-

@@ -9,6 +9,7 @@ the files.
 from pathlib import Path
 
 from sim.sweep import run_sweep
+from tapbed._output import check_output_folder
 
 
 def register(sub):
@@ -28,6 +29,7 @@ def register(sub):
 
 
 def run(args):
+    check_output_folder(args.out)
     summary = run_sweep(args.config, args.out, workers=args.workers, scheduler=args.scheduler,
                         progress=not args.quiet)
     n_done, n_failed = len(summary.finished), len(summary.failed)

@@ -9,6 +9,7 @@ from pathlib import Path
 import imaging
 from acquisition import InputError
 from sim import BlowUpError
+from tapbed._output import check_output_folder
 from tapbed.synth import synth_run
 
 __all__ = ["register", "run"]
@@ -70,6 +71,7 @@ def register(sub):
 
 def run(args):
     """Run ``tapbed synth`` from parsed arguments; returns the exit status."""
+    check_output_folder(args.out)
     try:
         summary = synth_run(
             args.out, gamma=args.gamma, nu_hz=args.nu_hz, taps=args.taps,

@@ -1,0 +1,54 @@
+"""The output folder of a command, checked before the command does any work."""
+
+import errno
+import os
+import tempfile
+from pathlib import Path
+
+__all__ = ["check_output_folder"]
+
+
+def check_output_folder(path, flag="-o"):
+    """Refuse, in one line, an output path that cannot be a folder to write into.
+
+    Called first by every command, so a run is not lost to a bad ``-o`` after
+    its work is done. It leaves nothing behind: a folder that does not exist
+    yet is made to see that it can be, then removed again.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The output folder asked for.
+    flag : str
+        The option it came from, named in the error.
+
+    Raises
+    ------
+    acquisition.InputError
+        The path is an existing file, lies under a file, or is somewhere the
+        system refuses a folder (no permission, a read-only or virtual file
+        system such as /sys, a name too long).
+    """
+    from acquisition import InputError
+
+    path = Path(path)
+    try:
+        if path.exists() and not path.is_dir():
+            raise InputError(path, flag, "is a file; expected a folder to write into (or a "
+                                         "path where one can be made)")
+        existing = next(p for p in (path, *path.parents) if p.exists() or p == Path(p.anchor))
+        if not existing.is_dir():
+            raise InputError(path, flag, f"lies under the file {existing}; expected a folder "
+                                         "to write into")
+        if existing == path:
+            fd, probe = tempfile.mkstemp(dir=path, prefix=".tapbed-probe-")
+            os.close(fd)
+            os.unlink(probe)
+        else:
+            made = existing / path.relative_to(existing).parts[0]
+            made.mkdir()
+            made.rmdir()
+    except OSError as err:
+        reason = err.strerror or errno.errorcode.get(err.errno, str(err))
+        raise InputError(path, flag, f"cannot be written here ({reason}); expected a folder "
+                                     "this user may write into") from None
