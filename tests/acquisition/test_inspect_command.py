@@ -1,22 +1,14 @@
-"""``tapbed inspect`` end to end on run folders in a temporary directory.
+"""``tapbed inspect`` end to end on run folders in a temporary directory."""
 
-The full CLI (`tapbed.cli`) imports every command module, and not all exist
-yet, so these tests build a parser around this command's own ``register``.
-"""
-
-import argparse
+from functools import partial
 
 import pandas as pd
 import pytest
 
 from acquisition import InputError
-from tapbed.commands import inspect
+from tapbed.cli import parse_args
 
-
-def parse(*argv):
-    parser = argparse.ArgumentParser(prog="tapbed")
-    inspect.register(parser.add_subparsers(dest="command"))
-    return parser.parse_args(["inspect", *argv])
+parse = partial(parse_args, "inspect")
 
 
 def test_writes_pulses_csv_into_the_run_folder(make_run, capsys):

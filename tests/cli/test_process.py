@@ -1,13 +1,11 @@
 """``tapbed process`` end to end on small run folders of synthetic photos.
 
-The full CLI (`tapbed.cli`) imports every command module, and not all exist
-yet, so these tests build a parser around this command's own ``register``.
 Scenes: a 10 mm cell of 150 beads at 26 px/mm (0.23 MPix photos); phi is
 checked to the paper's resolution, 1e-3 (see tests/imaging/test_detect.py).
 """
 
-import argparse
 import json
+from functools import partial
 
 import numpy as np
 import pandas as pd
@@ -16,7 +14,7 @@ import tomli_w
 
 from acquisition import InputError, synthetic_trace
 from imaging import synthetic
-from tapbed.commands import process
+from tapbed.cli import main, parse_args
 
 RUN = {
     "cell": {"width_mm": 10.0, "height_mm": 150.0, "gap_mm": 1.15},
@@ -27,10 +25,7 @@ RUN = {
 }
 
 
-def parse(*argv):
-    parser = argparse.ArgumentParser(prog="tapbed")
-    process.register(parser.add_subparsers(dest="command"))
-    return parser.parse_args(["process", "--quiet", *argv])
+parse = partial(parse_args, "process", "--quiet")
 
 
 @pytest.fixture
@@ -145,13 +140,6 @@ def test_bad_input_is_one_line_naming_the_field(make_run, tmp_path):
 
 def test_through_the_tapbed_command(make_run, tmp_path, capsys):
     # The real entry point: a bad run.toml is one line on stderr, exit 2.
-    try:
-        from tapbed.cli import main
-        main(["--version"])
-    except SystemExit:
-        pass
-    except ImportError as err:  # another command's module is not there yet
-        pytest.skip(f"tapbed.cli cannot build its parser: {err}")
     folder, _ = make_run(taps=(1,), corrupt=(), traces=())
     (folder / "run.toml").write_text(tomli_w.dumps(dict(RUN, beads={"diameter_mm": 1.0})))
     capsys.readouterr()

@@ -1,10 +1,5 @@
-"""``tapbed synth``: a run folder from a small DEM run, read back by acquisition and imaging.
+"""``tapbed synth``: a run folder from a small DEM run, read back by acquisition and imaging."""
 
-The full CLI (`tapbed.cli`) imports every command module, and not all exist
-yet, so these tests build parsers around the commands' own ``register``.
-"""
-
-import argparse
 import json
 import shutil
 
@@ -14,7 +9,7 @@ import pytest
 
 import acquisition
 from acquisition import InputError
-from tapbed.commands import process, synth
+from tapbed.cli import parse_args as parse
 from tapbed.synth import TRUTH_PHI_COLUMNS, synth_run
 
 # 90 beads in a 10 mm cell: a bed ~9 mm high, so a 1.5 mm window margin leaves
@@ -24,16 +19,10 @@ SMALL = ["--gamma", "4", "--nu-hz", "40", "--taps", "3", "--photos", "2", "--see
          "--tangential", "truncated", "--jitter", "0.02", "--quiet"]
 
 
-def parse(module, name, *argv):
-    parser = argparse.ArgumentParser(prog="tapbed")
-    module.register(parser.add_subparsers(dest="command"))
-    return parser.parse_args([name, *argv])
-
-
 @pytest.fixture(scope="module")
 def small_run(tmp_path_factory):
     folder = tmp_path_factory.mktemp("synth") / "run"
-    args = parse(synth, "synth", *SMALL, "-o", str(folder))
+    args = parse("synth", *SMALL, "-o", str(folder))
     assert args.func(args) == 0
     return folder
 
@@ -84,7 +73,7 @@ def test_traces_give_the_true_pulse(small_run):
 
 
 def test_process_recovers_the_true_phi(small_run, tmp_path):
-    args = parse(process, "process", str(small_run), "-o", str(tmp_path / "out"),
+    args = parse("process", str(small_run), "-o", str(tmp_path / "out"),
                  "--workers", "1", "--overlays", "0", "--quiet")
     assert args.func(args) == 0
     got = pd.read_csv(tmp_path / "out" / "phi.csv")
@@ -113,16 +102,16 @@ def test_resume_keeps_what_exists_and_redoes_what_is_missing(small_run, tmp_path
 
 
 def test_refuses_to_overwrite_or_mix_settings(small_run, tmp_path):
-    args = parse(synth, "synth", *SMALL, "-o", str(small_run))
+    args = parse("synth", *SMALL, "-o", str(small_run))
     with pytest.raises(InputError, match="pass --resume"):
         args.func(args)
-    args = parse(synth, "synth", *SMALL, "--seed", "6", "--resume", "-o", str(small_run))
+    args = parse("synth", *SMALL, "--seed", "6", "--resume", "-o", str(small_run))
     with pytest.raises(InputError, match="synth.json: seed: differs"):
         args.func(args)
     other = tmp_path / "other"
     other.mkdir()
     (other / "notes.txt").write_text("mine")
-    args = parse(synth, "synth", *SMALL, "-o", str(other))
+    args = parse("synth", *SMALL, "-o", str(other))
     with pytest.raises(InputError, match="holds no synth run"):
         args.func(args)
 
@@ -137,7 +126,7 @@ def test_refuses_to_overwrite_or_mix_settings(small_run, tmp_path):
 def test_bad_options_are_input_errors(tmp_path, flag, value, message):
     argv = list(SMALL)
     argv[argv.index(flag) + 1] = value
-    args = parse(synth, "synth", *argv, "-o", str(tmp_path / "run"))
+    args = parse("synth", *argv, "-o", str(tmp_path / "run"))
     with pytest.raises(InputError, match=message):
         args.func(args)
     assert not (tmp_path / "run").exists()

@@ -1,6 +1,5 @@
 """The report renders: every figure loads in headless Chromium, tables sit behind figures."""
 
-import argparse
 import os
 import re
 import shutil
@@ -12,7 +11,7 @@ import pytest
 
 from acquisition import InputError
 from compare import build_report
-from tapbed.commands import report as report_command
+from tapbed.cli import parse_args
 
 CHROMIUM = shutil.which("chromium")
 # CI installs Chromium (.ci/run): there a missing browser is a failure, not a skip.
@@ -79,29 +78,23 @@ def test_broken_image_is_caught(report, tmp_path):
     assert dom.count('data-loaded="no"') == 1
 
 
-def parser():
-    p = argparse.ArgumentParser(prog="tapbed")
-    report_command.register(p.add_subparsers(dest="command"))
-    return p
-
-
 def test_command_writes_the_report(make_sweep, tmp_path, capsys):
     sweep = make_sweep(nus=(0.5,), gammas=(5.0, 14.0, 38.0), replicas=1, measured=60,
                        history=False)
-    args = parser().parse_args(["report", "--sim", str(sweep), "-o", str(tmp_path / "r"),
-                                "--bootstrap", "20", "--note", "hello"])
+    args = parse_args("report", "--sim", str(sweep), "-o", str(tmp_path / "r"),
+                      "--bootstrap", "20", "--note", "hello")
     assert args.func(args) == 0
     assert (tmp_path / "r" / "index.html").exists()
     assert "report written" in capsys.readouterr().out
 
 
 def test_command_bad_input(tmp_path):
-    args = parser().parse_args(["report", "-o", str(tmp_path / "r")])
+    args = parse_args("report", "-o", str(tmp_path / "r"))
     with pytest.raises(InputError, match="--exp/--sim"):
-        report_command.run(args)
-    args = parser().parse_args(["report", "--exp", str(tmp_path), "-o", str(tmp_path / "r")])
+        args.func(args)
+    args = parse_args("report", "--exp", str(tmp_path), "-o", str(tmp_path / "r"))
     with pytest.raises(InputError, match="phi.csv"):
-        report_command.run(args)
+        args.func(args)
 
 
 def test_a_run_still_relaxing_is_named(make_sweep, tmp_path):

@@ -4,13 +4,13 @@ The runs are tiny (24 disks, a few taps, a short settle cap): these tests are
 about tasks, files and bits, not about physics.
 """
 
-import argparse
 import json
 import os
 import signal
 import subprocess
 import sys
 import time
+from functools import partial
 from pathlib import Path
 
 import pandas as pd
@@ -22,7 +22,7 @@ from acquisition import InputError
 from sim import TAPS_COLUMNS
 from sim._sweep_config import config_diff
 from sim.sweep import SweepConfig, load_sweep, run_sweep, sweep_from_dict, task_seed
-from tapbed.commands import sweep as sweep_command
+from tapbed.cli import parse_args
 
 SWEEP = {
     "sweep": {"gamma": [4.9, 10.0], "nu": [0.5], "runs": 2, "equilibration_taps": 1,
@@ -42,10 +42,7 @@ def write_toml(path, data):
     return path
 
 
-def parse(*argv):
-    parser = argparse.ArgumentParser(prog="tapbed")
-    sweep_command.register(parser.add_subparsers(dest="command"))
-    return parser.parse_args(["sweep", *argv])
+parse = partial(parse_args, "sweep")
 
 
 @pytest.fixture(scope="module")
