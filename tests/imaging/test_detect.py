@@ -224,13 +224,12 @@ def test_bad_photo_is_a_result_not_an_exception(tmp_path):
 
 
 def test_real_photos_give_a_clear_report():
-    # Neither is a photo of our cell (see shared/real_images/SOURCES.md):
+    # Neither is a photo of our cell (see data/real_images/README.md):
     # loading must work and the outcome be one clear line, never a crash.
     from pathlib import Path
-    folder = Path(__file__).resolve().parents[3] / "shared" / "real_images"
+    folder = Path(__file__).resolve().parent / "data" / "real_images"
     photos = sorted(folder.glob("*.jpg")) + sorted(folder.glob("*.png"))
-    if not photos:
-        pytest.skip(f"no real photos in {folder}")
+    assert len(photos) == 2
     for path in photos:
         result = process_photo(path, ProcessConfig(cell_width_mm=28.0))
         assert result.status in ("ok", "error")
