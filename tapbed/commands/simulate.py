@@ -18,8 +18,8 @@ from sim.config import footprint, from_dict
 from sim.run import saved_meta
 from tapbed._output import check_output_folder
 
-# The fastest whole-run throughput of our DEM on one core (benchmarks/dem_throughput.py
-# measures 27-35 M particle-steps/s): a time from it is a lower bound.
+# Above the whole-run throughput of our DEM on one core (benchmarks/dem_throughput.py:
+# about 28 M particle-steps/s), so a time from it is a lower bound.
 PARTICLE_STEPS_PER_S = 3.5e7
 # A deposit expected to take longer than this gets a warning [s].
 WARN_SECONDS = 3600.0
@@ -40,8 +40,9 @@ def register(sub):
     p.add_argument("--tangential", choices=("paper", "truncated"),
                    help="tangential law: the paper's Eq. 2 or the Cundall-Strack cap")
     p.add_argument("--snapshots", help='"last", "all", "none" or every K taps')
-    p.add_argument("--resume", action="store_true", help="continue the run in -o from its "
-                                                         "checkpoint")
+    p.add_argument("--resume", action="store_true",
+                   help="continue the run in -o from its checkpoint, with its own config "
+                        "unless --config is given (flags still override it)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("-o", "--out", type=Path, required=True, help="output folder")
     p.set_defaults(func=run)

@@ -1,13 +1,12 @@
 """The cross-check scenes pass, the table's verdicts can fail, the command writes its files."""
 
-import argparse
 import math
 
 import pytest
 
 from sim import crosscheck
 from sim.crosscheck._theory import restitution, restitution_band
-from tapbed.commands import crosscheck as command
+from tapbed.cli import parse_args
 
 
 def test_check_fails_outside_tolerance():
@@ -58,11 +57,11 @@ def test_small_pile_passes():
 
 
 def test_command_writes_table_and_figures(tmp_path, monkeypatch):
-    monkeypatch.setattr(command, "run_all", lambda out, pile_kwargs=None: crosscheck.run_all(
+    # The command imports sim.crosscheck when it runs: two scenes stand in for all.
+    run_all = crosscheck.run_all
+    monkeypatch.setattr(crosscheck, "run_all", lambda out, pile_kwargs=None: run_all(
         out, scenes=["column", "oblique"]))
-    parser = argparse.ArgumentParser()
-    command.register(parser.add_subparsers())
-    args = parser.parse_args(["crosscheck", "-o", str(tmp_path)])
+    args = parse_args("crosscheck", "-o", str(tmp_path))
     assert args.func(args) == 0
     assert (tmp_path / "crosscheck.csv").read_text().startswith("scene,quantity,tapbed")
     assert len(list(tmp_path.glob("*.png"))) == 2
