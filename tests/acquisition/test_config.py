@@ -15,9 +15,11 @@ from acquisition import (
     check_integer,
     check_number,
     did_you_mean,
+    package_version,
     read_run_config,
     require,
     unknown_keys,
+    versions,
     write_run_config,
 )
 
@@ -193,3 +195,14 @@ def test_dataclasses_validate_on_construction():
         RunConfig(CellConfig(28.0, 150.0, 1.15), {"diameter_mm": 1.0}, PulseConfig(30.0, 10.0))
     cfg = RunConfig(CellConfig(28, 150, 1.15), BeadsConfig(1, 900), PulseConfig(30, 10))
     assert isinstance(cfg.cell.width_mm, float) and cfg.window.margin_mm == 4.0
+
+
+def test_versions_come_from_the_installed_metadata():
+    import importlib.metadata
+
+    import cv2
+
+    found = versions("numpy", "cv2")
+    assert found["tapbed"] == package_version() == importlib.metadata.version("tapbed")
+    assert found["numpy"] == np.__version__ and found["opencv"] == cv2.__version__
+    assert set(found) == {"tapbed", "python", "numpy", "opencv"}
