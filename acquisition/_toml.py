@@ -55,7 +55,8 @@ def read_toml(path, what="a TOML file"):
     except OSError as err:
         raise InputError(path, None, f"cannot be read ({err.strerror}); expected {what}") from None
     try:
-        text = raw.decode("utf-8")
+        # utf-8-sig: Windows editors start UTF-8 files with a byte-order mark.
+        text = raw.decode("utf-8-sig")
     except UnicodeDecodeError as err:
         line = raw[:err.start].count(b"\n") + 1
         raise InputError(path, None, f"not UTF-8 text (byte 0x{raw[err.start]:02x} on line "

@@ -153,6 +153,13 @@ def test_unreadable_files_are_one_line_naming_the_file(tmp_path, make, words):
     assert words in info.value.expected and "\n" not in str(info.value)
 
 
+def test_a_byte_order_mark_is_read_past(tmp_path, valid_run):
+    path = _write(tmp_path, valid_run)
+    plain = read_run_config(path)
+    path.write_bytes(b"\xef\xbb\xbf" + path.read_bytes())
+    assert read_run_config(path) == plain
+
+
 def test_the_toml_layer_checkers():
     # Each checker must reject what it exists to reject, and return clean values.
     assert check_number(3, "mm", lo=0, lo_open=True) == (3.0, None)
