@@ -118,7 +118,7 @@ def test_refuses_to_overwrite_or_mix_settings(small_run, tmp_path):
 
 @pytest.mark.parametrize("flag, value, message", [
     ("--photos", "0", "--photos: expected 'all' or an integer"),
-    ("--photos", "9", "--photos: expected an integer in"),
+    ("--photos", "9", "--photos: expected 'all' or an integer >= 1 and <= 3, got 9"),
     ("--taps", "0", "--taps: expected an integer >= 1"),
     ("--nu-hz", "-5", "--nu-hz: expected a pulse frequency > 0"),
     ("--jitter", "0.5", "--jitter: expected a relative spread"),
