@@ -5,6 +5,8 @@ import os
 import tempfile
 from pathlib import Path
 
+from acquisition import InputError
+
 __all__ = ["check_output_folder"]
 
 
@@ -29,8 +31,6 @@ def check_output_folder(path, flag="-o"):
         system refuses a folder (no permission, a read-only or virtual file
         system such as /sys, a name too long).
     """
-    from acquisition import InputError
-
     path = Path(path)
     try:
         if path.exists() and not path.is_dir():

@@ -7,6 +7,8 @@ the refusal must come first, before any work, and leave nothing behind.
 """
 
 import os
+import subprocess
+import sys
 
 import pytest
 import tomli_w
@@ -159,3 +161,16 @@ def test_malformed_configs_name_the_key(command, text, field, tmp_path, capsys):
     status, err = run_tapbed(argv, capsys)
     assert status == 2 and len(err) == 1, err
     assert f"{config}: {field}" in err[0], err
+
+
+def test_through_the_console_no_traceback(tmp_path):
+    # The same refusal from a fresh interpreter, as a user meets it.
+    config = tmp_path / "config.toml"
+    write_bad(config, "latin-1")
+    done = subprocess.run([sys.executable, "-m", "tapbed", "simulate", "--config", str(config),
+                           "-o", str(tmp_path / "out")], capture_output=True, text=True,
+                          timeout=300)
+    assert done.returncode == 2 and "Traceback" not in done.stderr
+    assert done.stderr.strip().splitlines() == [
+        f"tapbed simulate: error: {config}: not UTF-8 text (byte 0xb0 on line 2); TOML files "
+        "are UTF-8: save it as UTF-8"]
