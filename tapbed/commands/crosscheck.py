@@ -13,10 +13,10 @@ def register(sub):
 
 
 def run(args):
+    check_output_folder(args.out)
     # pymunk, behind sim.crosscheck, loads only when the cross-check runs.
     from sim.crosscheck import format_table, run_all
 
-    check_output_folder(args.out)
     # The paper's box with a pile of 60 disks: about four layers of 13.
     results = run_all(args.out, pile_kwargs={"n": 60, "width": 13.39})
     checks = [c for r in results for c in r.checks]
