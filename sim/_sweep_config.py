@@ -311,7 +311,8 @@ def sweep_from_dict(data):
         Naming the first bad field, e.g. ``sweep.nu[1]`` or ``base.system.width``.
     """
     if not isinstance(data, dict):
-        raise InputError(None, None, f"expected a table with [sweep] and [base], got {describe(data)}")
+        raise InputError(None, None, f"expected a table with [sweep] and [base], got "
+                                     f"{describe(data)}")
     _known(data, ("sweep", "base"), "")
     sweep, base = data.get("sweep"), data.get("base", {})
     if not isinstance(sweep, dict):

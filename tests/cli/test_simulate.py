@@ -35,9 +35,10 @@ def write(tmp_path):
 
 
 SMALL = ["--n-particles", "30", "--width", "5.39", "--taps", "2", "--quiet"]
-# 30 disks settle within 5 sqrt(d/g) of a Gamma 2 tap: a run of a few seconds.
+# 30 disks, two taps and a settle cap of 5 sqrt(d/g): a run of a few seconds.
 SMALL_TOML = ('seed = 3\n[system]\nn_particles = 30\nwidth = 5.39\n[equilibrium]\n'
-              'max_settle_time = 5.0\n[protocol]\nsegments = [{gamma = 2.0, nu = 1.0, taps = 2}]\n')
+              'max_settle_time = 5.0\n'
+              '[protocol]\nsegments = [{gamma = 2.0, nu = 1.0, taps = 2}]\n')
 
 
 def main_simulate(argv):
