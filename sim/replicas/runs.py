@@ -26,12 +26,12 @@ from pathlib import Path
 
 import numpy as np
 
-from acquisition import InputError, atomic_write
+from acquisition import InputError, atomic_write, package_version
 
 from .. import TAPS_COLUMNS, State, measure
 from .._sweep_task import task_lock
 from ..config import from_dict
-from ..run import EXTRA_COLUMNS, _check_continuation, _taps_csv, _version
+from ..run import EXTRA_COLUMNS, _check_continuation, _taps_csv
 from . import WARP_VERSION, resolve_device
 
 __all__ = ["initial_state", "replica_backend"]
@@ -110,7 +110,7 @@ class _Run:
                                                     out / "taps.csv")
         self.segments, self.gammas, self.nus = cfg.protocol.schedule()
         self.n_taps = cfg.protocol.n_taps
-        self.meta = {"config": config, "seed": cfg.seed, "version": _version(), "steps_total": 0,
+        self.meta = {"config": config, "seed": cfg.seed, "version": package_version(), "steps_total": 0,
                      "wall_seconds": 0.0, "taps_done": 0, "n_taps": self.n_taps,
                      "status": "running", "deposition": None, "platform": platform.platform(),
                      "python": platform.python_version(), "engine": engine}
