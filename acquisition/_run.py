@@ -8,11 +8,15 @@ A run folder is one pulse setting applied to one bed for many taps::
       accel/       optional: one CSV per tap, same numbering, columns t_s and a
 
 Problems with the files (gaps in the numbering, two files for one tap, a
-trace without a photo, a photo without a trace, a file without a number) are
-collected in `RunFolder.problems`, not raised: a run with a missing photo is
-still a run. Only a missing or bad ``run.toml`` is fatal.
+trace without a photo, a photo without a trace, a file without a number, a
+link to nothing, a folder named like a photo, an ``images/`` folder that is
+missing or empty) are collected in `RunFolder.problems`, not raised: a run
+with a missing photo is still a run. Only a missing or bad ``run.toml`` is
+fatal here; a command with nothing to do in a run (``tapbed process`` and a
+run without photos) says so itself.
 """
 
+import os
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -102,9 +106,19 @@ def _ranges(numbers):
 
 def _scan(folder, suffixes, kind, problems):
     """Tap number -> file for the files of ``folder`` with one of ``suffixes``."""
-    found, duplicates, unnumbered, foreign = {}, {}, [], []
+    found, duplicates, unnumbered, foreign, unusable = {}, {}, [], [], []
     for path in sorted(folder.iterdir()):
-        if path.name.startswith(".") or not path.is_file():
+        if path.name.startswith("."):
+            continue
+        if not path.is_file():
+            # Only what looks like one of the files is worth a word: a
+            # sub-folder of notes is not, a folder "tap_0003.png" is.
+            if path.is_symlink() and not path.exists():
+                unusable.append(f"{path.name} (a link to {os.readlink(path)}, which does "
+                                "not exist)")
+            elif path.suffix.lower() in suffixes:
+                unusable.append(f"{path.name} (a {'folder' if path.is_dir() else 'special file'}"
+                                f", not a {kind})")
             continue
         if path.suffix.lower() not in suffixes:
             foreign.append(path.name)
@@ -117,6 +131,9 @@ def _scan(folder, suffixes, kind, problems):
         else:
             found[tap] = path
     rel = folder.name
+    if unusable:
+        problems.append(f"{rel}/: {len(unusable)} {kind}(s) that cannot be read, ignored: "
+                        f"{', '.join(unusable)}")
     for tap, names in duplicates.items():
         problems.append(f"{rel}/: tap {tap} has {len(names)} {kind}s ({', '.join(names)}); "
                         f"using {names[0]}")
@@ -160,6 +177,9 @@ def load_run(path):
     images = _scan(images_dir, IMAGE_SUFFIXES, "photo", problems) if images_dir.is_dir() else {}
     if not images_dir.is_dir():
         problems.append("images/: missing; no photos to process")
+    elif not images:
+        problems.append(f"images/: no photos ({', '.join(IMAGE_SUFFIXES)} files with a tap "
+                        "number in the name)")
     traces = _scan(accel_dir, TRACE_SUFFIXES, "trace", problems) if accel_dir.is_dir() else {}
     if images:
         gaps = sorted(set(range(min(images), max(images) + 1)) - set(images))

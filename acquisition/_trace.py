@@ -295,10 +295,13 @@ def analyze_trace(t_s, a, units="g", sensitivity_mv_per_g=None, *, mains_hz=(50.
 
     # Saturation shows as a flat top: 3 or more consecutive samples at the
     # maximum. Noise makes exact repeats of the maximum improbable otherwise.
+    # The top must stand above the trace's typical level (its median): a
+    # pulse is a small part of a trace, and a flat or dead channel, whose
+    # maximum is its every sample, saturated nothing.
     top = y.max()
     at_top = y >= top - 1e-9 * max(1.0, abs(top))
     run_length, run_start = _longest_run(at_top)
-    clipped = run_length >= 3
+    clipped = run_length >= 3 and top > np.median(y)
     keep = ~at_top if clipped else np.ones(y.size, bool)
 
     guess = _first_guess(t, y, keep)

@@ -1,4 +1,4 @@
-"""Reading photos: PNG, TIFF (8/16-bit), JPEG; colour to grey."""
+"""Reading photos: PNG, TIFF (8/16-bit), JPEG; colour to grey; EXIF orientation applied."""
 
 from pathlib import Path
 
@@ -56,7 +56,9 @@ def load_photo(path):
     Parameters
     ----------
     path : path-like
-        PNG, TIFF (8- or 16-bit) or JPEG file.
+        PNG, TIFF (8- or 16-bit) or JPEG file. An EXIF orientation tag (any
+        of its eight values) is applied, so the image is upright as every
+        viewer shows it and (H, W) are the displayed height and width.
 
     Returns
     -------
@@ -73,7 +75,11 @@ def load_photo(path):
     if not path.is_file():
         raise PhotoError(f"{path}: no such photo")
     data = np.fromfile(path, dtype=np.uint8)
-    image = cv2.imdecode(data, cv2.IMREAD_UNCHANGED) if data.size else None
+    # IMREAD_UNCHANGED would ignore the EXIF orientation; these flags keep the
+    # bit depth and the channels a grey conversion needs (alpha is not one)
+    # and apply the orientation.
+    flags = cv2.IMREAD_ANYDEPTH | cv2.IMREAD_ANYCOLOR
+    image = cv2.imdecode(data, flags) if data.size else None
     if image is None:
         raise PhotoError(f"{path}: not a readable PNG, TIFF or JPEG image (corrupt or empty file)")
     if min(image.shape[:2]) < 16:

@@ -12,6 +12,7 @@ written, and each file is written atomically (temporary file, then rename), so
 a bad run or an interruption leaves earlier results intact.
 """
 
+import os
 import sys
 from pathlib import Path
 
@@ -62,14 +63,18 @@ def _summary(folder, pulses, written):
                          f"nu {100 * (nu.mean() / cfg.nu_hz - 1):+.2f}%")
         errors = pulses[pulses.status == "error"]
         for tap, why in zip(errors.tap[:5], errors.error[:5]):
-            lines.append(f"  tap {tap}: {why}")
+            # Every line names its file; a reading error does already.
+            trace = folder.traces[int(tap)]
+            lines.append(f"  tap {tap}: {why}" if str(trace) in why else
+                         f"  tap {tap}: {trace}: {why}")
         if len(errors) > 5:
             lines.append(f"  ... and {len(errors) - 5} more taps without a result "
                          "(see pulses.csv)")
     else:
         lines.append("  no accelerometer traces (accel/): Gamma and nu are the commanded ones")
     for problem in folder.problems:
-        lines.append(f"  problem: {problem}")
+        # Problems are worded relative to the run folder ("images/: ...").
+        lines.append(f"  problem: {folder.path}{os.sep}{problem}")
     lines.append(f"  wrote {written}")
     return "\n".join(lines)
 

@@ -74,3 +74,21 @@ def test_same_run_names_with_output_dir(make_run, tmp_path):
     args = parse(str(a), str(b), "-o", str(tmp_path / "out"))
     with pytest.raises(InputError, match="run appears twice"):
         args.func(args)
+
+
+def test_every_problem_line_names_its_file(make_run, capsys):
+    folder = make_run(photos=[1, 2, 4], traces=[1, 2, 3])
+    (folder / "accel" / "tap_0002.csv").write_text("t_s,a\n" + "".join(
+        f"{k / 1e4},0.05\n" for k in range(2500)))  # a flat trace: no pulse, nothing clipped
+    (folder / "accel" / "tap_0001.csv").write_text("t_s,a\n")
+    args = parse(str(folder))
+    assert args.func(args) == 0
+    frame = pd.read_csv(folder / "pulses.csv", keep_default_na=False)
+    assert frame.status.tolist() == ["error", "error", "ok"]
+    assert not frame.clipped[1]
+    lines = [ln for ln in capsys.readouterr().out.splitlines()
+             if ln.startswith(("  tap ", "  problem: "))]
+    assert len(lines) == 5  # two failed traces; a gap, an orphan trace, a photo without one
+    for line in lines:
+        assert str(folder) in line, line
+    assert any(f"tap 2: {folder / 'accel' / 'tap_0002.csv'}: no " in ln for ln in lines), lines

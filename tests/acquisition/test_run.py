@@ -68,3 +68,22 @@ def test_bad_or_missing_run_toml_is_fatal(make_run, valid_run, tmp_path):
     (folder / "run.toml").unlink()
     with pytest.raises(InputError, match="run.toml: missing"):
         load_run(folder)
+
+
+def test_dangling_link_folder_named_like_a_photo_and_empty_images(make_run, tmp_path):
+    folder = make_run(photos=[1, 2], traces=None)
+    (folder / "images" / "tap_0003.png").symlink_to(tmp_path / "gone.png")
+    (folder / "images" / "tap_0004.tif").mkdir()
+    (folder / "images" / "notes").mkdir()  # a folder not named like a photo is no problem
+    run = load_run(folder)
+    assert list(run.images) == [1, 2]
+    (line,) = run.problems
+    assert line.startswith("images/: 2 photo(s) that cannot be read, ignored")
+    assert "tap_0003.png (a link to" in line and "gone.png, which does not exist" in line
+    assert "tap_0004.tif (a folder, not a photo)" in line
+
+    empty = make_run(name="empty", photos=[], traces=None)
+    (empty / "images" / "tap_0001.png").symlink_to(tmp_path / "gone.png")
+    run = load_run(empty)
+    assert run.images == {}
+    assert run.problems[-1].startswith("images/: no photos (.png, .tif")

@@ -92,16 +92,20 @@ def test_saturation_below_the_pulse_is_not_flagged():
     assert not p.clipped and p.status == "ok"
 
 
-@pytest.mark.parametrize("case", ["noise", "hum", "flat"])
+@pytest.mark.parametrize("case", ["noise", "hum", "flat", "dead", "flat_glitches"])
 def test_trace_without_pulse_is_an_error(case):
     rng = np.random.default_rng(11)
     t = np.arange(2500) / RATE_HZ
     a = {"noise": 0.05 + 0.01 * rng.standard_normal(t.size),
          "hum": 0.05 + 0.2 * np.sin(2 * math.pi * 50 * t) + 0.01 * rng.standard_normal(t.size),
-         "flat": np.full(t.size, 0.05)}[case]
+         "flat": np.full(t.size, 0.05), "dead": np.zeros(t.size),
+         # A flat channel with a few low glitches: its maximum is still its level.
+         "flat_glitches": np.where(np.arange(t.size) % 500 == 7, -0.3, 0.05)}[case]
     p = analyze_trace(t, a)
     assert p.status == "error" and "pulse" in p.error
     assert math.isnan(p.gamma) and math.isnan(p.nu)
+    # Nothing saturated: a constant trace has no flat top above its level.
+    assert not p.clipped
 
 
 def test_pulse_without_pre_trigger_or_cut_off_is_an_error():

@@ -43,3 +43,38 @@ def test_to_grey_rejects_odd_arrays():
         to_grey(np.zeros((5, 5), np.int32))
     with pytest.raises(PhotoError, match="channel"):
         to_grey(np.zeros((5, 5, 2), np.uint8))
+
+
+# What the camera stored for each EXIF orientation value, given the upright
+# picture U (EXIF 2.3, tag 0x0112): the viewer undoes it.
+STORED = {
+    1: lambda u: u,
+    2: np.fliplr,
+    3: lambda u: u[::-1, ::-1],
+    4: np.flipud,
+    5: lambda u: u.T,
+    6: lambda u: np.rot90(u, 1),   # shown after a quarter turn clockwise
+    7: lambda u: u[::-1, ::-1].T,
+    8: lambda u: np.rot90(u, -1),  # shown after a quarter turn anticlockwise
+}
+
+
+@pytest.mark.parametrize("orientation", sorted(STORED))
+def test_jpeg_exif_orientation_is_applied(tmp_path, orientation):
+    from PIL import Image
+
+    # Upright: 24 x 40 px, dark, with two bright blocks that no flip or turn
+    # maps onto themselves, so any wrong orientation moves them.
+    upright = np.full((24, 40), 20, np.uint8)
+    upright[2:8, 3:11] = 230
+    upright[14:22, 30:36] = 150
+    stored = np.ascontiguousarray(STORED[orientation](upright))
+    exif = Image.Exif()
+    exif[0x0112] = orientation
+    path = tmp_path / f"o{orientation}.jpg"
+    Image.fromarray(stored).save(path, exif=exif, quality=100)
+    grey, depth = load_photo(path)
+    assert depth == 8 and grey.shape == upright.shape
+    # JPEG at quality 100 rings a few levels at the blocks' edges; a wrong
+    # orientation is off by ~100 levels over the blocks.
+    assert np.abs(grey * 255 - upright).mean() < 3
