@@ -1,4 +1,9 @@
-"""Atomic file writes: a reader never sees half a file, a crash leaves the old one."""
+"""Atomic file writes: a reader never sees half a file, a crash leaves the old one.
+
+The temporary file gets the mode a plain ``open(path, "w")`` would give
+(0666 less the umask), not `tempfile.mkstemp`'s private 0600, so results stay
+readable by whoever the user's umask lets read them.
+"""
 
 import contextlib
 import os
@@ -19,7 +24,10 @@ def atomic_path(path):
     """
     path = Path(path)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
+    try:
+        os.fchmod(fd, 0o666 & ~_umask())
+    finally:
+        os.close(fd)
     try:
         yield Path(tmp)
         os.replace(tmp, path)
@@ -27,6 +35,13 @@ def atomic_path(path):
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
         raise
+
+
+def _umask():
+    # The umask can only be read by setting it; set it straight back.
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
 
 
 def atomic_write(path, data):

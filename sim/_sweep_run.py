@@ -20,6 +20,7 @@ from pathlib import Path
 from tqdm.auto import tqdm
 
 from acquisition import InputError, atomic_write
+from acquisition._parent import watch_parent
 
 from ._sweep_config import SweepConfig, growth_diff, load_sweep, sweep_from_dict
 from ._sweep_task import read_run_json, run_task
@@ -224,8 +225,10 @@ class _Ledger:
 
 
 def _ignore_sigint():
-    # Ctrl-C is the driver's to handle: it stops the workers itself.
+    # Ctrl-C is the driver's to handle: it stops the workers itself. A
+    # driver killed outright cannot: then each worker ends by itself.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    watch_parent()
 
 
 @contextlib.contextmanager

@@ -19,14 +19,29 @@ Output (DESIGN section 7, extended for several runs in one DIR):
     that could be read.
 ``DIR/photos/<run>/<image stem>.json``
     Per-photo record (result, window, diagnostics, the photo's size and
-    modification time). A photo whose record exists and matches the file is
-    done: a second call skips it, so an interrupted run loses nothing.
+    modification time, the settings it was made with, the digest of its
+    centroid file). A record is valid only for what made it: a photo whose
+    record matches the file, the run's current settings (run.toml's cell
+    width, bead diameter, window margin and camera scale, and the tapbed
+    version) and its centroid file is done, and a second call skips it, so an
+    interrupted run loses nothing. Any other photo is done again, and the
+    console says why (a changed setting is named). Gamma and nu are not part
+    of the record: they are read from run.toml and the traces on every call.
+    A photo whose processing failed inside tapbed (a bug, or an interruption,
+    not a property of the photo) gets no record: its row says so, and the
+    next call tries it again.
 ``DIR/process.json``
-    Settings, versions, timings, and the problems each run folder has.
+    Settings, versions, timings, and the problems each run folder has (also
+    printed on the console).
+
+A run folder without photos (``images/`` missing or empty) is an error before
+any work. JSON files hold no NaN (JSON has none): a missing number is null.
 """
 
 import contextlib
+import hashlib
 import json
+import math
 import os
 import platform
 import sys
@@ -43,12 +58,18 @@ from tqdm import tqdm
 import acquisition
 import imaging
 from acquisition import InputError
+from acquisition._parent import ignore_sigint_and_watch_parent
 
 __all__ = ["register", "run", "process_runs"]
 
 PHI_COLUMNS = ("tap", "image", "gamma", "nu", "phi", "n_beads", "px_per_mm", "status", "error",
                "run", "gamma_source", "centroids")
 CENTROID_COLUMNS = ("x_px", "y_px", "x_mm", "y_mm", "quality")
+
+# run.toml key -> the `imaging.ProcessConfig` field it sets: every setting a
+# photo's result depends on, and so part of the key its record is valid for.
+PHOTO_SETTINGS = {"cell.width_mm": "cell_width_mm", "beads.diameter_mm": "bead_d_mm",
+                  "window.margin_mm": "margin_mm", "camera.px_per_mm": "px_per_mm"}
 
 
 def register(sub):
@@ -78,6 +99,11 @@ def run(args):
     print(f"tapbed process: {summary['photos']} photos ({summary['processed']} processed, "
           f"{summary['skipped']} already done), {summary['errors']} with errors -> "
           f"{Path(args.output) / 'phi.csv'}")
+    if summary["internal"]:
+        print(f"tapbed process: {summary['internal']} photo(s) failed inside tapbed (see their "
+              "rows in phi.csv); nothing was kept for them: run the same command again to "
+              "retry, and report the error if it repeats", file=sys.stderr)
+        return 1
     return 0
 
 
@@ -93,14 +119,53 @@ def _atomic_write(path, data):
     acquisition.atomic_write(path, data)
 
 
-def _done(record_path, image_path):
-    if not record_path.is_file():
-        return False
+def _digest(data):
+    return hashlib.sha256(data.encode() if isinstance(data, str) else data).hexdigest()
+
+
+def _photo_settings(config):
+    """What a photo's result depends on besides the photo: the key its record is valid for."""
+    import tapbed
+
+    values = {}
+    for key in PHOTO_SETTINGS:
+        table, name = key.split(".")
+        values[key] = getattr(getattr(config, table), name)
+    return {"run.toml": values, "tapbed": tapbed.__version__}
+
+
+def _changed(old, new):
+    """The settings that differ between two `_photo_settings`, as ``key old -> new``."""
+    if not isinstance(old, dict):
+        return ["settings not recorded (an older tapbed)"]
+    diff = [f"tapbed {old.get('tapbed')} -> {new['tapbed']}"] \
+        if old.get("tapbed") != new["tapbed"] else []
+    before = old.get("run.toml") if isinstance(old.get("run.toml"), dict) else {}
+    diff += [f"{key} {before.get(key)} -> {value}" for key, value in new["run.toml"].items()
+             if before.get(key) != value]
+    return diff or ["settings differ"]
+
+
+def _check(paths, image, settings):
+    """``(record, None)`` for a photo that is done, else ``(None, why it is to be done)``.
+
+    ``why`` is None for a photo never processed (or whose record is unreadable).
+    """
+    record = _read_record(paths["record"])
+    if record is None:
+        return None, None
+    if record.get("source") != _stamp(image):
+        return None, "the photo changed"
+    if record.get("settings") != settings:
+        changed = _changed(record.get("settings"), settings)
+        return None, f"made with other settings: {', '.join(changed)}"
     try:
-        record = json.loads(record_path.read_text())
-    except (OSError, ValueError):
-        return False
-    return record.get("source") == _stamp(image_path)
+        data = paths["centroids"].read_bytes()
+    except OSError:
+        data = None
+    if data is None or _digest(data) != record.get("centroids_sha256"):
+        return None, "its centroid file is missing or changed"
+    return record, None
 
 
 @contextlib.contextmanager
@@ -119,23 +184,52 @@ def _single_threaded():
         cv2.setNumThreads(threads)
 
 
+def _interrupted(err):
+    # A Ctrl-C that lands inside compiled code can surface as another error
+    # (numba: SystemError "returned a result with an exception set") with the
+    # KeyboardInterrupt in its chain.
+    seen = set()
+    while err is not None and id(err) not in seen:
+        if isinstance(err, KeyboardInterrupt):
+            return True
+        seen.add(id(err))
+        err = err.__cause__ or err.__context__
+    return False
+
+
+def _internal_record(image_path, err):
+    return {"status": "error", "phi": None, "n_beads": 0, "px_per_mm": None, "internal": True,
+            "error": f"{image_path}: internal error (not a property of the photo; not kept, "
+                     f"retried on the next call): {err!r}"}
+
+
 def _process_one(task):
-    """Worker: one photo -> centroid CSV, overlay, record. Returns the record."""
+    """Worker: one photo -> centroid CSV, overlay, record. Returns the record.
+
+    A failure inside tapbed is returned as a record marked ``internal`` and
+    written nowhere (an old record of the photo is removed), so the photo is
+    tried again on the next call; an interruption is raised as such.
+    """
     import imaging
 
-    image_path, config_kw, paths, want_overlay, source = task
-    config = imaging.ProcessConfig(**config_kw)
+    image_path, settings, paths, want_overlay, source = task
+    config = imaging.ProcessConfig(**{PHOTO_SETTINGS[key]: value
+                                      for key, value in settings["run.toml"].items()})
     start = time.perf_counter()
     try:
         result = imaging.process_photo(image_path, config)
+        table = pd.DataFrame({"x_px": result.x_px, "y_px": result.y_px, "x_mm": result.x_mm,
+                              "y_mm": result.y_mm, "quality": result.quality},
+                             columns=list(CENTROID_COLUMNS))
+        centroids = table.to_csv(index=False, float_format="%.5f")
     except Exception as err:  # noqa: BLE001 - one photo must never end the run
-        result = imaging.PhotoResult(status="error",
-                                     error=f"{image_path}: internal error: {err!r}")
+        if _interrupted(err):
+            raise KeyboardInterrupt from err
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(paths["record"])
+        return _internal_record(image_path, err)
     seconds = time.perf_counter() - start
-    table = pd.DataFrame({"x_px": result.x_px, "y_px": result.y_px, "x_mm": result.x_mm,
-                          "y_mm": result.y_mm, "quality": result.quality},
-                         columns=list(CENTROID_COLUMNS))
-    _atomic_write(paths["centroids"], table.to_csv(index=False, float_format="%.5f"))
+    _atomic_write(paths["centroids"], centroids)
     if want_overlay:
         try:
             grey, _ = imaging.load_photo(image_path)
@@ -147,15 +241,30 @@ def _process_one(task):
         "n_beads": result.n_beads, "px_per_mm": result.px_per_mm,
         "window_mm": None if result.window_mm is None else list(result.window_mm),
         "diagnostics": result.diagnostics, "seconds": seconds, "source": source,
+        "settings": settings, "centroids_sha256": _digest(centroids),
     }
-    _atomic_write(paths["record"], json.dumps(record, default=_json_default))
+    _atomic_write(paths["record"], _json(record))
     return record
 
 
-def _json_default(value):
+def _plain(value):
+    """``value`` with NaN and infinities as None and numpy scalars and arrays as Python ones."""
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple, np.ndarray)):
+        return [_plain(v) for v in value]
     if isinstance(value, np.generic):
-        return value.item()
-    raise TypeError(f"not JSON-serialisable: {type(value).__name__}")
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, (str, int, float, bool)) or value is None:
+        return value
+    return str(value)
+
+
+def _json(value, indent=None):
+    """Strict JSON text (no NaN, which is not JSON) of records and metadata."""
+    return json.dumps(_plain(value), indent=indent, allow_nan=False)
 
 
 def _pulses(run):
@@ -212,24 +321,38 @@ def process_runs(run_paths, output, *, workers=1, overlays=3, progress=True):
         if names.count(name) > 1:
             raise InputError(name, None, "two run folders with the same name; centroids/ and "
                                          "phi.csv key runs by folder name, expected unique names")
+    for r in runs:
+        if not r.images:
+            # load_run has said why (images/ missing or empty, unusable files).
+            raise InputError(r.path, None, "a run folder with photos to process; "
+                                           + "; ".join(r.problems))
     out.mkdir(parents=True, exist_ok=True)
 
     rows, tasks = [], []
     for r in runs:
-        cfg = r.config
-        config_kw = {"cell_width_mm": cfg.cell.width_mm, "bead_d_mm": cfg.beads.diameter_mm,
-                     "margin_mm": cfg.window.margin_mm, "px_per_mm": cfg.camera.px_per_mm}
+        for problem in r.problems:
+            print(f"tapbed process: {r.path}: {problem}", file=sys.stderr)
+        settings = _photo_settings(r.config)
         pulses = _pulses(r)
         sample = _overlay_taps(list(r.images), overlays)
+        redo = {}
         for tap, image in r.images.items():
             stem = image.stem
             paths = {"centroids": out / "centroids" / r.name / f"{stem}.csv",
                      "overlay": out / "overlays" / r.name / f"{stem}.png",
                      "record": out / "photos" / r.name / f"{stem}.json"}
-            rows.append((r.name, tap, image, pulses[tap], paths))
-            if not _done(paths["record"], image):
-                tasks.append((str(image), config_kw, paths, tap in sample, _stamp(image)))
+            rows.append((r.name, tap, image, pulses[tap], paths, settings))
+            record, why = _check(paths, image, settings)
+            if record is None:
+                tasks.append((str(image), settings, paths, tap in sample, _stamp(image)))
+                if why is not None:
+                    redo.setdefault(why, []).append(image.name)
+        for why, images in redo.items():
+            print(f"tapbed process: {r.path}: {len(images)} photo(s) done again, {why} "
+                  f"({', '.join(images[:3])}{', ...' if len(images) > 3 else ''})",
+                  file=sys.stderr)
 
+    fresh = {}  # record path -> record, for the photos done in this call
     bar = tqdm(total=len(tasks), desc="tapbed process", unit="photo", disable=not progress,
                file=sys.stderr)
     try:
@@ -238,19 +361,17 @@ def process_runs(run_paths, output, *, workers=1, overlays=3, progress=True):
         with _single_threaded():
             if workers == 1 or len(tasks) <= 1:
                 for task in tasks:
-                    _process_one(task)
+                    fresh[task[2]["record"]] = _process_one(task)
                     bar.update()
             else:
                 imaging.warm_up()
-                with ProcessPoolExecutor(max_workers=min(workers, len(tasks))) as pool:
-                    for future in as_completed([pool.submit(_process_one, t) for t in tasks]):
-                        future.result()
-                        bar.update()
+                _pool_map(tasks, min(workers, len(tasks)), fresh, bar)
     finally:
         bar.close()
-        table = _phi_table(rows, out)
+        table = _phi_table(rows, out, fresh)
         _atomic_write(out / "phi.csv", table.to_csv(index=False))
     errors = int((table["status"] != "ok").sum())
+    internal = sum(bool(rec.get("internal")) for rec in fresh.values())
     meta = {
         "command": "tapbed process",
         "runs": [{"path": str(r.path), "name": r.name, "config": r.config.to_dict(),
@@ -258,13 +379,32 @@ def process_runs(run_paths, output, *, workers=1, overlays=3, progress=True):
         "settings": {"workers": workers, "overlays": overlays},
         "versions": _versions(),
         "photos": len(rows), "processed": len(tasks), "skipped": len(rows) - len(tasks),
-        "errors": errors,
+        "errors": errors, "internal_errors": internal,
         "seconds": {"wall": time.perf_counter() - start,
                     "per_photo_mean": _mean_seconds(rows)},
     }
-    _atomic_write(out / "process.json", json.dumps(meta, indent=2, default=str))
+    _atomic_write(out / "process.json", _json(meta, indent=2))
     return {"photos": len(rows), "processed": len(tasks), "skipped": len(rows) - len(tasks),
-            "errors": errors, "phi_csv": out / "phi.csv"}
+            "errors": errors, "internal": internal, "phi_csv": out / "phi.csv"}
+
+
+def _pool_map(tasks, workers, fresh, bar):
+    """Run `_process_one` over ``tasks`` in a pool of ``workers`` processes."""
+    # The workers leave Ctrl-C (sent to the whole process group) to this
+    # process, so no photo is interrupted half-way and taken for a bad one,
+    # and they exit by themselves if this process is killed.
+    pool = ProcessPoolExecutor(max_workers=workers, initializer=ignore_sigint_and_watch_parent,
+                               initargs=(os.getpid(),))
+    try:
+        futures = {pool.submit(_process_one, t): t for t in tasks}
+        for future in as_completed(futures):
+            fresh[futures[future][2]["record"]] = future.result()
+            bar.update()
+    except BaseException:
+        # Photos under way finish (seconds) and are kept; none starts after.
+        pool.shutdown(wait=True, cancel_futures=True)
+        raise
+    pool.shutdown(wait=True)
 
 
 def _read_record(path):
@@ -274,16 +414,24 @@ def _read_record(path):
         return None
 
 
-def _phi_table(rows, out):
+def _number(value):
+    return math.nan if value is None else float(value)
+
+
+def _phi_table(rows, out, fresh):
     records = []
-    for name, tap, image, (gamma, nu, source), paths in rows:
-        rec = _read_record(paths["record"])
+    for name, tap, image, (gamma, nu, source), paths, settings in rows:
+        rec = fresh.get(paths["record"])
+        if rec is None:
+            # Only a record valid for the current settings stands for the photo.
+            rec, _ = _check(paths, image, settings)
         if rec is None:
             rec = {"status": "error", "error": f"{image}: not processed (interrupted)",
-                   "phi": float("nan"), "n_beads": 0, "px_per_mm": float("nan")}
+                   "phi": None, "n_beads": 0, "px_per_mm": None}
         records.append({
             "tap": tap, "image": image.name, "gamma": gamma, "nu": nu,
-            "phi": rec["phi"], "n_beads": rec["n_beads"], "px_per_mm": rec["px_per_mm"],
+            "phi": _number(rec["phi"]), "n_beads": rec["n_beads"],
+            "px_per_mm": _number(rec["px_per_mm"]),
             "status": rec["status"], "error": rec["error"], "run": name,
             "gamma_source": source,
             "centroids": paths["centroids"].relative_to(out).as_posix(),
@@ -292,7 +440,7 @@ def _phi_table(rows, out):
 
 
 def _mean_seconds(rows):
-    seconds = [rec["seconds"] for *_, paths in rows
+    seconds = [rec["seconds"] for *_, paths, _ in rows
                if (rec := _read_record(paths["record"])) is not None and "seconds" in rec]
     return float(np.mean(seconds)) if seconds else None
 

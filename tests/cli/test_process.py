@@ -8,6 +8,8 @@ checked to the paper's resolution, 1e-3 (see tests/imaging/test_detect.py).
 
 import argparse
 import json
+import os
+import stat
 
 import numpy as np
 import pandas as pd
@@ -158,3 +160,192 @@ def test_through_the_tapbed_command(make_run, tmp_path, capsys):
     assert main(["process", str(folder), "-o", str(tmp_path / "out"), "--quiet"]) == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "beads.count" in err and "run.toml" in err
+
+
+def read_bytes(out):
+    """Every result file of a process output folder -> bytes.
+
+    Not the records in photos/ nor process.json: they hold timings.
+    """
+    files = [p.relative_to(out) for p in sorted(out.rglob("*")) if p.is_file()]
+    return {p.as_posix(): (out / p).read_bytes() for p in files
+            if p.parts[0] != "photos" and p.name != "process.json"}
+
+
+def test_an_internal_error_is_never_kept(make_run, tmp_path, monkeypatch, capsys):
+    import imaging
+
+    folder, _ = make_run(taps=(1, 2), corrupt=(), traces=())
+    out = tmp_path / "out"
+    real = imaging.process_photo
+
+    def broken(path, config):
+        if path.endswith("tap_0002.png"):
+            raise RuntimeError("a bug")
+        return real(path, config)
+
+    monkeypatch.setattr(imaging, "process_photo", broken)
+    args = parse(str(folder), "-o", str(out), "--workers", "1")
+    assert args.func(args) == 1
+    assert "failed inside tapbed" in capsys.readouterr().err
+    phi = pd.read_csv(out / "phi.csv", keep_default_na=False)
+    assert phi.status.tolist() == ["ok", "error"]
+    assert "tap_0002.png: internal error" in phi.error[1] and "RuntimeError('a bug')" in phi.error[1]
+    assert not (out / "photos" / "run" / "tap_0002.json").exists()
+    assert json.loads((out / "process.json").read_text())["internal_errors"] == 1
+
+    # An interruption inside compiled code surfaces as another error with the
+    # KeyboardInterrupt in its chain: it stops the run and is kept nowhere.
+    def interrupted(path, config):
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as err:
+            raise SystemError("returned a result with an exception set") from err
+
+    monkeypatch.setattr(imaging, "process_photo", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        args.func(args)
+    assert not (out / "photos" / "run" / "tap_0002.json").exists()
+
+    monkeypatch.setattr(imaging, "process_photo", real)
+    assert args.func(args) == 0
+    assert "(1 processed, 1 already done), 0 with errors" in capsys.readouterr().out
+    # A redo that fails inside tapbed shows its failure, not the record it replaces.
+    (folder / "run.toml").write_text(tomli_w.dumps(dict(RUN, window={"margin_mm": 3.0})))
+    monkeypatch.setattr(imaging, "process_photo", broken)
+    assert args.func(args) == 1
+    phi = pd.read_csv(out / "phi.csv", keep_default_na=False)
+    assert phi.status.tolist() == ["ok", "error"] and "internal error" in phi.error[1]
+
+
+def test_results_follow_the_run_toml(make_run, tmp_path, capsys):
+    import tapbed
+
+    folder, _ = make_run(taps=(1, 2), corrupt=(), traces=(1,))
+    out = tmp_path / "out"
+    args = parse(str(folder), "-o", str(out), "--workers", "1")
+    assert args.func(args) == 0
+    first = pd.read_csv(out / "phi.csv")
+    capsys.readouterr()
+
+    # The window decides phi: a wider margin redoes every photo, and says why.
+    (folder / "run.toml").write_text(tomli_w.dumps(dict(RUN, window={"margin_mm": 3.0})))
+    assert args.func(args) == 0
+    captured = capsys.readouterr()
+    assert "(2 processed, 0 already done)" in captured.out
+    assert "2 photo(s) done again, made with other settings: window.margin_mm 2.0 -> 3.0" \
+        in captured.err and str(folder) in captured.err
+    second = pd.read_csv(out / "phi.csv")
+    assert (second.phi != first.phi).all()
+    # ... and the result is exactly a fresh run's with the new settings.
+    fresh = tmp_path / "fresh"
+    assert process.run(parse(str(folder), "-o", str(fresh), "--workers", "1")) == 0
+    assert read_bytes(out) == read_bytes(fresh)
+
+    # Gamma and nu are read on every call: the commanded ones from run.toml
+    # and the measured ones from the traces, with nothing redone.
+    (folder / "run.toml").write_text(tomli_w.dumps(
+        dict(RUN, window={"margin_mm": 3.0}, pulse=dict(RUN["pulse"], gamma=14.0))))
+    t, a = synthetic_trace(6.0, 25.0, seed=1)
+    np.savetxt(folder / "accel" / "tap_0001.csv", np.column_stack([t, a]), delimiter=",",
+               header="t_s,a", comments="")
+    capsys.readouterr()
+    assert args.func(args) == 0
+    assert "(0 processed, 2 already done)" in capsys.readouterr().out
+    third = pd.read_csv(out / "phi.csv")
+    assert abs(third.gamma[0] - 6.0) < 0.3 and third.gamma[1] == 14.0  # 2% noise: 5%
+    pd.testing.assert_series_equal(third.phi, second.phi)
+
+    # The camera's scale is checked against the walls': a result depends on it.
+    (folder / "run.toml").write_text(tomli_w.dumps(
+        dict(RUN, window={"margin_mm": 3.0}, camera={"px_per_mm": 26.0})))
+    assert args.func(args) == 0
+    captured = capsys.readouterr()
+    assert "(2 processed, 0 already done)" in captured.out
+    assert "camera.px_per_mm None -> 26.0" in captured.err
+
+    # So does the code: another tapbed version redoes the photos.
+    tapbed.__version__, version = "0.0.0-other", tapbed.__version__
+    try:
+        assert args.func(args) == 0
+    finally:
+        tapbed.__version__ = version
+    assert f"tapbed {version} -> 0.0.0-other" in capsys.readouterr().err
+
+
+def _strict_json(text):
+    def refuse(constant):
+        raise ValueError(f"not JSON: {constant}")
+    return json.loads(text, parse_constant=refuse)
+
+
+def test_records_are_json_and_a_damaged_centroid_file_is_redone(make_run, tmp_path, capsys):
+    folder, _ = make_run(taps=(1, 2), corrupt=(3,), traces=())
+    out = tmp_path / "out"
+    args = parse(str(folder), "-o", str(out), "--workers", "1")
+    assert args.func(args) == 0
+    failed = _strict_json((out / "photos" / "run" / "tap_0003.json").read_text())
+    assert failed["status"] == "error" and failed["phi"] is None
+    for path in [*(out / "photos" / "run").iterdir(), out / "process.json"]:
+        _strict_json(path.read_text())
+    phi = pd.read_csv(out / "phi.csv")
+    assert np.isnan(phi.phi[2]) and np.isnan(phi.px_per_mm[2])
+    before = read_bytes(out)
+    capsys.readouterr()
+
+    (out / "centroids" / "run" / "tap_0001.csv").write_text("")
+    (out / "centroids" / "run" / "tap_0002.csv").unlink()
+    assert args.func(args) == 0
+    captured = capsys.readouterr()
+    assert "(2 processed, 1 already done)" in captured.out
+    assert "2 photo(s) done again, its centroid file is missing or changed" in captured.err
+    assert read_bytes(out) == before
+
+
+def test_outputs_honour_the_umask(make_run, tmp_path):
+    folder, _ = make_run(taps=(1,), corrupt=(), traces=())
+    out = tmp_path / "out"
+    for mask in (0o027, 0o002):
+        old = os.umask(mask)
+        try:
+            assert process.run(parse(str(folder), "-o", str(out / oct(mask)),
+                                     "--workers", "1")) == 0
+        finally:
+            os.umask(old)
+        files = [p for p in (out / oct(mask)).rglob("*") if p.is_file()]
+        assert len(files) >= 5  # phi.csv, process.json, a centroid file, a record, an overlay
+        for path in files:
+            assert stat.S_IMODE(path.stat().st_mode) == 0o666 & ~mask, path
+
+
+def test_run_folder_problems_are_said_on_the_console_and_kept(make_run, tmp_path, capsys):
+    folder, _ = make_run(taps=(1, 2), corrupt=(), traces=())
+    (folder / "images" / "tap_0003.png").symlink_to(tmp_path / "nowhere.png")
+    (folder / "images" / "tap_0004.png").mkdir()
+    (folder / "images" / "tap_1.png").write_bytes((folder / "images" / "tap_0001.png")
+                                                  .read_bytes())
+    out = tmp_path / "out"
+    assert process.run(parse(str(folder), "-o", str(out), "--workers", "1")) == 0
+    err = capsys.readouterr().err
+    problems = json.loads((out / "process.json").read_text())["runs"][0]["problems"]
+    for words in ("tap_0003.png (a link to", "tap_0004.png (a folder, not a photo)",
+                  "tap 1 has 2 photos (tap_0001.png, tap_1.png)"):
+        assert words in err and any(words in p for p in problems), words
+    assert all(str(folder) in line for line in err.splitlines() if "tap_000" in line)
+    assert pd.read_csv(out / "phi.csv").tap.tolist() == [1, 2]
+
+
+@pytest.mark.parametrize("layout", ["missing", "empty", "only_unusable"])
+def test_a_run_without_photos_is_an_error(make_run, tmp_path, layout):
+    good, _ = make_run("good", taps=(1,), corrupt=(), traces=())
+    folder, _ = make_run("bare", taps=(), corrupt=(), traces=())
+    if layout == "missing":
+        (folder / "images").rmdir()
+    elif layout == "only_unusable":
+        (folder / "images" / "tap_0001.png").symlink_to(tmp_path / "nowhere.png")
+    out = tmp_path / "out"
+    with pytest.raises(InputError) as err:
+        process.run(parse(str(good), str(folder), "-o", str(out)))
+    text = str(err.value)
+    assert "\n" not in text and str(folder) in text and "images/" in text
+    assert not out.exists()  # checked before any work
