@@ -17,6 +17,8 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 from PIL import Image
 
+from acquisition import atomic_path, atomic_write
+
 __all__ = ["FigureFile", "UNITS", "experiment_figures", "simulation_figures", "comparison_figure",
            "thumbnail"]
 
@@ -66,8 +68,11 @@ def _figure(ncols=1):
 
 def _save(fig, table, name, out, title, caption):
     png, csv = out / "figures" / f"{name}.png", out / "tables" / f"{name}.csv"
-    fig.savefig(png, dpi=100)
-    table.to_csv(csv, index=False)
+    # Atomic, as every result: a report killed while rewriting a figure
+    # leaves the old picture its old page links to, never half of one.
+    with atomic_path(png) as tmp:
+        fig.savefig(tmp, dpi=100, format="png")
+    atomic_write(csv, table.to_csv(index=False))
     return FigureFile(name, png, csv, title, caption)
 
 
@@ -420,4 +425,5 @@ def thumbnail(src, dst, width=320):
         im = im.convert("RGB")
         if im.width > width:
             im = im.resize((width, max(1, round(im.height * width / im.width))))
-        im.save(dst)
+        with atomic_path(dst) as tmp:
+            im.save(tmp, format="PNG")

@@ -80,7 +80,8 @@ class ExperimentData:
     n_rejected : int
         Rows left out (status not ok, or missing gamma/nu/phi).
     thumbnails : dict
-        ``run -> Path`` of one overlay photo per run, where one exists.
+        ``run -> Path`` of one overlay photo per run, where one exists
+        (``overlays/<run>/<image stem>.png``).
     meta : dict
         ``process.json`` (empty when absent).
     """
@@ -183,17 +184,21 @@ def load_simulation(directory):
 
 
 def _thumbnails(directory, taps):
-    overlays = sorted((directory / "overlays").glob("**/*.png"))
-    if not overlays:
-        return {}
-    by_stem = {p.stem: p for p in overlays}
+    """Run -> overlay picture, keyed by run and file as tapbed process writes them.
+
+    ``overlays/<run>/<image stem>.png`` of the run's last usable photo that
+    has one, else of any of its photos. Runs share photo names
+    (``tap_000016.png`` is in every run), so a name alone finds nothing.
+    """
     thumbs = {}
     for run, rows in taps.groupby("run", sort=True):
-        stems = [Path(str(i)).stem for i in rows["image"]]
-        hit = next((by_stem[s] for s in reversed(stems) if s in by_stem), None)
+        folder = directory / "overlays" / str(run)
+        if not folder.is_dir():
+            continue
+        named = [folder / f"{Path(str(image)).stem}.png" for image in rows["image"]]
+        hit = next((p for p in reversed(named) if p.is_file()), None)
         if hit is None:
-            hit = next((p for p in overlays if str(run) in p.parts or p.stem.startswith(str(run))),
-                       None)
+            hit = next(iter(sorted(folder.glob("*.png"))), None)
         if hit is not None:
             thumbs[str(run)] = hit
     return thumbs

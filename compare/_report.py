@@ -8,14 +8,18 @@ Layout of the output folder::
     thumbnails/*.png  one overlay photo per experimental run, reduced
 """
 
+import contextlib
 import datetime
 import html
 import json
 import math
+import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
 import pandas as pd
+
+from acquisition import InputError, atomic_write
 
 from ._claims import (NOT_ENOUGH, NOT_SUPPORTED, SUPPORTED, curve_minima, evaluate_claims,
                       rescaled_curves)
@@ -230,22 +234,58 @@ def build_report(exp_dirs=(), sim_dirs=(), out_dir="report", *, notes=(), labels
     Raises
     ------
     acquisition.InputError
-        For a missing folder, table or column.
+        For a missing folder, table or column, or a ``transient`` that
+        leaves a run no taps; raised before anything is written.
     """
     out = Path(out_dir)
-    for sub in ("figures", "tables", "thumbnails"):
-        (out / sub).mkdir(parents=True, exist_ok=True)
     exps = [load_experiment(d) for d in exp_dirs]
     sims = [load_simulation(d) for d in sim_dirs]
-    notes = list(notes)
-
     constant, protocols = [], []
     for s in sims:
         c, p = simulation_series(s)
         constant.extend(c)
         protocols.extend((s, run) for run in p)
-    sim = build_states(constant, transient, n_boot, seed) if constant else None
     exp_series = [x for e in exps for x in experiment_series(e)]
+    _check_transient(transient, constant + exp_series + [seg for _, run in protocols
+                                                         for seg in run])
+    # Every input is checked: only now is anything written, so a rejected
+    # report leaves nothing behind; a report that fails half-way into a new
+    # folder takes the folder with it.
+    with _new_folder(out):
+        return _build(out, exps, sims, constant, protocols, exp_series, list(notes), labels,
+                      transient, n_boot, seed, title)
+
+
+def _check_transient(transient, series):
+    """Refuse a transient that leaves some run (or protocol segment) no taps."""
+    if transient is None or not series:
+        return
+    short = min(series, key=lambda x: len(x.taps))
+    if transient >= len(short.taps):
+        what = f"segment {short.segment} of run" if short.segment else "run"
+        raise InputError(None, "--transient",
+                         f"fewer taps than the shortest run has: {transient} leaves no taps of "
+                         f"{what} {short.run} in {short.origin}, which has {len(short.taps)} "
+                         "usable taps")
+
+
+@contextlib.contextmanager
+def _new_folder(out):
+    created = not out.exists()
+    try:
+        yield
+    except BaseException:
+        if created:
+            shutil.rmtree(out, ignore_errors=True)
+        raise
+
+
+def _build(out, exps, sims, constant, protocols, exp_series, notes, labels, transient, n_boot,
+           seed, title):
+    """Compute every state, figure and table and write the report into ``out``."""
+    for sub in ("figures", "tables", "thumbnails"):
+        (out / sub).mkdir(parents=True, exist_ok=True)
+    sim = build_states(constant, transient, n_boot, seed) if constant else None
     exp = build_states(exp_series, transient, n_boot, seed + 1) if exp_series else None
     history, history_figs = [], []
     for s, run in protocols:
@@ -266,7 +306,7 @@ def build_report(exp_dirs=(), sim_dirs=(), out_dir="report", *, notes=(), labels
 
     def write(name, df):
         path = out / "tables" / f"{name}.csv"
-        df.to_csv(path, index=False)
+        atomic_write(path, df.to_csv(index=False))
         tables[name] = path
 
     figures = {"experiment": [], "simulation": [], "comparison": []}
@@ -319,8 +359,8 @@ def build_report(exp_dirs=(), sim_dirs=(), out_dir="report", *, notes=(), labels
     page = _page(title, out, exps, sims, labels, notes, exp, sim, figures, thumbs, claims,
                  minima, collapse, tables)
     index = out / "index.html"
-    index.write_text(page, encoding="utf-8")
-    (out / "report.json").write_text(json.dumps({
+    atomic_write(index, page.encode("utf-8"))
+    atomic_write(out / "report.json", json.dumps({
         "generated": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
         "experiments": [str(e.source) for e in exps], "simulations": [str(s.source) for s in sims],
         "labels": {str(k): v for k, v in (labels or {}).items()}, "notes": notes,

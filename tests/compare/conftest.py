@@ -158,8 +158,11 @@ def make_experiment(tmp_path):
                         "status": "error" if bad else "ok",
                         "error": "no beads found" if bad else ""})
                 if overlays:
+                    # As tapbed process lays them out: overlays/<run>/<image stem>.png.
                     picture = rng.random((30, 40, 3))
-                    matplotlib.image.imsave(out / "overlays" / f"{run}_tap{taps:04d}.png", picture)
+                    (out / "overlays" / run).mkdir()
+                    matplotlib.image.imsave(out / "overlays" / run / f"{run}_tap{taps:04d}.png",
+                                            picture)
         pd.DataFrame(rows).to_csv(out / "phi.csv", index=False)
         (out / "process.json").write_text(json.dumps({"version": "test"}))
         return out

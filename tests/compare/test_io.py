@@ -1,5 +1,6 @@
 """Loaders: the column contract and one-line errors."""
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -53,3 +54,23 @@ def test_experiment_keeps_ok_rows_and_finds_thumbnails(make_experiment):
 def test_experiment_without_overlays(make_experiment):
     data = load_experiment(make_experiment(nus=(30.0,), gammas=(5.0,), taps=10, overlays=False))
     assert data.thumbnails == {}
+
+
+def test_thumbnails_are_keyed_by_run_and_file(make_experiment):
+    import matplotlib.image
+
+    # Every run has a tap_000020.png, and one run's name begins another's.
+    folder = make_experiment(nus=(30.0,), gammas=(1.0, 10.0, 15.0), taps=20, overlays=False)
+    table = pd.read_csv(folder / "phi.csv")
+    table["image"] = [f"tap_{tap:06d}.png" for tap in table["tap"]]
+    table.to_csv(folder / "phi.csv", index=False)
+    colours = {"run_30Hz_G10": (1.0, 0.0, 0.0), "run_30Hz_G15": (0.0, 0.0, 1.0)}
+    for run, colour in colours.items():
+        (folder / "overlays" / run).mkdir()
+        matplotlib.image.imsave(folder / "overlays" / run / "tap_000020.png",
+                                np.broadcast_to(colour, (30, 40, 3)).copy())
+        matplotlib.image.imsave(folder / "overlays" / run / "tap_000001.png",
+                                np.zeros((30, 40, 3)))
+    data = load_experiment(folder)
+    assert data.thumbnails == {run: folder / "overlays" / run / "tap_000020.png"
+                               for run in colours}

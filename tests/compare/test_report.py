@@ -128,3 +128,83 @@ def test_protocol_runs_of_the_same_name_in_two_folders_stay_apart(make_sweep, tm
         f.name for f in rep.figures}
     segments = pd.read_csv(rep.tables["history_segments"])
     assert segments.groupby("origin").size().to_dict() == {str(short): 3, str(full): 3}
+
+
+def test_thumbnails_of_runs_sharing_photo_names_differ(make_experiment, tmp_path):
+    import matplotlib.image
+
+    folder = make_experiment(nus=(30.0,), gammas=(5.0, 15.0), taps=30, overlays=False)
+    table = pd.read_csv(folder / "phi.csv")
+    table["image"] = [f"tap_{tap:06d}.png" for tap in table["tap"]]
+    table.to_csv(folder / "phi.csv", index=False)
+    runs = sorted(table["run"].unique())
+    for k, run in enumerate(runs):
+        (folder / "overlays" / run).mkdir()
+        picture = np.zeros((30, 40, 3))
+        picture[..., k] = 1.0
+        matplotlib.image.imsave(folder / "overlays" / run / "tap_000030.png", picture)
+    rep = build_report([folder], [], tmp_path / "r", n_boot=0)
+    thumbs = sorted((tmp_path / "r" / "thumbnails").iterdir())
+    assert len(thumbs) == len(runs) == 2
+    assert thumbs[0].read_bytes() != thumbs[1].read_bytes()
+    page = rep.index.read_text()
+    assert all(f"alt='overlay of {run}'" in page for run in runs)
+
+
+# The experiment's runs have 30 photos, one failed (make_experiment): 29 usable taps.
+@pytest.mark.parametrize("transient", [29, 30, 500])
+def test_a_transient_that_leaves_no_taps_is_refused(make_experiment, make_sweep, tmp_path,
+                                                    transient):
+    exp = make_experiment(nus=(30.0,), gammas=(5.0, 15.0), taps=30)
+    sweep = make_sweep(nus=(0.5,), gammas=(5.0, 14.0, 38.0), replicas=1, measured=60,
+                       history=False)
+    out = tmp_path / "r"
+    for exps, sims in (([exp], []), ([exp], [sweep])):
+        with pytest.raises(InputError) as err:
+            build_report(exps, sims, out, transient=transient, n_boot=0)
+        text = str(err.value)
+        assert "--transient" in text and "leaves no taps" in text and str(exp) in text
+        assert "\n" not in text
+        assert not out.exists()  # rejected: nothing written
+    # One tap fewer than the shortest run leaves that run a tap: a report.
+    build_report([exp], [sweep], out, transient=28, n_boot=0)
+    assert (out / "index.html").is_file()
+
+
+def test_a_rejected_report_leaves_nothing(make_sweep, tmp_path):
+    sweep = make_sweep(nus=(0.5,), gammas=(5.0, 14.0, 38.0), replicas=1, measured=60,
+                       history=False)
+    out = tmp_path / "new" / "report"
+    with pytest.raises(InputError, match="phi.csv"):
+        build_report([tmp_path], [sweep], out, n_boot=0)
+    assert not (tmp_path / "new").exists()  # not even the folder above the report
+
+
+def test_a_report_killed_while_rewriting_keeps_whole_files(make_sweep, tmp_path, monkeypatch):
+    from matplotlib.figure import Figure
+
+    sweep = make_sweep(nus=(0.5,), gammas=(5.0, 14.0, 38.0), replicas=1, measured=60,
+                       history=False)
+    out = tmp_path / "r"
+    build_report([], [sweep], out, n_boot=0)
+    before = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
+    real = Figure.savefig
+    calls = []
+
+    def dies_half_way(self, fname, **kw):
+        # Writes part of the picture, then the process "dies" (here: raises).
+        calls.append(fname)
+        if len(calls) == 3:
+            with open(fname, "wb") as fh:
+                fh.write(b"\x89PNG\r\n\x1a\n half")
+            raise KeyboardInterrupt
+        return real(self, fname, **kw)
+
+    monkeypatch.setattr(Figure, "savefig", dies_half_way)
+    with pytest.raises(KeyboardInterrupt):
+        build_report([], [sweep], out, n_boot=0)
+    after = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
+    assert set(after) == set(before)  # no temporary file left either
+    for path, data in after.items():
+        if path.suffix == ".png":
+            assert data == before[path], path
