@@ -34,6 +34,9 @@ def watch_parent(parent_pid=None, poll_s=POLL_SECONDS):
     ----------
     parent_pid : int, optional
         The parent's process id; default the current parent (``os.getppid()``).
+        Pass it from the parent (``initargs=(os.getpid(),)``): a spawned
+        worker may start after its parent has died, when its current parent
+        is already another process.
     poll_s : float
         Seconds between checks [s].
 

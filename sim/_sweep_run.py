@@ -224,11 +224,11 @@ class _Ledger:
             compute_seconds=self.compute_seconds(), elapsed_seconds=self.elapsed_seconds())
 
 
-def _ignore_sigint():
+def _ignore_sigint(driver_pid):
     # Ctrl-C is the driver's to handle: it stops the workers itself. A
     # driver killed outright cannot: then each worker ends by itself.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    watch_parent()
+    watch_parent(driver_pid)
 
 
 @contextlib.contextmanager
@@ -236,7 +236,7 @@ def _pool(workers):
     # spawn, not fork: the driver has threads (tqdm's monitor), and forking a
     # threaded process can deadlock the child.
     ex = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"),
-                             initializer=_ignore_sigint)
+                             initializer=_ignore_sigint, initargs=(os.getpid(),))
     try:
         yield (lambda spec: ex.submit(run_task, spec)), workers
     except BaseException:

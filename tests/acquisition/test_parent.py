@@ -1,4 +1,8 @@
-"""Pool workers end when their parent is killed outright (``kill -9``)."""
+"""Pool workers end when their parent is killed outright (``kill -9``).
+
+The helper on a bare pool (fork and spawn), and the pools of ``tapbed
+process`` and ``tapbed sweep`` killed while their workers are busy.
+"""
 
 import os
 import signal
@@ -9,6 +13,7 @@ import time
 from pathlib import Path
 
 import pytest
+import tomli_w
 
 from acquisition._parent import POLL_SECONDS
 
@@ -48,14 +53,22 @@ def wait_until(condition, seconds):
     return condition()
 
 
-def assert_orphans_exit(parent, workers):
-    """Kill ``parent`` with SIGKILL; every one of ``workers`` must exit by itself soon after."""
+def assert_orphans_exit(parent, workers, start_s=0.0):
+    """Kill ``parent`` with SIGKILL; every one of ``workers`` must exit by itself soon after.
+
+    ``start_s``: how long a worker may still be starting up (importing) [s];
+    it notices its parent is gone once it has started.
+    """
     assert workers and all(alive(w) for w in workers)
     os.kill(parent.pid, signal.SIGKILL)
     parent.wait()
     # One poll period, plus the scheduling delays of a loaded machine.
-    assert wait_until(lambda: not any(alive(w) for w in workers), 10 * POLL_SECONDS + 5), \
-        [w for w in workers if alive(w)]
+    limit = start_s + 10 * POLL_SECONDS + 5
+    wait_until(lambda: not any(alive(w) for w in workers), limit)
+    left = [w for w in workers if alive(w)]
+    for pid in left:  # a failing test leaves no orphan computing for nobody
+        os.kill(pid, signal.SIGKILL)
+    assert not left, f"workers still running {limit:g} s after their parent was killed"
 
 
 @pytest.mark.parametrize("context", ["fork", "spawn"])
@@ -80,7 +93,60 @@ def test_pool_workers_exit_when_the_parent_is_killed(context):
         try:
             assert parent.stdout.readline().strip() == "ready"
             assert wait_until(lambda: len(children(parent.pid)) >= 2, 30)
-            assert_orphans_exit(parent, children(parent.pid))
+            # A spawned worker imports acquisition (numpy, pandas) before its
+            # initializer runs: seconds on a loaded machine.
+            assert_orphans_exit(parent, children(parent.pid),
+                                start_s=30.0 if context == "spawn" else 0.0)
+        finally:
+            if parent.poll() is None:
+                parent.kill()
+
+
+def busy_process_run(root):
+    """``tapbed process`` of 80 photos (one picture, copied) on 2 workers."""
+    from imaging import synthetic
+
+    run = root / "run"
+    (run / "images").mkdir(parents=True)
+    (run / "run.toml").write_text(tomli_w.dumps({
+        "cell": {"width_mm": 10.0, "height_mm": 150.0, "gap_mm": 1.15},
+        "beads": {"diameter_mm": 1.0, "count": 150},
+        "pulse": {"nu_hz": 30.0, "gamma": 10.0, "shape": "half-sine"},
+        "window": {"margin_mm": 2.0}}))
+    x, y, z = synthetic.dense_packing(150, 10.0, seed=1)
+    image, truth = synthetic.render(x, y, 1.0, 10.0, z_mm=z, px_per_mm=26.0, seed=1)
+    synthetic.write_photo(run / "images" / "tap_0001.png", image, truth,
+                          truth_path=root / "truth.json")
+    for tap in range(2, 81):
+        (run / "images" / f"tap_{tap:04d}.png").write_bytes(
+            (run / "images" / "tap_0001.png").read_bytes())
+    return ["process", str(run), "-o", str(root / "out"), "--workers", "2", "--quiet"]
+
+
+def busy_sweep(root):
+    """``tapbed sweep`` of four long tasks of a small bed on 2 workers."""
+    config = root / "sweep.toml"
+    config.write_text(tomli_w.dumps({
+        "sweep": {"gamma": [4.9, 10.0], "nu": [0.5], "runs": 2, "equilibration_taps": 1,
+                  "measured_taps": 5000, "seed": 5},
+        "base": {"system": {"n_particles": 24, "width": 5.0},
+                 "equilibrium": {"max_settle_time": 5.0}}}))
+    return ["sweep", str(config), "-o", str(root / "out"), "--workers", "2"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("command", [busy_process_run, busy_sweep])
+def test_tapbed_pool_workers_exit_when_the_command_is_killed(command, tmp_path):
+    argv = command(tmp_path)
+    with subprocess.Popen([sys.executable, "-m", "tapbed", *argv], stdout=subprocess.DEVNULL,
+                          stderr=subprocess.DEVNULL) as parent:
+        try:
+            assert wait_until(lambda: len(children(parent.pid)) >= 2, 180)
+            time.sleep(1.0)
+            assert parent.poll() is None
+            # Spawned sweep workers import the DEM first (seconds on a loaded
+            # machine); some may be at work, some still starting.
+            assert_orphans_exit(parent, children(parent.pid), start_s=30.0)
         finally:
             if parent.poll() is None:
                 parent.kill()

@@ -9,7 +9,11 @@ checked to the paper's resolution, 1e-3 (see tests/imaging/test_detect.py).
 import argparse
 import json
 import os
+import signal
 import stat
+import subprocess
+import sys
+import time
 
 import numpy as np
 import pandas as pd
@@ -190,7 +194,8 @@ def test_an_internal_error_is_never_kept(make_run, tmp_path, monkeypatch, capsys
     assert "failed inside tapbed" in capsys.readouterr().err
     phi = pd.read_csv(out / "phi.csv", keep_default_na=False)
     assert phi.status.tolist() == ["ok", "error"]
-    assert "tap_0002.png: internal error" in phi.error[1] and "RuntimeError('a bug')" in phi.error[1]
+    assert "tap_0002.png: internal error" in phi.error[1]
+    assert "RuntimeError('a bug')" in phi.error[1]
     assert not (out / "photos" / "run" / "tap_0002.json").exists()
     assert json.loads((out / "process.json").read_text())["internal_errors"] == 1
 
@@ -349,3 +354,60 @@ def test_a_run_without_photos_is_an_error(make_run, tmp_path, layout):
     text = str(err.value)
     assert "\n" not in text and str(folder) in text and "images/" in text
     assert not out.exists()  # checked before any work
+
+
+def _records(out):
+    return len(list((out / "photos").glob("*/*.json"))) if (out / "photos").is_dir() else 0
+
+
+@pytest.mark.slow
+def test_ctrl_c_with_two_workers_and_resume_give_an_uninterrupted_run(make_run, tmp_path):
+    """SIGINT to the process group of ``tapbed process --workers 2``, again and again.
+
+    Ctrl-C in a terminal reaches every process of the group, the pool's
+    workers too. Each chain of calls is interrupted at random moments (one
+    while the command starts its work, the others while photos are under
+    way), then resumed to its end: the result files must be those of a run
+    never interrupted. (A Ctrl-C while Python is still importing tapbed
+    comes before the command runs, and is not tested here.)
+    """
+    folder, _ = make_run(taps=tuple(range(1, 11)), corrupt=(11,), traces=(1, 2, 3))
+    ref = tmp_path / "ref"
+    assert process.run(parse(str(folder), "-o", str(ref), "--workers", "1")) == 0
+    expected = read_bytes(ref)
+    rng = np.random.default_rng(15)
+    cmd = [sys.executable, "-m", "tapbed", "process", str(folder), "--workers", "2", "--quiet",
+           "-o"]
+    for chain in range(2):
+        out = tmp_path / f"chain{chain}"
+        for k in range(3):
+            before = _records(out)
+            with subprocess.Popen(cmd + [str(out)], start_new_session=True, text=True,
+                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE) as proc:
+                if k == 0:
+                    # From when the command makes its output folder: its
+                    # checks, the warm-up, the pool's start, the first photos.
+                    while proc.poll() is None and not out.exists():
+                        time.sleep(0.05)
+                    time.sleep(rng.uniform(0.0, 2.0))
+                else:
+                    # Once this call has finished a photo, its workers are busy.
+                    while proc.poll() is None and _records(out) == before:
+                        time.sleep(0.05)
+                    time.sleep(rng.uniform(0.0, 1.0))
+                if proc.poll() is None:
+                    os.killpg(proc.pid, signal.SIGINT)
+                said, err = proc.communicate(timeout=300)
+            # 130 and the command's own line, or 0 if it had finished (or
+            # killed by the signal if it came as Python was exiting after
+            # the summary line: nothing was left to do).
+            finished = "tapbed process:" in said
+            assert proc.returncode in (0, 130) or (
+                finished and proc.returncode == -signal.SIGINT), (said, err)
+            assert "Traceback" not in err, err
+            if proc.returncode == 130:
+                assert "interrupted" in err, err
+        final = subprocess.run(cmd + [str(out)], capture_output=True, text=True, timeout=300)
+        assert final.returncode == 0, final.stderr
+        assert read_bytes(out) == expected
+        assert not list(out.rglob("*.tmp"))
