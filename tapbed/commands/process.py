@@ -47,6 +47,7 @@ import platform
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
 import cv2
@@ -398,7 +399,13 @@ def _pool_map(tasks, workers, fresh, bar):
     try:
         futures = {pool.submit(_process_one, t): t for t in tasks}
         for future in as_completed(futures):
-            fresh[futures[future][2]["record"]] = future.result()
+            task = futures[future]
+            try:
+                fresh[task[2]["record"]] = future.result()
+            except BrokenProcessPool as err:
+                # A worker died (killed, out of memory): its photo, and those
+                # not started, are no photo's fault; they are tried again.
+                fresh[task[2]["record"]] = _internal_record(task[0], err)
             bar.update()
     except BaseException:
         # Photos under way finish (seconds) and are kept; none starts after.

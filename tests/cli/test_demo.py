@@ -27,6 +27,11 @@ def test_demo_writes_the_report(tmp_path):
         assert (index.parent / src).is_file(), src
     phi = pd.read_csv(out / "experiment" / "phi.csv")
     assert (phi["status"] == "ok").mean() > 0.95
+    # One overlay per run, each of its own run, though every run has photos
+    # of the same names.
+    thumbs = sorted((out / "report" / "thumbnails").glob("*.png"))
+    assert len(thumbs) == phi["run"].nunique() > 1
+    assert len({t.read_bytes() for t in thumbs}) == len(thumbs)
     live = json.loads((out / "simulation-live" / "run.json").read_text())
     assert live["status"] == "finished" and live["config"]["system"]["n_particles"] == 512
     # One tap from a fresh deposit is no steady state: the report's states

@@ -411,3 +411,28 @@ def test_ctrl_c_with_two_workers_and_resume_give_an_uninterrupted_run(make_run, 
         assert final.returncode == 0, final.stderr
         assert read_bytes(out) == expected
         assert not list(out.rglob("*.tmp"))
+
+
+def test_a_worker_that_dies_loses_no_photo(make_run, tmp_path, monkeypatch, capsys):
+    import imaging
+
+    folder, _ = make_run(taps=(1, 2, 3), corrupt=(), traces=())
+    out = tmp_path / "out"
+    real = imaging.process_photo
+
+    def dies(path, config):
+        if path.endswith("tap_0002.png"):
+            os._exit(9)  # as a worker killed by the system would
+        return real(path, config)
+
+    monkeypatch.setattr(imaging, "process_photo", dies)
+    args = parse(str(folder), "-o", str(out), "--workers", "2")
+    assert args.func(args) == 1
+    phi = pd.read_csv(out / "phi.csv", keep_default_na=False)
+    assert "tap_0002.png: internal error" in phi.error[1]
+    assert not (out / "photos" / "run" / "tap_0002.json").exists()
+    monkeypatch.setattr(imaging, "process_photo", real)
+    capsys.readouterr()
+    assert args.func(args) == 0
+    assert "0 with errors" in capsys.readouterr().out
+    assert (pd.read_csv(out / "phi.csv").status == "ok").all()
