@@ -31,6 +31,9 @@ from ._states import build_states, experiment_series, history_segments, simulati
 
 __all__ = ["Report", "build_report"]
 
+_SUBFOLDERS = ("figures", "tables", "thumbnails")
+"""The report's own folders inside its output folder (module docstring)."""
+
 # |drift| above which a run is reported as still relaxing: a steady run of
 # AR(1) taps passes it in 98-99% of cases at 100 taps (tests/compare/test_steady.py),
 # so a handful of flags in a sweep of dozens of runs is more than chance.
@@ -283,7 +286,7 @@ def _new_folder(out):
 def _build(out, exps, sims, constant, protocols, exp_series, notes, labels, transient, n_boot,
            seed, title):
     """Compute every state, figure and table and write the report into ``out``."""
-    for sub in ("figures", "tables", "thumbnails"):
+    for sub in _SUBFOLDERS:
         (out / sub).mkdir(parents=True, exist_ok=True)
     sim = build_states(constant, transient, n_boot, seed) if constant else None
     exp = build_states(exp_series, transient, n_boot, seed + 1) if exp_series else None
@@ -367,7 +370,25 @@ def _build(out, exps, sims, constant, protocols, exp_series, notes, labels, tran
         "transient": transient, "n_boot": n_boot, "seed": seed,
         "verdicts": {f"{c.key} ({c.data})": c.verdict for c in claims}}, indent=2))
     all_figs = tuple(figures["experiment"] + figures["simulation"] + figures["comparison"])
+    _remove_stale(out, {*tables.values(), *(f.png for f in all_figs), *(f.csv for f in all_figs),
+                        *(path for _, path in thumbs)})
     return Report(index, all_figs, tables, claims, minima, tuple(notes))
+
+
+def _remove_stale(out, written):
+    """Remove what an earlier report left in ``out`` that this one did not write.
+
+    A report rewritten into its folder from other data (fewer runs, no
+    experiment) would otherwise keep the old figures, tables and thumbnails
+    beside the new ones, as if they were results of this data. Done after
+    the new page is in place, so the page on disk never links a missing file.
+    """
+    written = {Path(p).resolve() for p in written}
+    for sub in _SUBFOLDERS:
+        for path in (out / sub).iterdir():
+            if path.suffix in (".png", ".csv") and path.is_file() and \
+                    path.resolve() not in written:
+                path.unlink()
 
 
 def _page(title, out, exps, sims, labels, notes, exp, sim, figures, thumbs, claims, minima,

@@ -208,3 +208,21 @@ def test_a_report_killed_while_rewriting_keeps_whole_files(make_sweep, tmp_path,
     for path, data in after.items():
         if path.suffix == ".png":
             assert data == before[path], path
+
+
+def test_a_report_rewritten_from_other_data_keeps_nothing_of_the_old(make_experiment, make_sweep,
+                                                                       tmp_path):
+    exp = make_experiment(nus=(30.0,), gammas=(5.0, 15.0), taps=30)
+    sweep = make_sweep(nus=(0.5,), gammas=(5.0, 14.0, 38.0), replicas=1, measured=60,
+                       history=False)
+    out = tmp_path / "r"
+    first = build_report([exp], [sweep], out, n_boot=0)
+    assert any(f.name.startswith("exp_") for f in first.figures)
+    assert len(list((out / "thumbnails").iterdir())) == 2
+    (out / "tables" / "my_notes.txt").write_text("not the report's")
+    second = build_report([], [sweep], out, n_boot=0)
+    kept = {p.name for p in out.rglob("*") if p.is_file()}
+    written = {p.name for p in second.tables.values()} | {
+        p.name for f in second.figures for p in (f.png, f.csv)}
+    assert kept == written | {"index.html", "report.json", "my_notes.txt"}
+    assert not any(name.startswith(("exp_", "states_experiment")) for name in kept)
