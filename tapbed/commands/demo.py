@@ -13,6 +13,7 @@ resumes: processed photos and finished taps are kept.
 """
 
 import os
+import sys
 import time
 from pathlib import Path
 
@@ -61,8 +62,11 @@ def run(args):
 
     print(f"[1/3] processing {len(runs)} bundled experiment runs from {data / 'experiment'}")
     t = time.perf_counter()
-    process_runs(runs, out / "experiment", workers=args.workers, overlays=1)
+    summary = process_runs(runs, out / "experiment", workers=args.workers, overlays=1)
     t_exp = time.perf_counter() - t
+    if summary["internal"]:
+        print(f"      {summary['internal']} photo(s) failed inside tapbed and are left out "
+              "(see experiment/phi.csv); run the demo again to retry them", file=sys.stderr)
 
     print(f"[2/3] running the companion simulation now: deposit + {args.taps} taps of 512 "
           f"disks at Gamma 4.9, nu 0.5 sqrt(g/d) -> {out / 'simulation-live'}")

@@ -90,7 +90,11 @@ def register(sub):
 
 
 def run(args):
-    """Run ``tapbed process`` from parsed arguments; returns the exit status."""
+    """Run ``tapbed process`` from parsed arguments; returns the exit status.
+
+    0, or 1 when a photo failed inside tapbed (its row says so; it is tried
+    again on the next call).
+    """
     if args.workers < 1:
         raise InputError("--workers", None, f"expected an integer >= 1, got {args.workers}")
     if args.overlays < 0:
@@ -306,13 +310,15 @@ def process_runs(run_paths, output, *, workers=1, overlays=3, progress=True):
     Returns
     -------
     summary : dict
-        ``photos``, ``processed``, ``skipped``, ``errors`` counts and the
+        ``photos``, ``processed``, ``skipped``, ``errors`` counts,
+        ``internal`` (photos that failed inside tapbed, kept nowhere) and the
         path of ``phi.csv``.
 
     Raises
     ------
     InputError
-        For a bad run folder or ``run.toml``, or two runs with one name.
+        For a bad run folder or ``run.toml``, two runs with one name, or a
+        run without photos; before anything is written.
     """
     start = time.perf_counter()
     out = Path(output)
