@@ -151,21 +151,20 @@ def test_thumbnails_of_runs_sharing_photo_names_differ(make_experiment, tmp_path
     assert all(f"alt='overlay of {run}'" in page for run in runs)
 
 
-# The experiment's runs have 30 photos, one failed (make_experiment): 29 usable taps.
-@pytest.mark.parametrize("transient", [29, 30, 500])
-def test_a_transient_that_leaves_no_taps_is_refused(make_experiment, make_sweep, tmp_path,
-                                                    transient):
+def test_a_transient_that_leaves_no_taps_is_refused(make_experiment, make_sweep, tmp_path):
+    # The experiment's runs have 30 photos, one failed (make_experiment): 29 usable taps.
     exp = make_experiment(nus=(30.0,), gammas=(5.0, 15.0), taps=30)
     sweep = make_sweep(nus=(0.5,), gammas=(5.0, 14.0, 38.0), replicas=1, measured=60,
                        history=False)
     out = tmp_path / "r"
-    for exps, sims in (([exp], []), ([exp], [sweep])):
-        with pytest.raises(InputError) as err:
-            build_report(exps, sims, out, transient=transient, n_boot=0)
-        text = str(err.value)
-        assert "--transient" in text and "leaves no taps" in text and str(exp) in text
-        assert "\n" not in text
-        assert not out.exists()  # rejected: nothing written
+    for transient in (29, 30, 500):
+        for exps, sims in (([exp], []), ([exp], [sweep])):
+            with pytest.raises(InputError) as err:
+                build_report(exps, sims, out, transient=transient, n_boot=0)
+            text = str(err.value)
+            assert "--transient" in text and "leaves no taps" in text and str(exp) in text
+            assert "\n" not in text
+            assert not out.exists()  # rejected: nothing written
     # One tap fewer than the shortest run leaves that run a tap: a report.
     build_report([exp], [sweep], out, transient=28, n_boot=0)
     assert (out / "index.html").is_file()
