@@ -22,8 +22,8 @@ Output (DESIGN section 7, extended for several runs in one DIR):
     modification time, the settings it was made with, the digest of its
     centroid file). A record is valid only for what made it: a photo whose
     record matches the file, the run's current settings (run.toml's cell
-    width, bead diameter, window margin and camera scale, and the tapbed
-    version) and its centroid file is done, and a second call skips it, so an
+    width, bead diameter, window margin and camera scale, the tapbed version
+    and a digest of the imaging code) and its centroid file is done, and a second call skips it, so an
     interrupted run loses nothing. Any other photo is done again, and the
     console says why (a changed setting is named). Gamma and nu are not part
     of the record: they are read from run.toml and the traces on every call.
@@ -39,6 +39,7 @@ any work. JSON files hold no NaN (JSON has none): a missing number is null.
 """
 
 import contextlib
+import functools
 import hashlib
 import json
 import math
@@ -128,6 +129,21 @@ def _digest(data):
     return hashlib.sha256(data.encode() if isinstance(data, str) else data).hexdigest()
 
 
+@functools.cache
+def _code_digest():
+    """Digest of the code a photo's result comes from: imaging, the phi geometry, this file.
+
+    The version number alone does not change while tapbed is worked on (an
+    editable install); the source does. Any edit there redoes the photos.
+    """
+    files = sorted(Path(imaging.__file__).parent.glob("*.py"))
+    files += [Path(acquisition.geometry.__file__), Path(__file__)]
+    digest = hashlib.sha256()
+    for path in files:
+        digest.update(path.name.encode() + b"\0" + path.read_bytes())
+    return digest.hexdigest()[:16]
+
+
 def _photo_settings(config):
     """What a photo's result depends on besides the photo: the key its record is valid for."""
     import tapbed
@@ -136,7 +152,7 @@ def _photo_settings(config):
     for key in PHOTO_SETTINGS:
         table, name = key.split(".")
         values[key] = getattr(getattr(config, table), name)
-    return {"run.toml": values, "tapbed": tapbed.__version__}
+    return {"run.toml": values, "tapbed": tapbed.__version__, "code": _code_digest()}
 
 
 def _changed(old, new):
@@ -145,6 +161,8 @@ def _changed(old, new):
         return ["settings not recorded (an older tapbed)"]
     diff = [f"tapbed {old.get('tapbed')} -> {new['tapbed']}"] \
         if old.get("tapbed") != new["tapbed"] else []
+    if old.get("code") != new["code"]:
+        diff.append("tapbed's imaging code changed")
     before = old.get("run.toml") if isinstance(old.get("run.toml"), dict) else {}
     diff += [f"{key} {before.get(key)} -> {value}" for key, value in new["run.toml"].items()
              if before.get(key) != value]

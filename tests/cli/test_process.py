@@ -223,7 +223,7 @@ def test_an_internal_error_is_never_kept(make_run, tmp_path, monkeypatch, capsys
     assert phi.status.tolist() == ["ok", "error"] and "internal error" in phi.error[1]
 
 
-def test_results_follow_the_run_toml(make_run, tmp_path, capsys):
+def test_results_follow_the_run_toml(make_run, tmp_path, capsys, monkeypatch):
     import tapbed
 
     folder, _ = make_run(taps=(1, 2), corrupt=(), traces=(1,))
@@ -269,13 +269,19 @@ def test_results_follow_the_run_toml(make_run, tmp_path, capsys):
     assert "(2 processed, 0 already done)" in captured.out
     assert "camera.px_per_mm None -> 26.0" in captured.err
 
-    # So does the code: another tapbed version redoes the photos.
+    # So does the code: another tapbed version, or edited imaging code under
+    # the same version (an editable install), redoes the photos.
     tapbed.__version__, version = "0.0.0-other", tapbed.__version__
     try:
         assert args.func(args) == 0
     finally:
         tapbed.__version__ = version
     assert f"tapbed {version} -> 0.0.0-other" in capsys.readouterr().err
+    monkeypatch.setattr(process, "_code_digest", lambda: "edited")
+    assert args.func(args) == 0
+    captured = capsys.readouterr()
+    assert "(2 processed, 0 already done)" in captured.out
+    assert "imaging code changed" in captured.err
 
 
 def _strict_json(text):
