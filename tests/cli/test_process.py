@@ -442,3 +442,25 @@ def test_a_worker_that_dies_loses_no_photo(make_run, tmp_path, monkeypatch, caps
     assert args.func(args) == 0
     assert "0 with errors" in capsys.readouterr().out
     assert (pd.read_csv(out / "phi.csv").status == "ok").all()
+
+
+def test_a_jpeg_turned_by_its_exif_tag_is_measured_upright(make_run, tmp_path):
+    from PIL import Image
+
+    folder, truths = make_run(taps=(1,), corrupt=(), traces=())
+    png = folder / "images" / "tap_0001.png"
+    upright = np.asarray(Image.open(png))
+    # Stored a quarter turn anticlockwise, tagged "turn clockwise to view"
+    # (orientation 6), as a camera held on its side writes it.
+    exif = Image.Exif()
+    exif[0x0112] = 6
+    Image.fromarray(np.ascontiguousarray(np.rot90(upright, 1))).save(
+        folder / "images" / "tap_0001.jpg", exif=exif, quality=95)
+    png.unlink()
+    out = tmp_path / "out"
+    assert process.run(parse(str(folder), "-o", str(out), "--workers", "1")) == 0
+    row = pd.read_csv(out / "phi.csv", keep_default_na=False).iloc[0]
+    assert row.status == "ok" and row.n_beads == 150
+    # JPEG at quality 95 moves centroids by a few hundredths of a pixel: phi
+    # stays within the paper's resolution, 1e-3.
+    assert abs(float(row.phi) - truths[1]["phi"]) <= 1e-3
