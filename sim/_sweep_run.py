@@ -20,6 +20,7 @@ from pathlib import Path
 from tqdm.auto import tqdm
 
 from acquisition import InputError, atomic_write, package_version
+from acquisition._parent import watch_parent
 
 from ._sweep_config import SweepConfig, growth_diff, load_sweep, sweep_from_dict
 from ._sweep_task import read_run_json, run_task
@@ -219,9 +220,11 @@ class _Ledger:
             compute_seconds=self.compute_seconds(), elapsed_seconds=self.elapsed_seconds())
 
 
-def _ignore_sigint():
-    # Ctrl-C is the driver's to handle: it stops the workers itself.
+def _ignore_sigint(driver_pid):
+    # Ctrl-C is the driver's to handle: it stops the workers itself. A
+    # driver killed outright cannot: then each worker ends by itself.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    watch_parent(driver_pid)
 
 
 @contextlib.contextmanager
@@ -229,7 +232,7 @@ def _pool(workers):
     # spawn, not fork: the driver has threads (tqdm's monitor), and forking a
     # threaded process can deadlock the child.
     ex = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"),
-                             initializer=_ignore_sigint)
+                             initializer=_ignore_sigint, initargs=(os.getpid(),))
     try:
         yield (lambda spec: ex.submit(run_task, spec)), workers
     except BaseException:

@@ -79,8 +79,22 @@ def parse_args(*argv):
 
 def main(argv=None):
     """Run the ``tapbed`` command line ``argv`` (default ``sys.argv[1:]``); the exit status."""
+    argv = sys.argv[1:] if argv is None else list(argv)
+    command = next((word for word in argv if not word.startswith("-")), None)
+    prog = f"tapbed {command}" if command in COMMANDS else "tapbed"
+    # A Ctrl-C can land while a command's packages are still being imported,
+    # not only while it works: both end in the same line.
     try:
-        args = parse_args(*(sys.argv[1:] if argv is None else argv))
+        return _run(argv, prog)
+    except KeyboardInterrupt:
+        print(f"{prog}: interrupted; finished work is kept, "
+              "run the same command again to resume", file=sys.stderr)
+        return 130
+
+
+def _run(argv, prog):
+    try:
+        args = parse_args(*argv)
     except SystemExit as done:
         return done.code
     # Imported once a command is chosen: --help and --version need none of the packages.
@@ -89,12 +103,8 @@ def main(argv=None):
     try:
         return args.func(args) or 0
     except InputError as err:
-        print(f"tapbed {args.command}: error: {err}", file=sys.stderr)
+        print(f"{prog}: error: {err}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print(f"tapbed {args.command}: interrupted; finished work is kept, "
-              "run the same command again to resume", file=sys.stderr)
-        return 130
 
 
 if __name__ == "__main__":

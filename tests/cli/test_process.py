@@ -5,6 +5,12 @@ checked to the paper's resolution, 1e-3 (see tests/imaging/test_detect.py).
 """
 
 import json
+import os
+import signal
+import stat
+import subprocess
+import sys
+import time
 from functools import partial
 
 import numpy as np
@@ -146,3 +152,303 @@ def test_through_the_tapbed_command(make_run, tmp_path, capsys):
     assert main(["process", str(folder), "-o", str(tmp_path / "out"), "--quiet"]) == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "beads.count" in err and "run.toml" in err
+
+
+def read_bytes(out):
+    """Every result file of a process output folder -> bytes.
+
+    Not the records in photos/ nor process.json: they hold timings.
+    """
+    files = [p.relative_to(out) for p in sorted(out.rglob("*")) if p.is_file()]
+    return {p.as_posix(): (out / p).read_bytes() for p in files
+            if p.parts[0] != "photos" and p.name != "process.json"}
+
+
+def test_an_internal_error_is_never_kept(make_run, tmp_path, monkeypatch, capsys):
+    import imaging
+
+    folder, _ = make_run(taps=(1, 2), corrupt=(), traces=())
+    out = tmp_path / "out"
+    real = imaging.process_photo
+
+    def broken(path, config):
+        if path.endswith("tap_0002.png"):
+            raise RuntimeError("a bug")
+        return real(path, config)
+
+    monkeypatch.setattr(imaging, "process_photo", broken)
+    args = parse(str(folder), "-o", str(out), "--workers", "1")
+    assert args.func(args) == 1
+    assert "failed inside tapbed" in capsys.readouterr().err
+    phi = pd.read_csv(out / "phi.csv", keep_default_na=False)
+    assert phi.status.tolist() == ["ok", "error"]
+    assert "tap_0002.png: internal error" in phi.error[1]
+    assert "RuntimeError('a bug')" in phi.error[1]
+    assert not (out / "photos" / "run" / "tap_0002.json").exists()
+    assert json.loads((out / "process.json").read_text())["internal_errors"] == 1
+
+    # An interruption inside compiled code surfaces as another error with the
+    # KeyboardInterrupt in its chain: it stops the run and is kept nowhere.
+    def interrupted(path, config):
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt as err:
+            raise SystemError("returned a result with an exception set") from err
+
+    monkeypatch.setattr(imaging, "process_photo", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        args.func(args)
+    assert not (out / "photos" / "run" / "tap_0002.json").exists()
+
+    monkeypatch.setattr(imaging, "process_photo", real)
+    assert args.func(args) == 0
+    assert "(1 processed, 1 already done), 0 with errors" in capsys.readouterr().out
+    # A redo that fails inside tapbed shows its failure, not the record it replaces.
+    (folder / "run.toml").write_text(tomli_w.dumps(dict(RUN, window={"margin_mm": 3.0})))
+    monkeypatch.setattr(imaging, "process_photo", broken)
+    assert args.func(args) == 1
+    phi = pd.read_csv(out / "phi.csv", keep_default_na=False)
+    assert phi.status.tolist() == ["ok", "error"] and "internal error" in phi.error[1]
+
+
+def test_results_follow_the_run_toml(make_run, tmp_path, capsys, monkeypatch):
+    import tapbed
+
+    folder, _ = make_run(taps=(1, 2), corrupt=(), traces=(1,))
+    out = tmp_path / "out"
+    args = parse(str(folder), "-o", str(out), "--workers", "1")
+    assert args.func(args) == 0
+    first = pd.read_csv(out / "phi.csv")
+    capsys.readouterr()
+
+    # The window decides phi: a wider margin redoes every photo, and says why.
+    (folder / "run.toml").write_text(tomli_w.dumps(dict(RUN, window={"margin_mm": 3.0})))
+    assert args.func(args) == 0
+    captured = capsys.readouterr()
+    assert "(2 processed, 0 already done)" in captured.out
+    assert "2 photo(s) done again, made with other settings: window.margin_mm 2.0 -> 3.0" \
+        in captured.err and str(folder) in captured.err
+    second = pd.read_csv(out / "phi.csv")
+    assert (second.phi != first.phi).all()
+    # ... and the result is exactly a fresh run's with the new settings.
+    fresh = tmp_path / "fresh"
+    assert process.run(parse(str(folder), "-o", str(fresh), "--workers", "1")) == 0
+    assert read_bytes(out) == read_bytes(fresh)
+
+    # Gamma and nu are read on every call: the commanded ones from run.toml
+    # and the measured ones from the traces, with nothing redone.
+    (folder / "run.toml").write_text(tomli_w.dumps(
+        dict(RUN, window={"margin_mm": 3.0}, pulse=dict(RUN["pulse"], gamma=14.0))))
+    t, a = synthetic_trace(6.0, 25.0, seed=1)
+    np.savetxt(folder / "accel" / "tap_0001.csv", np.column_stack([t, a]), delimiter=",",
+               header="t_s,a", comments="")
+    capsys.readouterr()
+    assert args.func(args) == 0
+    assert "(0 processed, 2 already done)" in capsys.readouterr().out
+    third = pd.read_csv(out / "phi.csv")
+    assert abs(third.gamma[0] - 6.0) < 0.3 and third.gamma[1] == 14.0  # 2% noise: 5%
+    pd.testing.assert_series_equal(third.phi, second.phi)
+
+    # The camera's scale is checked against the walls': a result depends on it.
+    (folder / "run.toml").write_text(tomli_w.dumps(
+        dict(RUN, window={"margin_mm": 3.0}, camera={"px_per_mm": 26.0})))
+    assert args.func(args) == 0
+    captured = capsys.readouterr()
+    assert "(2 processed, 0 already done)" in captured.out
+    assert "camera.px_per_mm None -> 26.0" in captured.err
+
+    # So does the code: another tapbed version, or edited imaging code under
+    # the same version (an editable install), redoes the photos.
+    tapbed.__version__, version = "0.0.0-other", tapbed.__version__
+    try:
+        assert args.func(args) == 0
+    finally:
+        tapbed.__version__ = version
+    assert f"tapbed {version} -> 0.0.0-other" in capsys.readouterr().err
+    monkeypatch.setattr(process, "_code_digest", lambda: "edited")
+    assert args.func(args) == 0
+    captured = capsys.readouterr()
+    assert "(2 processed, 0 already done)" in captured.out
+    assert "imaging code changed" in captured.err
+
+
+def _strict_json(text):
+    def refuse(constant):
+        raise ValueError(f"not JSON: {constant}")
+    return json.loads(text, parse_constant=refuse)
+
+
+def test_records_are_json_and_a_damaged_centroid_file_is_redone(make_run, tmp_path, capsys):
+    folder, _ = make_run(taps=(1, 2), corrupt=(3,), traces=())
+    out = tmp_path / "out"
+    args = parse(str(folder), "-o", str(out), "--workers", "1")
+    assert args.func(args) == 0
+    failed = _strict_json((out / "photos" / "run" / "tap_0003.json").read_text())
+    assert failed["status"] == "error" and failed["phi"] is None
+    for path in [*(out / "photos" / "run").iterdir(), out / "process.json"]:
+        _strict_json(path.read_text())
+    phi = pd.read_csv(out / "phi.csv")
+    assert np.isnan(phi.phi[2]) and np.isnan(phi.px_per_mm[2])
+    before = read_bytes(out)
+    capsys.readouterr()
+
+    (out / "centroids" / "run" / "tap_0001.csv").write_text("")
+    (out / "centroids" / "run" / "tap_0002.csv").unlink()
+    assert args.func(args) == 0
+    captured = capsys.readouterr()
+    assert "(2 processed, 1 already done)" in captured.out
+    assert "2 photo(s) done again, its centroid file is missing or changed" in captured.err
+    assert read_bytes(out) == before
+
+
+def test_outputs_honour_the_umask(make_run, tmp_path):
+    folder, _ = make_run(taps=(1,), corrupt=(), traces=())
+    out = tmp_path / "out"
+    for mask in (0o027, 0o002):
+        old = os.umask(mask)
+        try:
+            assert process.run(parse(str(folder), "-o", str(out / oct(mask)),
+                                     "--workers", "1")) == 0
+        finally:
+            os.umask(old)
+        files = [p for p in (out / oct(mask)).rglob("*") if p.is_file()]
+        assert len(files) >= 5  # phi.csv, process.json, a centroid file, a record, an overlay
+        for path in files:
+            assert stat.S_IMODE(path.stat().st_mode) == 0o666 & ~mask, path
+
+
+def test_run_folder_problems_are_said_on_the_console_and_kept(make_run, tmp_path, capsys):
+    folder, _ = make_run(taps=(1, 2), corrupt=(), traces=())
+    (folder / "images" / "tap_0003.png").symlink_to(tmp_path / "nowhere.png")
+    (folder / "images" / "tap_0004.png").mkdir()
+    (folder / "images" / "tap_1.png").write_bytes((folder / "images" / "tap_0001.png")
+                                                  .read_bytes())
+    out = tmp_path / "out"
+    assert process.run(parse(str(folder), "-o", str(out), "--workers", "1")) == 0
+    err = capsys.readouterr().err
+    problems = json.loads((out / "process.json").read_text())["runs"][0]["problems"]
+    for words in ("tap_0003.png (a link to", "tap_0004.png (a folder, not a photo)",
+                  "tap 1 has 2 photos (tap_0001.png, tap_1.png)"):
+        assert words in err and any(words in p for p in problems), words
+    assert all(str(folder) in line for line in err.splitlines() if "tap_000" in line)
+    assert pd.read_csv(out / "phi.csv").tap.tolist() == [1, 2]
+
+
+@pytest.mark.parametrize("layout", ["missing", "empty", "only_unusable"])
+def test_a_run_without_photos_is_an_error(make_run, tmp_path, layout):
+    good, _ = make_run("good", taps=(1,), corrupt=(), traces=())
+    folder, _ = make_run("bare", taps=(), corrupt=(), traces=())
+    if layout == "missing":
+        (folder / "images").rmdir()
+    elif layout == "only_unusable":
+        (folder / "images" / "tap_0001.png").symlink_to(tmp_path / "nowhere.png")
+    out = tmp_path / "out"
+    with pytest.raises(InputError) as err:
+        process.run(parse(str(good), str(folder), "-o", str(out)))
+    text = str(err.value)
+    assert "\n" not in text and str(folder) in text and "images/" in text
+    assert not out.exists()  # checked before any work
+
+
+def _records(out):
+    return len(list((out / "photos").glob("*/*.json"))) if (out / "photos").is_dir() else 0
+
+
+@pytest.mark.slow
+def test_ctrl_c_with_two_workers_and_resume_give_an_uninterrupted_run(make_run, tmp_path):
+    """SIGINT to the process group of ``tapbed process --workers 2``, again and again.
+
+    Ctrl-C in a terminal reaches every process of the group, the pool's
+    workers too. Each chain of calls is interrupted at random moments (one
+    while the command starts its work, the others while photos are under
+    way), then resumed to its end: the result files must be those of a run
+    never interrupted. (A Ctrl-C while Python is still importing tapbed
+    comes before the command runs, and is not tested here.)
+    """
+    folder, _ = make_run(taps=tuple(range(1, 11)), corrupt=(11,), traces=(1, 2, 3))
+    ref = tmp_path / "ref"
+    assert process.run(parse(str(folder), "-o", str(ref), "--workers", "1")) == 0
+    expected = read_bytes(ref)
+    rng = np.random.default_rng(15)
+    cmd = [sys.executable, "-m", "tapbed", "process", str(folder), "--workers", "2", "--quiet",
+           "-o"]
+    for chain in range(2):
+        out = tmp_path / f"chain{chain}"
+        for k in range(3):
+            before = _records(out)
+            with subprocess.Popen(cmd + [str(out)], start_new_session=True, text=True,
+                                  stdout=subprocess.PIPE, stderr=subprocess.PIPE) as proc:
+                if k == 0:
+                    # From when the command makes its output folder: its
+                    # checks, the warm-up, the pool's start, the first photos.
+                    while proc.poll() is None and not out.exists():
+                        time.sleep(0.05)
+                    time.sleep(rng.uniform(0.0, 2.0))
+                else:
+                    # Once this call has finished a photo, its workers are busy.
+                    while proc.poll() is None and _records(out) == before:
+                        time.sleep(0.05)
+                    time.sleep(rng.uniform(0.0, 1.0))
+                if proc.poll() is None:
+                    os.killpg(proc.pid, signal.SIGINT)
+                said, err = proc.communicate(timeout=300)
+            # 130 and the command's own line, or 0 if it had finished (or
+            # killed by the signal if it came as Python was exiting after
+            # the summary line: nothing was left to do).
+            finished = "tapbed process:" in said
+            assert proc.returncode in (0, 130) or (
+                finished and proc.returncode == -signal.SIGINT), (said, err)
+            assert "Traceback" not in err, err
+            if proc.returncode == 130:
+                assert "interrupted" in err, err
+        final = subprocess.run(cmd + [str(out)], capture_output=True, text=True, timeout=300)
+        assert final.returncode == 0, final.stderr
+        assert read_bytes(out) == expected
+        assert not list(out.rglob("*.tmp"))
+
+
+def test_a_worker_that_dies_loses_no_photo(make_run, tmp_path, monkeypatch, capsys):
+    import imaging
+
+    folder, _ = make_run(taps=(1, 2, 3), corrupt=(), traces=())
+    out = tmp_path / "out"
+    real = imaging.process_photo
+
+    def dies(path, config):
+        if path.endswith("tap_0002.png"):
+            os._exit(9)  # as a worker killed by the system would
+        return real(path, config)
+
+    monkeypatch.setattr(imaging, "process_photo", dies)
+    args = parse(str(folder), "-o", str(out), "--workers", "2")
+    assert args.func(args) == 1
+    phi = pd.read_csv(out / "phi.csv", keep_default_na=False)
+    assert "tap_0002.png: internal error" in phi.error[1]
+    assert not (out / "photos" / "run" / "tap_0002.json").exists()
+    monkeypatch.setattr(imaging, "process_photo", real)
+    capsys.readouterr()
+    assert args.func(args) == 0
+    assert "0 with errors" in capsys.readouterr().out
+    assert (pd.read_csv(out / "phi.csv").status == "ok").all()
+
+
+def test_a_jpeg_turned_by_its_exif_tag_is_measured_upright(make_run, tmp_path):
+    from PIL import Image
+
+    folder, truths = make_run(taps=(1,), corrupt=(), traces=())
+    png = folder / "images" / "tap_0001.png"
+    upright = np.asarray(Image.open(png))
+    # Stored a quarter turn anticlockwise, tagged "turn clockwise to view"
+    # (orientation 6), as a camera held on its side writes it.
+    exif = Image.Exif()
+    exif[0x0112] = 6
+    Image.fromarray(np.ascontiguousarray(np.rot90(upright, 1))).save(
+        folder / "images" / "tap_0001.jpg", exif=exif, quality=95)
+    png.unlink()
+    out = tmp_path / "out"
+    assert process.run(parse(str(folder), "-o", str(out), "--workers", "1")) == 0
+    row = pd.read_csv(out / "phi.csv", keep_default_na=False).iloc[0]
+    assert row.status == "ok" and row.n_beads == 150
+    # JPEG at quality 95 moves centroids by a few hundredths of a pixel: phi
+    # stays within the paper's resolution, 1e-3.
+    assert abs(float(row.phi) - truths[1]["phi"]) <= 1e-3
