@@ -30,7 +30,7 @@ from ._toml import (
     require,
     unknown_keys,
 )
-from ._versions import package_version, versions
+from ._versions import package_version, source_digest, versions
 from ._run import IMAGE_SUFFIXES, RunFolder, load_run, tap_number
 from ._trace import PULSE_COLUMNS, Pulse, analyze_trace, from_g, measure_pulses, read_trace, to_g
 from .errors import InputError
@@ -83,6 +83,7 @@ __all__ = [
     "read_toml",
     "read_trace",
     "require",
+    "source_digest",
     "synthetic_trace",
     "tap_number",
     "to_g",

@@ -43,9 +43,12 @@ Reproducibility and resumption: everything follows from ``seed`` (the DEM's
 initial state; per tap, the photo's and the trace's noise from
 ``SeedSequence([seed, tap, k])``), so a rerun gives the same files. Every
 file is written atomically; with ``resume=True`` the DEM continues from its
-checkpoint and photos and traces that exist are kept.
+checkpoint and the taps whose photo and trace are whole and made by today's
+renderer are kept; the rest are made again.
 """
 
+import functools
+import hashlib
 import json
 import math
 import os
@@ -57,6 +60,7 @@ import numpy as np
 import pandas as pd
 from tqdm.auto import tqdm
 
+import acquisition
 import imaging
 import sim
 from acquisition import (
@@ -76,6 +80,7 @@ from acquisition import (
     check_number,
     read_run_config,
     require,
+    source_digest,
     synthetic_trace,
     to_sim_nu,
     versions,
@@ -101,6 +106,23 @@ def _seed_int(seed, tap, stream):
 
 def _versions():
     return versions("numpy", "scipy", "numba", "cv2", "pandas")
+
+
+@functools.cache
+def _renderer_code():
+    """Digest of the code a tap's photo, truth and trace come from.
+
+    The whole imaging package (the renderer shares its window rule), the
+    trace synthesis and this file: a photo made by other code is made again.
+    """
+    files = list(Path(imaging.__file__).parent.glob("*.py"))
+    files += [Path(acquisition.synthetic.__file__), Path(acquisition._trace.__file__),
+              Path(__file__)]
+    return source_digest(files)
+
+
+def _sha256(path):
+    return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
 def _gammas(gamma, taps, jitter, seed):
@@ -166,7 +188,8 @@ def synth_run(out_dir, *, gamma, nu_hz, taps, photos=None, seed=1, width_mm=12.0
         White noise of the traces, as a fraction of Gamma (>= 0).
     resume : bool
         Continue a run folder made with the same settings: the DEM resumes from
-        its checkpoint, photos and traces that exist are kept.
+        its checkpoint; photos and traces that are whole and made by today's
+        renderer are kept, the others made again.
     progress : bool
         Show progress bars.
 
@@ -174,7 +197,8 @@ def synth_run(out_dir, *, gamma, nu_hz, taps, photos=None, seed=1, width_mm=12.0
     -------
     summary : dict
         ``run_dir``, ``taps``, ``photos`` (number), ``rendered`` (photos made by
-        this call), ``seconds`` (``simulate`` and ``render`` totals, [s]) and
+        this call), ``remade`` (of those, photos that existed but were damaged
+        or made by other code), ``seconds`` (``simulate`` and ``render`` totals, [s]) and
         ``truth_phi`` (the path of ``truth/phi.csv``).
 
     Raises
@@ -256,6 +280,7 @@ def synth_run(out_dir, *, gamma, nu_hz, taps, photos=None, seed=1, width_mm=12.0
     started = time.perf_counter()
     rendered = 0
     todo = [tap for tap in sorted(wanted) if not _tap_done(out, tap)]
+    remade = sum(_paths(out, tap)[2].is_file() for tap in todo)
     bar = tqdm(total=len(wanted), initial=len(wanted) - len(todo), unit="photo",
                desc=f"{out.name or 'synth'} photos", disable=not progress, dynamic_ncols=True)
     try:
@@ -272,6 +297,7 @@ def synth_run(out_dir, *, gamma, nu_hz, taps, photos=None, seed=1, width_mm=12.0
     meta["status"] = "finished"
     atomic_write(meta_path, json.dumps(meta, indent=2) + "\n")
     return {"run_dir": out, "taps": taps, "photos": len(wanted), "rendered": rendered,
+            "remade": remade,
             "seconds": dict(meta["seconds"]), "truth_phi": truth / "phi.csv"}
 
 
@@ -312,38 +338,58 @@ def _paths(out, tap):
 
 
 def _tap_done(out, tap):
-    return all(p.is_file() for p in _paths(out, tap))
+    """Whether tap ``tap``'s photo and trace are whole and made by today's renderer.
+
+    The truth file is written last and names the code and the bytes of the
+    photo and trace it belongs to, so a file emptied, replaced or left from
+    other code is seen and the tap made again.
+    """
+    photo, trace, truth_json = _paths(out, tap)
+    if not (photo.is_file() and trace.is_file() and truth_json.is_file()):
+        return False
+    try:
+        made = json.loads(truth_json.read_text()).get("made", {})
+    except (ValueError, UnicodeDecodeError):
+        return False
+    return made == {"code": _renderer_code(), "photo_sha256": _sha256(photo),
+                    "trace_sha256": _sha256(trace)}
 
 
 def _render_tap(out, sim_dir, config, settings, tap, gamma):
-    """Photo, its truth and the accelerometer trace of one tap, each written atomically."""
+    """Photo, its truth and the accelerometer trace of one tap, each written atomically.
+
+    The truth goes last, with the digests `_tap_done` checks: a tap cut short
+    anywhere before it is made again on resume.
+    """
     photo, trace, truth_json = _paths(out, tap)
-    if not (photo.is_file() and truth_json.is_file()):
-        with np.load(sim_dir / "snapshots" / f"tap_{tap:06d}.npz") as snap:
-            x, y, d = snap["x"], snap["y"], snap["d"]
-        scale = config.beads.diameter_mm
-        image, truth = imaging.synthetic.render(
-            x * scale, y * scale, d * scale, config.cell.width_mm,
-            cell_height_mm=config.cell.height_mm, style=settings["style"],
-            px_per_mm=config.camera.px_per_mm, seed=_seed_int(settings["seed"], tap, _PHOTO),
-            margin_mm=config.window.margin_mm, nominal_d_mm=scale)
-        truth["tap"] = tap
-        # A dot-name keeps half-written files out of load_run's view; the
-        # photo's suffix must stay last for the encoder to pick PNG.
-        tmp_photo = photo.with_name(f".{photo.stem}.tmp{photo.suffix}")
-        tmp_truth = truth_json.with_name(f".{truth_json.name}.tmp")
-        imaging.synthetic.write_photo(tmp_photo, image, truth, truth_path=tmp_truth)
-        os.replace(tmp_truth, truth_json)
-        os.replace(tmp_photo, photo)
-    if not trace.is_file():
-        nu_hz = config.pulse.nu_hz
-        pre_s, recoil_stretch = 0.05, 2.0
-        t_s, a = synthetic_trace(
-            gamma, nu_hz, np.random.SeedSequence([settings["seed"], tap, _TRACE]),
-            noise=settings["noise"], pre_s=pre_s, recoil_stretch=recoil_stretch,
-            duration_s=_trace_duration_s(nu_hz, pre_s, recoil_stretch))
-        lines = "\n".join(f"{ti:.5f},{ai:.4f}" for ti, ai in zip(t_s, a))
-        atomic_write(trace, "t_s,a\n" + lines + "\n")
+    with np.load(sim_dir / "snapshots" / f"tap_{tap:06d}.npz") as snap:
+        x, y, d = snap["x"], snap["y"], snap["d"]
+    scale = config.beads.diameter_mm
+    image, truth = imaging.synthetic.render(
+        x * scale, y * scale, d * scale, config.cell.width_mm,
+        cell_height_mm=config.cell.height_mm, style=settings["style"],
+        px_per_mm=config.camera.px_per_mm, seed=_seed_int(settings["seed"], tap, _PHOTO),
+        margin_mm=config.window.margin_mm, nominal_d_mm=scale)
+    truth["tap"] = tap
+    nu_hz = config.pulse.nu_hz
+    pre_s, recoil_stretch = 0.05, 2.0
+    t_s, a = synthetic_trace(
+        gamma, nu_hz, np.random.SeedSequence([settings["seed"], tap, _TRACE]),
+        noise=settings["noise"], pre_s=pre_s, recoil_stretch=recoil_stretch,
+        duration_s=_trace_duration_s(nu_hz, pre_s, recoil_stretch))
+    lines = "\n".join(f"{ti:.5f},{ai:.4f}" for ti, ai in zip(t_s, a))
+    atomic_write(trace, "t_s,a\n" + lines + "\n")
+    # A dot-name keeps half-written files out of load_run's view; the photo's
+    # suffix must stay last for the encoder to pick PNG.
+    tmp_photo = photo.with_name(f".{photo.stem}.tmp{photo.suffix}")
+    tmp_truth = truth_json.with_name(f".{truth_json.name}.tmp")
+    imaging.synthetic.write_photo(tmp_photo, image, truth, truth_path=tmp_truth)
+    os.replace(tmp_photo, photo)
+    truth = json.loads(tmp_truth.read_text())
+    truth["made"] = {"code": _renderer_code(), "photo_sha256": _sha256(photo),
+                     "trace_sha256": _sha256(trace)}
+    tmp_truth.unlink()
+    atomic_write(truth_json, json.dumps(truth))
 
 
 def _truth_phi(out, table, photo_taps, pulses):

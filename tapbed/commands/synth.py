@@ -4,6 +4,7 @@ See `tapbed.synth` for what the folder holds and how the simulation, the
 photos and the accelerometer traces are made.
 """
 
+import sys
 from pathlib import Path
 
 import imaging
@@ -85,6 +86,9 @@ def run(args):
               f"kept in {args.out / 'truth' / 'sim'}")
         return 1
     sec = summary["seconds"]
+    if summary["remade"]:
+        print(f"tapbed synth: {summary['remade']} photo(s) made again: damaged, or made by "
+              "other code than today's renderer", file=sys.stderr)
     print(f"tapbed synth: {summary['taps']} taps, {summary['photos']} photos "
           f"({summary['rendered']} rendered now) -> {args.out} "
           f"[DEM {sec['simulate']:.0f} s, render {sec['render']:.0f} s]")

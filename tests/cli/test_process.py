@@ -21,6 +21,7 @@ import tomli_w
 from acquisition import InputError, synthetic_trace
 from imaging import synthetic
 from tapbed.cli import main, parse_args
+from tapbed.commands import process
 
 RUN = {
     "cell": {"width_mm": 10.0, "height_mm": 150.0, "gap_mm": 1.15},

@@ -101,6 +101,29 @@ def test_resume_keeps_what_exists_and_redoes_what_is_missing(small_run, tmp_path
     assert (photo.read_bytes(), trace.read_bytes()) == before
 
 
+@pytest.mark.parametrize("harm", ["emptied photo", "replaced trace", "other renderer"])
+def test_resume_makes_again_what_is_damaged_or_from_other_code(small_run, tmp_path, harm):
+    folder = tmp_path / "run"
+    shutil.copytree(small_run, folder)
+    photo = folder / "images" / "tap_000003.png"
+    trace = folder / "accel" / "tap_000003.csv"
+    truth_json = folder / "truth" / "photos" / "tap_000003.json"
+    before = photo.read_bytes(), trace.read_bytes()
+    if harm == "emptied photo":
+        photo.write_bytes(b"")
+    elif harm == "replaced trace":
+        trace.write_text("t_s,a\n0.0,0.0\n")
+    else:
+        truth = json.loads(truth_json.read_text())
+        truth["made"]["code"] = "0" * 16
+        truth_json.write_text(json.dumps(truth))
+    settings = json.loads((folder / "truth" / "synth.json").read_text())["settings"]
+    again = synth_run(folder, resume=True, progress=False, **settings)
+    assert (again["rendered"], again["remade"]) == (1, 1)
+    assert (photo.read_bytes(), trace.read_bytes()) == before
+    assert synth_run(folder, resume=True, progress=False, **settings)["rendered"] == 0
+
+
 def test_refuses_to_overwrite_or_mix_settings(small_run, tmp_path):
     args = parse("synth", *SMALL, "-o", str(small_run))
     with pytest.raises(InputError, match="pass --resume"):
