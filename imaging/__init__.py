@@ -33,9 +33,19 @@ albedo_spread=0.04) -> (image ndarray, truth dict)``
 ``synthetic.dense_packing(n_beads, cell_width_mm, d_mm=1.0, *, gap_mm=None,
 crystal_fraction=0.5, vacancy_fraction=0.02, seed=0) -> (x_mm, y_mm, z_mm)``
 ``synthetic.score_detection(x_px, y_px, truth, match_d=0.25) -> dict``
+
+Rig photos (`imaging.synthetic_rig`, public)
+--------------------------------------------
+A second renderer, written apart from the first and from the detector: the
+whole cell as a lab camera sees it (walls with their outer faces, frame,
+clamps, table; rotation, keystone, lens distortion, JPEG, glare, specks).
+``synthetic_rig.render_rig(x_mm, y_mm, d_mm, z_mm=None, *, style="front",
+px_per_mm=26.0, rotation_deg=0.0, keystone_deg=0.0, k1=0.0, jpeg_quality=None,
+...) -> (image, truth)``, ``synthetic_rig.cell_to_photo``,
+``synthetic_rig.photo_to_cell``, ``synthetic_rig.score_rig``.
 """
 
-from . import synthetic
+from . import synthetic, synthetic_rig
 from ._load import PhotoError, load_photo, to_grey
 from ._overlay import draw_overlay, write_overlay
 from ._pipeline import PhotoResult, ProcessConfig, process_image, process_photo
@@ -53,6 +63,7 @@ __all__ = [
     "process_image",
     "process_photo",
     "synthetic",
+    "synthetic_rig",
     "to_grey",
     "warm_up",
     "write_overlay",
