@@ -63,7 +63,8 @@ import numpy as np
 from scipy import stats
 from scipy.spatial import cKDTree
 
-from imaging import ProcessConfig, measurement_window, packing_fraction, process_image, synthetic
+from imaging import (PhotoError, ProcessConfig, measurement_window, packing_fraction,
+                     process_image, synthetic, synthetic_rig)
 
 CELL_MM = 28.0
 N_BEADS = 900
@@ -226,13 +227,107 @@ def fmt(v, spec):
     return "nan" if v is None or not np.isfinite(v) else format(v, spec)
 
 
+# The effects a rig adds, one at a time and all together (issue 14's set):
+# the whole cell is in view in every photo (walls with their outer faces,
+# frame, clamps, table, glare lines and specks).
+RIG_EFFECTS = {
+    "rig": {},
+    "rot 3": {"rotation_deg": 3.0},
+    "rot -1.5": {"rotation_deg": -1.5},
+    "key 2": {"keystone_deg": 2.0},
+    "barrel": {"k1": -0.02},
+    "jpeg 60": {"jpeg_quality": 60},
+    "sd 1%": {"d_sd": 0.01},
+    "all": {"rotation_deg": 3.0, "keystone_deg": 2.0, "k1": -0.02, "jpeg_quality": 60,
+            "d_sd": 0.01},
+}
+
+
+def make_rig_photo(style, px_per_bead, effects, seed):
+    # The paper's cell: 28 mm, 900 beads of d = 1 mm (sd 0.1% unless the
+    # effect spreads them), drawn by the second renderer.
+    effects = dict(effects)
+    d_sd = effects.pop("d_sd", 0.001)
+    x, y, z = synthetic.dense_packing(N_BEADS, CELL_MM, seed=seed)
+    d = 1.0 + d_sd * np.random.default_rng(seed).standard_normal(N_BEADS)
+    return synthetic_rig.render_rig(x, y, d, z, cell_width_mm=CELL_MM, style=style,
+                                    px_per_mm=px_per_bead, seed=seed + 1000, **effects)
+
+
+def rig_hough(image, truth, params):
+    # HoughCircles over the whole photo, its centres mapped to the cell by
+    # the true camera and kept inside the cell, its phi in the true window.
+    whole = dict(truth, cell_left_px=-np.inf, cell_right_px=np.inf, floor_px=np.inf)
+    hx, hy = hough(image, whole, *params)
+    x_mm, y_mm = synthetic_rig.photo_to_cell(truth, hx, hy)
+    inside = (x_mm > 0) & (x_mm < CELL_MM) & (y_mm > 0)
+    return hx[inside], hy[inside], x_mm[inside], y_mm[inside]
+
+
+def rig_table(sizes, seed):
+    # One row per style, size and effect: tapbed.imaging and HoughCircles
+    # (tuned on a clean rig photo of another seed) scored in the cell's
+    # frame; phi in the true window.
+    config = ProcessConfig(cell_width_mm=CELL_MM)
+    head = (f"{'effect':8} {'style':5} {'px/d':>4} {'MPix':>4} | {'status':7} {'recall':>6} "
+            f"{'prec':>6} {'rms d':>7} {'phi err':>8} {'s/MPix':>6} | {'recall':>6} "
+            f"{'prec':>6} {'rms d':>7} {'phi err':>8}  what tapbed said")
+    print("rig photos (imaging.synthetic_rig; cell coordinates)  |"
+          "                tapbed.imaging                   |"
+          "        cv2.HoughCircles (tuned)")
+    print(head)
+    print("-" * len(head))
+    rows = []
+    for style in synthetic_rig.RIG_STYLES:
+        for px in sizes:
+            tune_image, tune_truth = make_rig_photo(style, px, {}, seed + 50)
+            whole = dict(tune_truth, cell_left_px=-np.inf, cell_right_px=np.inf,
+                         floor_px=np.inf)
+            params = tune_hough(tune_image, whole)
+            for name, effects in RIG_EFFECTS.items():
+                image, truth = make_rig_photo(style, px, effects, seed)
+                start = time.process_time()
+                try:
+                    result = process_image(image, config)
+                    status, message = result.status, result.error
+                    ours = synthetic_rig.score_rig(result.x_mm, result.y_mm, truth)
+                    ours["phi_err"] = result.phi - truth["phi"]
+                except PhotoError as err:
+                    status, message = "error", str(err)
+                    ours = {"recall": 0.0, "precision": float("nan"), "rms_d": float("nan"),
+                            "phi_err": float("nan")}
+                seconds = time.process_time() - start
+                _, _, hx_mm, hy_mm = rig_hough(image, truth, params)
+                theirs = synthetic_rig.score_rig(hx_mm, hy_mm, truth)
+                try:
+                    window = measurement_window(hx_mm, hy_mm, 1.0, CELL_MM, 4.0)
+                    theirs["phi_err"] = packing_fraction(hx_mm, hy_mm, 1.0, window) - truth["phi"]
+                except ValueError:
+                    theirs["phi_err"] = float("nan")
+                o, h = ours, theirs
+                print(f"{name:8} {style:5} {px:4.0f} {image.size / 1e6:4.1f} | {status:7} "
+                      f"{o['recall']:6.3f} {fmt(o['precision'], '6.3f')} "
+                      f"{fmt(o['rms_d'], '7.5f')} {fmt(o['phi_err'], '+8.1e')} "
+                      f"{seconds / (image.size / 1e6):6.3f} | {h['recall']:6.3f} "
+                      f"{fmt(h['precision'], '6.3f')} {fmt(h['rms_d'], '7.5f')} "
+                      f"{fmt(h['phi_err'], '+8.1e')}  {message[:90]}", flush=True)
+                rows.append({"effect": name, "style": style, "px": px, "status": status,
+                             "ours": o})
+    return rows
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="26 and 48 px per bead only")
     parser.add_argument("--seed", type=int, default=11)
     parser.add_argument("--no-memory", action="store_true", help="skip the 12 MPix memory run")
+    parser.add_argument("--rig", action="store_true",
+                        help="only the rig photos' table (imaging.synthetic_rig, 26 and 48 px)")
     args = parser.parse_args(argv)
     cv2.setNumThreads(1)
+    if args.rig:
+        rig_table((26.0, 48.0), args.seed)
+        return
     sizes = (26.0, 48.0) if args.quick else (26.0, 48.0, 88.0)
     cases = [(style, px, 1.15) for px in sizes for style in synthetic.STYLES]
     cases += [(style, 26.0, 1.44) for style in synthetic.STYLES]

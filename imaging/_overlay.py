@@ -53,24 +53,20 @@ def draw_overlay(image, result, max_width=1600):
     diag = result.diagnostics
     scale = result.px_per_mm
     thick = max(1, round(2 * zoom))
-    if result.status == "ok":
+    if result.status != "error":
         r = int(round(0.5 * scale * zoom * unit))
         for x, y in zip(result.x_px, result.y_px):
             cv2.circle(out, (fixed(x), fixed(y)), r, (60, 220, 60), thick, cv2.LINE_AA, _SHIFT)
             cv2.circle(out, (fixed(x), fixed(y)), max(unit, r // 12), (40, 40, 255), -1,
                        cv2.LINE_AA, _SHIFT)
-        left, floor = diag["cell_left_px"], diag["floor_px"]
-        xmin, xmax, ymin, ymax = result.window_mm
-        p0 = (fixed(left + xmin * scale), fixed(floor - ymax * scale))
-        p1 = (fixed(left + xmax * scale), fixed(floor - ymin * scale))
-        cv2.rectangle(out, p0, p1, (0, 0, 255), thick + 1, cv2.LINE_AA, _SHIFT)
-        for x in (diag["cell_left_px"], diag["cell_right_px"]):
-            cv2.line(out, (fixed(x), 0), (fixed(x), fixed(floor)), (255, 120, 0), thick,
-                     cv2.LINE_AA, _SHIFT)
-        cv2.line(out, (fixed(diag["cell_left_px"]), fixed(floor)),
-                 (fixed(diag["cell_right_px"]), fixed(floor)), (255, 120, 0), thick,
-                 cv2.LINE_AA, _SHIFT)
+        for name, colour, width in (("window", (0, 0, 255), thick + 1),
+                                    ("faces", (255, 120, 0), thick)):
+            line = np.array([[fixed(x), fixed(y)] for x, y in diag["outline_px"][name]],
+                            dtype=np.int32)
+            cv2.polylines(out, [line], name == "window", colour, width, cv2.LINE_AA, _SHIFT)
         text = f"phi {result.phi:.4f}   {result.n_beads} beads   {scale:.2f} px/mm"
+        if result.status == "warning":
+            text = "WARNING: " + text
     else:
         text = "ERROR: " + result.error[-120:]
     size = max(0.4, out.shape[1] / 1400)

@@ -9,7 +9,8 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from ._beads import CANDIDATE_SIGMA, SYMMETRIC_BELOW, find_candidates, refine_centres, suppress_close
-from ._cell import find_cell, refine_edges
+from ._cell import CellEdges, find_cell, refine_edges
+from ._frame import find_frame, rectify
 from ._load import PhotoError, load_photo, to_grey
 from ._window import measurement_window, packing_fraction
 
@@ -45,6 +46,15 @@ class ProcessConfig:
     min_quality : float
         Smallest fraction of a bead's pixel variance the mean bead must
         explain for a candidate to count as a bead.
+    centroid_err_d : float, [d]
+        One-sigma centroid error assumed in ``phi_err`` (0.005 d: the rms the
+        detector keeps to on rendered rig photos of every look).
+    touch_tolerance_d : float, [d]
+        The faces found must be touched by the beads: the bead nearest each
+        wall and the floor must sit half a bead from it within this
+        (default 0.15 d: a wall found on the wall's outer face or a frame's
+        edge lies a millimetre or more away; in a settled bed beads rest on
+        the floor and lean on the walls). Half of it gives a warning.
     """
 
     cell_width_mm: float
@@ -54,6 +64,8 @@ class ProcessConfig:
     scale_tolerance: float = 0.01
     bead_size_tolerance: float = 0.06
     min_quality: float = 0.5
+    centroid_err_d: float = 0.005
+    touch_tolerance_d: float = 0.15
 
     def __post_init__(self):
         for name in ("cell_width_mm", "bead_d_mm"):
@@ -69,6 +81,9 @@ class ProcessConfig:
                 raise ValueError(f"{name} must lie in (0, 1), got {getattr(self, name)!r}")
         if not 0 <= self.min_quality < 1:
             raise ValueError(f"min_quality must lie in [0, 1), got {self.min_quality!r}")
+        for name in ("centroid_err_d", "touch_tolerance_d"):
+            if not (math.isfinite(getattr(self, name)) and getattr(self, name) > 0):
+                raise ValueError(f"{name} must be > 0, got {getattr(self, name)!r}")
 
 
 @dataclass(frozen=True)
@@ -78,9 +93,10 @@ class PhotoResult:
     Attributes
     ----------
     status : str
-        ``"ok"`` or ``"error"``.
+        ``"ok"``, ``"warning"`` (measured with low confidence, the reason in
+        ``error``) or ``"error"``.
     error : str
-        Why the photo failed ("" when ok).
+        Why the photo failed or what makes it doubtful ("" when ok).
     x_px, y_px : (N,) float ndarray, [px]
         Bead centroids, x = column, y = row, pixel (0, 0) centred at 0.
     x_mm, y_mm : (N,) float ndarray, [mm]
@@ -93,6 +109,9 @@ class PhotoResult:
         ``(xmin, xmax, ymin, ymax)``.
     phi : float
         Packing fraction in the window (NaN on error).
+    phi_err : float
+        One-sigma uncertainty of phi from the centroids' scatter, the
+        scale's uncertainty and the window's placement (NaN on error).
     diagnostics : dict
         Cell edges, blur, candidates and rejections by reason, apparent bead
         size, timings; JSON-ready.
@@ -108,11 +127,12 @@ class PhotoResult:
     px_per_mm: float = float("nan")
     window_mm: tuple | None = None
     phi: float = float("nan")
+    phi_err: float = float("nan")
     diagnostics: dict = field(default_factory=dict)
 
     def __post_init__(self):
-        if self.status not in ("ok", "error"):
-            raise ValueError(f"status must be 'ok' or 'error', got {self.status!r}")
+        if self.status not in ("ok", "warning", "error"):
+            raise ValueError(f"status must be 'ok', 'warning' or 'error', got {self.status!r}")
         n = len(self.x_px)
         for name in ("y_px", "x_mm", "y_mm", "quality"):
             if len(getattr(self, name)) != n:
@@ -250,6 +270,80 @@ def _last_round(grey, x, y, hx, hy, d_px, bounds, min_quality, light):
     return ax[kept], ay[kept], aq[kept], info, kept.size - n
 
 
+def _touch_check(x_mm, y_mm, config, diagnostics):
+    # The faces found are the inner faces only if the beads touch them: the
+    # bead nearest each wall and the floor sits half a bead from it. A face
+    # found too far out (an outer face, the frame) leaves a gap; one found
+    # inside the bed leaves beads beyond it. Raises PhotoError past the
+    # tolerance; returns warnings past half of it.
+    d = config.bead_d_mm
+    r = 0.5 * d
+    gaps = {"left wall": float(x_mm.min()) - r,
+            "right wall": config.cell_width_mm - float(x_mm.max()) - r,
+            "floor": float(y_mm.min()) - r}
+    diagnostics["face_gaps_d"] = {k: v / d for k, v in gaps.items()}
+    warnings = []
+    for name, gap in gaps.items():
+        if abs(gap) > config.touch_tolerance_d * d:
+            raise PhotoError(
+                f"the {name} found is not the face the beads touch: the nearest bead's edge "
+                f"is {gap / d:+.2f} d from it (tolerance {config.touch_tolerance_d:g} d); "
+                "the cell's inner faces were not established")
+        if abs(gap) > 0.5 * config.touch_tolerance_d * d:
+            warnings.append(f"the nearest bead's edge is {gap / d:+.2f} d from the {name}")
+    return warnings
+
+
+def phi_uncertainty(x_mm, y_mm, config, window, phi, scale_rel_err, face_err_mm):
+    """One-sigma uncertainty of phi and its parts.
+
+    Parameters
+    ----------
+    x_mm, y_mm : (N,) ndarray, [mm]
+        Bead centres in the cell's frame.
+    config : ProcessConfig
+    window : tuple of 4 float, [mm]
+        The window phi was measured in.
+    phi : float
+    scale_rel_err : float
+        Relative one-sigma uncertainty of the scale.
+    face_err_mm : float, [mm]
+        One-sigma uncertainty of each face's position (it places the
+        window).
+
+    Returns
+    -------
+    phi_err : float
+    parts : dict
+        ``centroids``, ``scale``, ``window``: the three terms added in
+        quadrature.
+    """
+    d = config.bead_d_mm
+    xmin, xmax, ymin, ymax = window
+    # Centroids: a bead's area inside the window changes by its chord on
+    # the window's edge per unit of displacement across it.
+    chord = np.zeros(x_mm.size)
+    for edge, coord, lo, hi, other in ((xmin, x_mm, ymin, ymax, y_mm),
+                                       (xmax, x_mm, ymin, ymax, y_mm),
+                                       (ymin, y_mm, xmin, xmax, x_mm),
+                                       (ymax, y_mm, xmin, xmax, x_mm)):
+        off = np.abs(coord - edge)
+        cut = (off < 0.5 * d) & (other > lo) & (other < hi)
+        chord[cut] += 2.0 * np.sqrt(0.25 * d * d - off[cut] ** 2)
+    area = (xmax - xmin) * (ymax - ymin)
+    centroids = float(np.sqrt(np.sum(chord ** 2)) * config.centroid_err_d * d / area)
+    # Scale: every length in mm scales, the beads' d = 1 mm does not.
+    scale = 2.0 * phi * scale_rel_err
+    # Window: shifted with its faces, over beads that stay.
+    shifted = []
+    for dx, dy in ((face_err_mm, 0.0), (0.0, face_err_mm)):
+        moved = (xmin + dx, xmax + dx, ymin + dy, ymax + dy)
+        shifted.append(packing_fraction(x_mm, y_mm, d, moved) - phi)
+    place = float(np.hypot(*shifted))
+    parts = {"centroids": centroids, "scale": scale, "window": place}
+    return float(np.sqrt(centroids ** 2 + scale ** 2 + place ** 2)), parts
+
+
 def process_image(image, config):
     """Find the beads in one photo and measure phi in the window.
 
@@ -263,7 +357,7 @@ def process_image(image, config):
     Returns
     -------
     PhotoResult
-        With ``status == "ok"``.
+        With ``status == "ok"``, or ``"warning"`` and why.
 
     Raises
     ------
@@ -273,13 +367,75 @@ def process_image(image, config):
     """
     clock = {"start": time.perf_counter()}
     grey = to_grey(image)
-    cell = find_cell(grey)
-    scale = cell.px_per_mm(config.cell_width_mm)
-    d_px = scale * config.bead_d_mm
-    if d_px < 8:
-        raise PhotoError(f"beads would be {d_px:.1f} px across at the scale the walls give "
-                         f"({scale:.2f} px/mm); expected at least 8 px per bead")
-    clock["cell"] = time.perf_counter()
+    try:
+        # A photo cropped to a cell square to the camera: the walls and the
+        # floor are its outermost straight edges.
+        found = _square_cell(grey, config, clock)
+        path = "square"
+    except PhotoError as err:
+        # Anything else: the cell found from its beads, in any direction,
+        # through the lens (`_frame`).
+        clock = {"start": clock["start"]}
+        try:
+            found = _rig_cell(grey, config, clock)
+        except PhotoError as rig_err:
+            raise PhotoError(f"{rig_err} (as a photo cropped to the cell: {err})") from None
+        path = "rig"
+    (x, y, x_mm, y_mm, quality, scale, diagnostics, scale_rel_err, face_err_mm,
+     to_photo) = found
+    diagnostics["geometry"] = path
+    if config.px_per_mm is not None:
+        mismatch = scale / config.px_per_mm - 1.0
+        diagnostics["camera_px_per_mm"] = config.px_per_mm
+        if abs(mismatch) > config.scale_tolerance:
+            raise PhotoError(
+                f"scale from the walls, {scale:.3f} px/mm for a {config.cell_width_mm} mm cell, "
+                f"disagrees with camera.px_per_mm = {config.px_per_mm} by {100 * mismatch:+.2f}% "
+                f"(tolerance {100 * config.scale_tolerance:g}%)")
+    warnings = list(diagnostics.pop("warnings", []))
+    try:
+        window = measurement_window(x_mm, y_mm, config.bead_d_mm, config.cell_width_mm,
+                                    config.margin_mm)
+    except ValueError as err:
+        raise PhotoError(str(err)) from None
+    phi = packing_fraction(x_mm, y_mm, config.bead_d_mm, window)
+    phi_err, parts = phi_uncertainty(x_mm, y_mm, config, window, phi, scale_rel_err,
+                                     face_err_mm)
+    diagnostics["phi_err_parts"] = parts
+    diagnostics["outline_px"] = _outlines(to_photo, window, config.cell_width_mm,
+                                          float(y_mm.max()) + config.bead_d_mm)
+    clock["end"] = time.perf_counter()
+    diagnostics["seconds"] = {
+        "cell": clock["cell"] - clock["start"],
+        "candidates": clock["candidates"] - clock["cell"],
+        "refine": clock["refine"] - clock["candidates"],
+        "total": clock["end"] - clock["start"],
+    }
+    return PhotoResult(status="warning" if warnings else "ok", error="; ".join(warnings),
+                       x_px=x, y_px=y, x_mm=x_mm, y_mm=y_mm, quality=quality,
+                       px_per_mm=scale, window_mm=window, phi=phi, phi_err=phi_err,
+                       diagnostics=diagnostics)
+
+
+def _outlines(to_photo, window, width_mm, top_mm, n=24):
+    # The window and the cell's faces as polylines in the photo, px (curved
+    # where the lens bends them): {"window": [[x, y], ...], "faces": ...}.
+    xmin, xmax, ymin, ymax = window
+    t = np.linspace(0.0, 1.0, n)
+    box = (np.r_[xmin + (xmax - xmin) * t, np.full(n, xmax), xmax - (xmax - xmin) * t,
+                 np.full(n, xmin)],
+           np.r_[np.full(n, ymin), ymin + (ymax - ymin) * t, np.full(n, ymax),
+                 ymax - (ymax - ymin) * t])
+    faces = (np.r_[np.zeros(n), width_mm * t, np.full(n, width_mm)],
+             np.r_[top_mm * (1 - t), np.zeros(n), top_mm * t])
+    return {name: np.column_stack(to_photo(*pts)).tolist()
+            for name, pts in (("window", box), ("faces", faces))}
+
+
+def _detect(grey, cell, d_px, config, clock):
+    # The beads inside `cell` (axis-aligned inner faces in this image):
+    # candidates, the coarse rounds, the hole search, the last round.
+    # Returns x, y, quality (px of `grey`) and diagnostics.
     # Pixels a blurred wall edge reaches belong to no bead.
     guard = 1.0 + 2.5 * cell.blur_px
     bounds = (cell.left_px + guard, cell.right_px - guard, 0.0, cell.floor_px - guard)
@@ -314,31 +470,21 @@ def process_image(image, config):
     x, y, quality, anchor, recovered = _last_round(grey, x, y, hx, hy, d_px, bounds,
                                                    config.min_quality, coarse["light"])
     clock["refine"] = time.perf_counter()
-
-    cell = refine_edges(grey, cell, x, y, d_px)
-    scale = cell.px_per_mm(config.cell_width_mm)
     diagnostics = {
         "image_shape": list(grey.shape),
-        "cell_left_px": cell.left_px, "cell_right_px": cell.right_px,
-        "floor_px": cell.floor_px, "blur_px": cell.blur_px,
-        "edge_coherence": cell.coherence,
         "polarity": "dark beads" if polarity > 0 else "bright beads",
         "n_candidates": int(x0.size), "rejected": rejected,
         "recovered_in_second_pass": recovered,
         "template_anchor": anchor["anchor"], "template_asymmetry": anchor["asymmetry"],
-        "silhouette_d_mm": anchor["d_silhouette_px"] / scale,
+        "silhouette_d_px": anchor["d_silhouette_px"],
         "fit_binning": anchor["binned"],
     }
-    if config.px_per_mm is not None:
-        mismatch = scale / config.px_per_mm - 1.0
-        diagnostics["camera_px_per_mm"] = config.px_per_mm
-        if abs(mismatch) > config.scale_tolerance:
-            raise PhotoError(
-                f"scale from the walls, {scale:.3f} px/mm for a {config.cell_width_mm} mm cell, "
-                f"disagrees with camera.px_per_mm = {config.px_per_mm} by {100 * mismatch:+.2f}% "
-                f"(tolerance {100 * config.scale_tolerance:g}%)")
-    nn, _ = cKDTree(np.column_stack([x, y])).query(np.column_stack([x, y]), 2)
-    d_apparent = float(np.median(nn[:, 1])) / scale
+    return x, y, quality, diagnostics
+
+
+def _bead_size_check(x_mm, y_mm, config, diagnostics):
+    nn, _ = cKDTree(np.column_stack([x_mm, y_mm])).query(np.column_stack([x_mm, y_mm]), 2)
+    d_apparent = float(np.median(nn[:, 1]))
     diagnostics["bead_d_apparent_mm"] = d_apparent
     if abs(d_apparent / config.bead_d_mm - 1.0) > config.bead_size_tolerance:
         raise PhotoError(
@@ -346,23 +492,156 @@ def process_image(image, config):
             f"of a {config.cell_width_mm} mm cell, expected {config.bead_d_mm} mm within "
             f"{100 * config.bead_size_tolerance:g}%: check cell.width_mm and beads.diameter_mm")
 
+
+# Largest slope of the line through the beads resting on the floor for a
+# photo to be taken as square to the camera: 0.1 degree moves a bead 0.05 mm
+# over a 30 mm bed.
+SQUARE_SLOPE = 0.0017
+
+
+def _square_cell(grey, config, clock):
+    # The cell as the outermost straight edges of a photo cropped to it and
+    # square to the camera (column and row sums); checked to be the faces
+    # the beads touch and lie square along.
+    cell = find_cell(grey)
+    scale = cell.px_per_mm(config.cell_width_mm)
+    d_px = scale * config.bead_d_mm
+    if d_px < 8:
+        raise PhotoError(f"beads would be {d_px:.1f} px across at the scale the walls give "
+                         f"({scale:.2f} px/mm); expected at least 8 px per bead")
+    clock["cell"] = time.perf_counter()
+    x, y, quality, diagnostics = _detect(grey, cell, d_px, config, clock)
+    cell = refine_edges(grey, cell, x, y, d_px)
+    scale = cell.px_per_mm(config.cell_width_mm)
+    diagnostics.update({
+        "cell_left_px": cell.left_px, "cell_right_px": cell.right_px,
+        "floor_px": cell.floor_px, "blur_px": cell.blur_px,
+        "edge_coherence": cell.coherence,
+        "silhouette_d_mm": diagnostics["silhouette_d_px"] / scale,
+    })
     x_mm = (x - cell.left_px) / scale
     y_mm = (cell.floor_px - y) / scale
-    try:
-        window = measurement_window(x_mm, y_mm, config.bead_d_mm, config.cell_width_mm,
-                                    config.margin_mm)
-    except ValueError as err:
-        raise PhotoError(str(err)) from None
-    phi = packing_fraction(x_mm, y_mm, config.bead_d_mm, window)
-    clock["end"] = time.perf_counter()
-    diagnostics["seconds"] = {
-        "cell": clock["cell"] - clock["start"],
-        "candidates": clock["candidates"] - clock["cell"],
-        "refine": clock["refine"] - clock["candidates"],
-        "total": clock["end"] - clock["start"],
-    }
-    return PhotoResult(status="ok", x_px=x, y_px=y, x_mm=x_mm, y_mm=y_mm, quality=quality,
-                       px_per_mm=scale, window_mm=window, phi=phi, diagnostics=diagnostics)
+    _bead_size_check(x_mm, y_mm, config, diagnostics)
+    diagnostics["warnings"] = _touch_check(x_mm, y_mm, config, diagnostics)
+    # The faces bound the whole bed: beads rest on the floor across most of
+    # the cell and lean on both walls.
+    lining = _lining(x_mm, y_mm, config)
+    floor_span = np.ptp(lining["floor"][0]) if lining["floor"][0].size else 0.0
+    if (floor_span < 0.6 * config.cell_width_mm or lining["left wall"][0].size < 3
+            or lining["right wall"][0].size < 3):
+        raise PhotoError(
+            f"the faces found do not bound the bed: beads rest on {floor_span:.1f} mm of the "
+            f"floor and {lining['left wall'][0].size} and {lining['right wall'][0].size} touch "
+            "the walls")
+    # The beads resting on the floor (a whole row, centres to ~0.003 d)
+    # show a turn of the cell; the few leaning on a wall are too few.
+    t, gap = lining["floor"]
+    tilt = float(np.polyfit(t, gap, 1)[0]) if t.size >= 4 else 0.0
+    diagnostics["floor_slope"] = tilt
+    if abs(tilt) > SQUARE_SLOPE:
+        raise PhotoError(f"the beads resting on the floor are not square to the photo "
+                         f"(slope {tilt:+.4f})")
+    # The walls' and the floor's edges are measured to ~0.05 px each
+    # (benchmark: scale within 1e-4 of the truth at 26 px/mm).
+    face_err_mm = 0.05 / scale
+
+    def to_photo(u, v):
+        return cell.left_px + np.asarray(u) * scale, cell.floor_px - np.asarray(v) * scale
+
+    return (x, y, x_mm, y_mm, quality, scale, diagnostics,
+            math.sqrt(2) * face_err_mm / config.cell_width_mm, face_err_mm, to_photo)
+
+
+def _lining(x_mm, y_mm, config):
+    # The beads touching each face (centre within 0.1 d of half a bead from
+    # it): {face: (along, across-from-face)} in mm.
+    r = 0.5 * config.bead_d_mm
+    near = 0.1 * config.bead_d_mm
+    out = {}
+    for name, along, across in (("left wall", y_mm, x_mm),
+                                ("right wall", y_mm, config.cell_width_mm - x_mm),
+                                ("floor", x_mm, y_mm)):
+        touch = np.abs(across - r) < near
+        out[name] = (along[touch], across[touch])
+    return out
+
+
+# Convergence of the walls above which a keystone is reported, [degree]: the
+# walls' directions are measured to ~0.002 degrees (300 edge points each).
+KEYSTONE_WARN_DEG = 0.03
+
+
+def _rig_cell(grey, config, clock):
+    # The cell found from its beads (`_frame.find_frame`), the photo
+    # resampled onto the cell's frame, the beads found there.
+    d_guess = None if config.px_per_mm is None else config.px_per_mm * config.bead_d_mm
+    frame, (bx, by, _) = find_frame(grey, config.cell_width_mm, config.bead_d_mm,
+                                    d_px=d_guess, tolerance=config.bead_size_tolerance)
+    s = frame.px_per_mm
+    d_px = s * config.bead_d_mm
+    if d_px < 8:
+        raise PhotoError(f"beads are {d_px:.1f} px across at the scale the walls give "
+                         f"({s:.2f} px/mm); expected at least 8 px per bead")
+    # The cell's span in view: the faces plus a guard, up to the bed's top
+    # (the highest candidate) and a bead and a half above.
+    guard = max(0.5 * config.bead_d_mm, 3.0 * frame.blur_px / s)
+    _, bed_y = frame.to_cell(bx, by)
+    top = float(bed_y.max()) + 1.5 * config.bead_d_mm
+    rect = rectify(grey, frame, (-guard, config.cell_width_mm + guard), (-guard, top))
+    cell = CellEdges(left_px=guard * s, right_px=(guard + config.cell_width_mm) * s,
+                     floor_px=top * s, blur_px=frame.blur_px, coherence=1.0)
+    clock["cell"] = time.perf_counter()
+    xr, yr, quality, diagnostics = _detect(rect, cell, d_px, config, clock)
+    # A settled bead rests on others or on the floor: a match with no bead
+    # within 1.5 d (a speck or a glare spot in the empty cell above the bed
+    # of a rig photo) is none.
+    nn, _ = cKDTree(np.column_stack([xr, yr])).query(np.column_stack([xr, yr]), 2)
+    alone = nn[:, 1] > 1.5 * d_px
+    diagnostics["rejected"]["isolated"] = int(alone.sum())
+    xr, yr, quality = xr[~alone], yr[~alone], quality[~alone]
+    x_mm = xr / s - guard
+    y_mm = top - yr / s
+    x_px, y_px = frame.to_photo(x_mm, y_mm)
+    # The floor from the beads resting on it, refined: their centres (to
+    # ~0.003 d) lie half a bead above it.
+    # The bottom row: beads within 0.1 d of the lowest.
+    low = y_mm < np.percentile(y_mm, 1) + 0.1 * config.bead_d_mm
+    t, gap = x_mm[low], y_mm[low]
+    if t.size >= 4:
+        coef = np.polyfit(t, gap - 0.5 * config.bead_d_mm,
+                          1 if np.ptp(t) > 5 * config.bead_d_mm else 0)
+        y_mm = y_mm - np.polyval(coef, x_mm)
+        diagnostics["floor_from_beads_mm"] = [float(c) for c in coef]
+    # A look's centring bias across (a lamp to one side draws every bead's
+    # highlight and shadow the same way) from the beads leaning on the
+    # walls, whose faces the edges placed: their centres lie half a bead in.
+    lining = _lining(x_mm, y_mm, config)
+    offsets = np.r_[lining["left wall"][1], -lining["right wall"][1]]
+    offsets = offsets - np.sign(offsets) * 0.5 * config.bead_d_mm
+    if offsets.size >= 3:
+        shift = float(np.median(offsets))
+        x_mm = x_mm - shift
+        diagnostics["bias_across_mm"] = shift
+    diagnostics.update({"frame": frame.diagnostics, "blur_px": frame.blur_px,
+                        "homography": frame.homography.tolist(), "k1": frame.k1,
+                        "silhouette_d_mm": diagnostics["silhouette_d_px"] / s})
+    _bead_size_check(x_mm, y_mm, config, diagnostics)
+    warnings = _touch_check(x_mm, y_mm, config, diagnostics)
+    # What three lines cannot tell: a keystone's foreshortening along the
+    # cell (1 - cos(tilt): 6e-4 of the height at 2 degrees) and a lens's
+    # distortion beyond what the walls' bow gives.
+    converge = frame.diagnostics["faces"]["walls_converge_deg"]
+    if converge > KEYSTONE_WARN_DEG:
+        warnings.append(f"the walls converge by {converge:.2f} degrees (keystone): heights "
+                        "assume the cell's scale along equals its scale across at the photo's "
+                        "centre; a camera square to the cell removes this doubt")
+    if frame.k1 != 0.0:
+        warnings.append(f"lens distortion k1 = {frame.k1:+.4f} fitted to the walls' bow; "
+                        "a camera calibration would make it exact")
+    diagnostics["warnings"] = warnings
+    face_err = max(frame.face_err_mm.values())
+    return (x_px, y_px, x_mm, y_mm, quality, s, diagnostics, frame.scale_rel_err, face_err,
+            frame.to_photo)
 
 
 def process_photo(path, config):

@@ -7,8 +7,9 @@ Output (DESIGN section 7, extended for several runs in one DIR):
     tap order: ``tap, image, gamma, nu, phi, n_beads, px_per_mm, status,
     error`` and then ``run`` (the run folder's name), ``gamma_source``
     (``"measured"`` from the tap's accelerometer trace, else
-    ``"commanded"`` from run.toml) and ``centroids`` (the centroid file,
-    relative to DIR).
+    ``"commanded"`` from run.toml), ``centroids`` (the centroid file,
+    relative to DIR) and ``phi_err`` (phi's one-sigma uncertainty); status
+    is ok, warning (measured, the doubt in ``error``) or error.
 ``DIR/centroids/<run>/<image stem>.csv``
     ``x_px, y_px, x_mm, y_mm, quality`` per bead (px: x = column, y = row,
     pixel (0, 0) centred at 0; mm: from the left inner wall, y up from the
@@ -47,7 +48,7 @@ from acquisition import InputError
 __all__ = ["register", "run", "process_runs"]
 
 PHI_COLUMNS = ("tap", "image", "gamma", "nu", "phi", "n_beads", "px_per_mm", "status", "error",
-               "run", "gamma_source", "centroids")
+               "run", "gamma_source", "centroids", "phi_err")
 CENTROID_COLUMNS = ("x_px", "y_px", "x_mm", "y_mm", "quality")
 
 
@@ -144,7 +145,7 @@ def _process_one(task):
             pass  # an unreadable photo has nothing to draw on; its row says why
     record = {
         "status": result.status, "error": result.error, "phi": result.phi,
-        "n_beads": result.n_beads, "px_per_mm": result.px_per_mm,
+        "phi_err": result.phi_err, "n_beads": result.n_beads, "px_per_mm": result.px_per_mm,
         "window_mm": None if result.window_mm is None else list(result.window_mm),
         "diagnostics": result.diagnostics, "seconds": seconds, "source": source,
     }
@@ -287,6 +288,7 @@ def _phi_table(rows, out):
             "status": rec["status"], "error": rec["error"], "run": name,
             "gamma_source": source,
             "centroids": paths["centroids"].relative_to(out).as_posix(),
+            "phi_err": rec.get("phi_err", float("nan")),
         })
     return pd.DataFrame(records, columns=list(PHI_COLUMNS))
 

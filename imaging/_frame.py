@@ -1,0 +1,631 @@
+"""The cell's frame in a photo of the whole rig.
+
+A rig photo shows many straight edges: the walls' thickness and outer faces,
+clamps, the frame, the table, reflections in the Plexiglass. Only the inner
+faces are touched by the beads and bound the bed, so the beads find them:
+
+1. the bead size from the photo's own texture (the autocorrelation of its
+   gradient peaks at the distance between touching beads);
+2. bead candidates over the whole photo, and the bed as the largest cluster
+   of candidates a bead apart;
+3. the lines through the centres of the beads lining each wall and the floor
+   (the bed's extreme columns and lowest row), in any direction: the inner
+   face lies half a bead outside each;
+4. each face measured on the photo's edges within a fraction of a bead of
+   that prediction, where no bead hides it, as a line in any direction; the
+   lens's radial distortion from the faces' straightness when no camera
+   model is given;
+5. a homography photo -> cell (mm; x from the left inner face, y up from the
+   floor) from the three lines, with equal scales across and along the cell
+   at the photo's centre (the wall pair gives the perspective along the
+   cell; a pinhole with square pixels the rest).
+"""
+
+import math
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+from scipy import ndimage
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
+
+from ._beads import CANDIDATE_SIGMA, find_candidates
+from ._cell import find_cell
+from ._load import PhotoError
+
+__all__ = ["CellFrame", "bead_diameters_px", "find_bed", "find_frame", "rectify"]
+
+# Bead diameters the autocorrelation searches, [px]: 8 px is the detector's
+# floor; 160 px is beyond any rig's bead (20-100 px per bead in practice).
+MIN_D_PX, MAX_D_PX = 8.0, 160.0
+# Largest distance of two candidates counted as neighbours in the bed, [d]:
+# touching beads sit 0.99-1.01 d apart in projection; 1.25 d leaves room
+# for the candidates' ~0.05 d error and loose beads.
+LINK_D = 1.25
+# A face is searched this far (in d) to either side of its prediction from
+# the beads lining it (their centres are off by ~0.05 d at the candidate
+# stage, and a bead need not touch the face in every band): the next
+# straight edges of a rig (a reflection inside a 4 mm wall, its outer face)
+# lie 1 mm and more away.
+FACE_SEARCH_D = 0.3
+
+
+@dataclass(frozen=True)
+class CellFrame:
+    """Where the cell lies in a photo.
+
+    Attributes
+    ----------
+    homography : (3, 3) ndarray
+        Cell mm -> undistorted photo px (homogeneous).
+    k1 : float
+        Radial distortion at the half-diagonal (barrel < 0), applied about
+        ``centre_px``; 0 when the photo's points are already undistorted.
+    centre_px : tuple of 2 float, [px]
+        Centre of the distortion (the photo's centre).
+    half_diagonal_px : float, [px]
+    px_per_mm : float, [px/mm]
+        Scale along the floor.
+    blur_px : float, [px]
+        Optical blur (sd) from the faces' edge width.
+    scale_rel_err : float
+        One-sigma relative uncertainty of the scale from the faces' fits.
+    face_err_mm : dict
+        One-sigma uncertainty of each face's position, [mm].
+    diagnostics : dict
+        Per face: clean samples used, rms of the edge points about the
+        line, contrast; the fitted k1; JSON-ready.
+    """
+
+    homography: np.ndarray
+    k1: float
+    centre_px: tuple
+    half_diagonal_px: float
+    px_per_mm: float
+    blur_px: float
+    scale_rel_err: float
+    face_err_mm: dict
+    diagnostics: dict = field(default_factory=dict)
+
+    def to_photo(self, x_mm, y_mm):
+        """Cell mm -> photo px (distorted, as the photo shows it)."""
+        u, v = _apply(self.homography, x_mm, y_mm)
+        return distort(u, v, self.k1, self.centre_px, self.half_diagonal_px)
+
+    def to_cell(self, x_px, y_px):
+        """Photo px -> cell mm."""
+        u, v = undistort(x_px, y_px, self.k1, self.centre_px, self.half_diagonal_px)
+        return _apply(np.linalg.inv(self.homography), u, v)
+
+
+def _apply(h, x, y):
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    w = h[2, 0] * x + h[2, 1] * y + h[2, 2]
+    return (h[0, 0] * x + h[0, 1] * y + h[0, 2]) / w, (h[1, 0] * x + h[1, 1] * y + h[1, 2]) / w
+
+
+def distort(u, v, k1, centre, half):
+    """Radial distortion r -> r (1 + k1 (r / half)^2) about ``centre``, [px]."""
+    du, dv = np.asarray(u, dtype=float) - centre[0], np.asarray(v, dtype=float) - centre[1]
+    g = 1.0 + k1 * (du * du + dv * dv) / (half * half)
+    return centre[0] + du * g, centre[1] + dv * g
+
+
+def undistort(x, y, k1, centre, half):
+    """The inverse of `distort` (fixed point; |k1| <= 0.1 converges in 12 steps to 1e-6 px)."""
+    dx, dy = np.asarray(x, dtype=float) - centre[0], np.asarray(y, dtype=float) - centre[1]
+    if k1 == 0.0:
+        return centre[0] + dx, centre[1] + dy
+    pu, pv = dx, dy
+    for _ in range(12):
+        g = 1.0 + k1 * (pu * pu + pv * pv) / (half * half)
+        pu, pv = dx / g, dy / g
+    return centre[0] + pu, centre[1] + pv
+
+
+# Trial bead sizes are this ratio apart: the true size lies within 15% of one,
+# where the ring filter still peaks on the beads and their neighbours sit
+# within TRIAL_MATCH of it.
+TRIAL_RATIO = 1.3
+TRIAL_MATCH = 0.2
+
+
+def bead_diameters_px(grey):
+    """Likely bead diameters from the photo itself, [px], best first.
+
+    Bead candidates are sought in the photo's central part at trial sizes
+    from MIN_D_PX to MAX_D_PX, TRIAL_RATIO apart. A candidate counts when
+    its nearest neighbour lies within TRIAL_MATCH of the trial size and its
+    fourth within 1.3 times it (in a bed, beads touch several others), and
+    the trials are ranked by the area their consistent candidates explain
+    (the sum of their ring strength x size^2). Each gives the median
+    neighbour distance of its consistent candidates: good to a few percent
+    (`find_bed` refines it). The ranking alone can be fooled: under back
+    light a crystal's bright interstices and the beads' bright centres form
+    a lattice d / sqrt(3) apart that outscores the beads; the cell's width
+    in beads tells them apart (`find_frame`).
+    """
+    h, w = grey.shape
+    ranked = []
+    box = (0.25 * w, 0.75 * w, 0.25 * h, 0.75 * h)
+    n = int(math.log(MAX_D_PX / MIN_D_PX) / math.log(TRIAL_RATIO)) + 1
+    for d in MIN_D_PX * TRIAL_RATIO ** np.arange(n):
+        if d > 0.25 * min(h, w):
+            break
+        x, y, strength, significance, _ = find_candidates(grey, d, box)
+        clear = significance > CANDIDATE_SIGMA
+        if clear.sum() < 10:
+            continue
+        pts = np.column_stack([x[clear], y[clear]])
+        nn, _ = cKDTree(pts).query(pts, 5)
+        # Beads in a bed touch several others: a fourth neighbour within
+        # 1.3 d (6 at d in a crystal, 4-5 within 1.2 d in a random dense
+        # packing); the interstices of a crystal form a honeycomb d / sqrt(3)
+        # apart with only three.
+        consistent = (np.abs(nn[:, 1] / d - 1.0) < TRIAL_MATCH) & (nn[:, 4] < 1.3 * d)
+        if consistent.sum() >= 10:
+            ranked.append((strength[clear][consistent].sum() * d ** 2,
+                           float(np.median(nn[consistent, 1]))))
+    return [d for _, d in sorted(ranked, reverse=True)]
+
+
+def find_bed(grey, d_px):
+    """The bed: bead candidates over the whole photo, in their largest cluster.
+
+    Parameters
+    ----------
+    grey : (H, W) float32 ndarray
+    d_px : float, [px]
+        Bead diameter to within ~10%.
+
+    Returns
+    -------
+    x, y : (N,) float ndarray, [px]
+        Candidate centres of the bed's beads (to ~0.05 d).
+    d_px : float, [px]
+        The median distance between neighbouring candidates.
+    polarity : int
+        +1 for dark beads, -1 for bright.
+    """
+    h, w = grey.shape
+    x, y, strength, significance, polarity = find_candidates(grey, d_px,
+                                                             (0.0, w - 1.0, 0.0, h - 1.0))
+    clear = significance > CANDIDATE_SIGMA
+    # Spots that ring like a bead but less coherently (a bead's shadow or
+    # reflection on the floor bar, the gaps under the bottom row): on the
+    # rig renderer's photos beads score >= 0.54-0.61 (5th percentile) and
+    # such spots 0.41-0.44 (median); the typical bead is the upper quartile
+    # of all clear spots.
+    if clear.any():
+        clear &= strength >= 0.8 * np.percentile(strength[clear], 75)
+    x, y = x[clear], y[clear]
+    if x.size < 10:
+        raise PhotoError(f"no bead bed found: {x.size} clear bead-like spots of {d_px:.1f} px")
+    pairs = cKDTree(np.column_stack([x, y])).query_pairs(LINK_D * d_px, output_type="ndarray")
+    dist = np.hypot(x[pairs[:, 0]] - x[pairs[:, 1]], y[pairs[:, 0]] - y[pairs[:, 1]])
+    # Touching beads sit 0.99-1.01 d apart in projection: spots closer to a
+    # bead than 0.85 d (a gap under the bottom row, a bead's own highlight)
+    # are not its neighbours.
+    pairs = pairs[dist > (2 - LINK_D) * d_px]
+    # The 3-core of the neighbour graph: a bead in a bed touches three or
+    # more (two below, one beside at least; a wall or the floor stands for
+    # one); specks, bolt heads and chains of spots along a reflection do not.
+    good = np.ones(x.size, dtype=bool)
+    while True:
+        live = pairs[good[pairs[:, 0]] & good[pairs[:, 1]]]
+        degree = np.bincount(live.ravel(), minlength=x.size)
+        weak = good & (degree < 3)
+        if not weak.any():
+            break
+        good &= ~weak
+    pairs = live
+    if not good.any():
+        raise PhotoError(f"no bead bed found: none of {x.size} bead-like spots of {d_px:.1f} px "
+                         "touches three others")
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(x.size,) * 2)
+    _, label = connected_components(graph, directed=False)
+    label[~good] = -1
+    counts = np.bincount(label[good])
+    bed = label == np.argmax(counts)
+    x, y = x[bed], y[bed]
+    if x.size < 10:
+        raise PhotoError(f"no bead bed found: the largest cluster of bead-like spots of "
+                         f"{d_px:.1f} px holds {x.size}")
+    nn, _ = cKDTree(np.column_stack([x, y])).query(np.column_stack([x, y]), 2)
+    return x, y, float(np.median(nn[:, 1])), polarity
+
+
+def _envelope(along, across, d_px, side, slope=None):
+    # The line across = a + b * along through the bed's extreme beads on one
+    # side (side -1: least `across`, +1: greatest), one per band a bead wide
+    # along the face; bands where no bead touches the face lie inside and
+    # are dropped. Returns (slope, intercept, count, along, across of the
+    # beads on the line): np.polyval's order first.
+    band = np.floor((along - along.min()) / d_px).astype(int)
+    order = np.lexsort((side * -across, band))
+    first = np.r_[True, band[order][1:] != band[order][:-1]]
+    t, s = along[order][first], across[order][first]
+    if t.size < 6:
+        return None
+    # Candidate lines through pairs of band extremes at least a quarter of
+    # the face apart; a bead within 0.1 d of one touches it.
+    if slope is None:
+        span = t.max() - t.min()
+        i, j = np.triu_indices(t.size, 1)
+        far = (t[j] - t[i]) > 0.25 * span
+        i, j = i[far], j[far]
+        if i.size > 3000:
+            pick = np.random.default_rng(0).choice(i.size, 3000, replace=False)
+            i, j = i[pick], j[pick]
+        slope = (s[j] - s[i]) / np.maximum(t[j] - t[i], 1e-9)
+        # Walls and floor run within 10 degrees of the photo's axes.
+        slope_ok = np.abs(slope) < 0.18
+        i, slope = i[slope_ok], slope[slope_ok]
+    else:
+        # The slope given (from the other wall): one line through each extreme.
+        i = np.arange(t.size)
+        slope = np.full(t.size, float(slope))
+    if i.size == 0:
+        return None
+    res = side * (s[None, :] - (s[i, None] + slope[:, None] * (t[None, :] - t[i, None])))
+    inliers = np.abs(res) < 0.1 * d_px
+    # A face bounds the bed: no more than one extreme bead beyond it (a
+    # crystal's row may stand off a wall, the beads touching it lie further
+    # out). Among such lines, the one most extremes lie on.
+    beyond = (res > 0.15 * d_px).sum(1)
+    score = np.where(beyond <= 1, inliers.sum(1), 0)
+    best = int(np.argmax(score))
+    keep = inliers[best]
+    if score[best] < 4:
+        return None
+    if np.ptp(t[keep]) < 0.25 * np.ptp(t) or keep.sum() < 6:
+        # Too few or too close together for a slope of their own.
+        return (slope[best], float(np.mean(s[keep] - slope[best] * t[keep])), int(keep.sum()),
+                t[keep], s[keep])
+    coef = np.polyfit(t[keep], s[keep], 1)
+    return coef[0], coef[1], int(keep.sum()), t[keep], s[keep]
+
+
+def _sample_face(grey, line, t_lo, t_hi, inward, x_bed, y_bed, r_px, blur, step=1.5,
+                 reach_d=FACE_SEARCH_D):
+    # Edge points of one face near the predicted line. `line` is (p0, e):
+    # a point and the unit vector along it; `inward` the unit normal into
+    # the cell. Returns the points (x, y), the per-point contrast sign, and
+    # the mean profile's blur.
+    p0, e = line
+    t = np.arange(t_lo, t_hi, step)
+    pts = p0[None, :] + t[:, None] * e[None, :]
+    half = max(3.0, 2.5 * blur + 1.0)
+    # Clean: the profile's inner end is clear of every bead (with the
+    # candidates' error of ~0.05 d).
+    inner = pts + (half + 1.0) * inward[None, :]
+    dist, _ = cKDTree(np.column_stack([x_bed, y_bed])).query(inner)
+    clean = dist > r_px * 1.12 + 1.0
+    h, w = grey.shape
+    clean &= (pts[:, 0] > 4) & (pts[:, 0] < w - 5) & (pts[:, 1] > 4) & (pts[:, 1] < h - 5)
+    if clean.sum() < 20:
+        return None
+    pts = pts[clean]
+    reach = reach_d * 2 * r_px
+    s = np.arange(-reach - half, reach + half + 1.0, 0.5)
+    coords = pts[:, None, :] + s[None, :, None] * inward[None, None, :]
+    prof = ndimage.map_coordinates(grey, [coords[..., 1].ravel(), coords[..., 0].ravel()],
+                                   order=1, mode="nearest").reshape(coords.shape[:2])
+    g = np.diff(prof, axis=1)
+    sg = 0.5 * (s[1:] + s[:-1])
+    mean = g.mean(0)
+    search = (sg >= -reach) & (sg <= reach)
+    k = int(np.argmax(np.where(search, np.abs(mean), 0.0)))
+    sign = np.sign(mean[k])
+    # The mean edge's width gives the blur (the gradient of a blurred step;
+    # 0.5 px samples).
+    win = np.abs(sg - sg[k]) <= half
+    wm = np.clip(sign * mean * win, 0.0, None)
+    centre = (wm * sg).sum() / wm.sum()
+    blur_fit = math.sqrt(max((wm * (sg - centre) ** 2).sum() / wm.sum() - 1 / 12.0, 0.0))
+    # Per point: the centroid of its own signed gradient about the mean edge.
+    wp = np.clip(sign * g * win[None, :], 0.0, None)
+    total = wp.sum(1)
+    ok = total > 0.25 * np.median(total)
+    off = (wp * sg[None, :]).sum(1) / np.maximum(total, 1e-12)
+    edge = pts[ok] + off[ok, None] * inward[None, :]
+    contrast = float(sign * mean[win].sum())
+    return edge, contrast, blur_fit
+
+
+def _fit_line(x, y, iters=3):
+    # Total least squares line n . p = c with trimming at 3 sigma; returns
+    # (n, c, rms, kept).
+    keep = np.ones(x.size, dtype=bool)
+    for _ in range(iters):
+        mx, my = x[keep].mean(), y[keep].mean()
+        cov = np.cov(np.vstack([x[keep] - mx, y[keep] - my]))
+        vals, vecs = np.linalg.eigh(cov)
+        n = vecs[:, 0]
+        c = n[0] * mx + n[1] * my
+        res = n[0] * x + n[1] * y - c
+        rms = float(np.sqrt(np.mean(res[keep] ** 2)))
+        keep = np.abs(res) <= max(3.0 * rms, 0.05)
+    return n, c, rms, keep
+
+
+def _straightness(faces, k1, centre, half):
+    # Sum of squared residuals of the faces' points about their lines after
+    # undistorting with k1.
+    total = 0.0
+    for pts in faces:
+        u, v = undistort(pts[:, 0], pts[:, 1], k1, centre, half)
+        n, c, rms, keep = _fit_line(u, v, iters=2)
+        total += rms * rms * keep.sum()
+    return total
+
+
+def _fit_k1(faces, centre, half):
+    # Golden-section search of the radial distortion that makes the faces
+    # straightest (|k1| <= 0.1: any lens a rig uses).
+    lo, hi = -0.1, 0.1
+    ratio = (math.sqrt(5) - 1) / 2
+    a, b = hi - ratio * (hi - lo), lo + ratio * (hi - lo)
+    fa, fb = _straightness(faces, a, centre, half), _straightness(faces, b, centre, half)
+    while hi - lo > 2e-5:
+        if fa < fb:
+            hi, b, fb = b, a, fa
+            a = hi - ratio * (hi - lo)
+            fa = _straightness(faces, a, centre, half)
+        else:
+            lo, a, fa = a, b, fb
+            b = lo + ratio * (hi - lo)
+            fb = _straightness(faces, b, centre, half)
+    return 0.5 * (lo + hi)
+
+
+def _bed_lines(grey, d_px):
+    # The bed at bead size d_px and the lines through the beads lining its
+    # walls and floor; a string saying what failed otherwise.
+    try:
+        x, y, d_nn, polarity = find_bed(grey, d_px)
+        if abs(d_nn / d_px - 1.0) > 0.1:
+            x, y, d_nn, polarity = find_bed(grey, d_nn)
+    except PhotoError as err:
+        return str(err)
+    left = _envelope(y, x, d_nn, -1)
+    right = _envelope(y, x, d_nn, +1)
+    # The walls run nearly parallel (a keystone tilts them by well under a
+    # degree): the wall more beads touch gives both their slope, and the
+    # floor runs square to them. The faces' own edges then give each line
+    # its exact direction.
+    if left is not None and right is not None:
+        if left[2] >= right[2]:
+            right = _envelope(y, x, d_nn, +1, slope=left[0])
+        else:
+            left = _envelope(y, x, d_nn, -1, slope=right[0])
+    ref = left if left is not None else right
+    floor = _envelope(x, y, d_nn, +1, slope=None if ref is None else -ref[0])
+    for name, env in (("left wall", left), ("right wall", right), ("floor", floor)):
+        if env is None:
+            return f"the bed's {x.size} beads of {d_nn:.1f} px do not line up along a {name}"
+    ym = np.median(y)
+    width = (np.polyval(right[:2], ym) - np.polyval(left[:2], ym) + d_nn) / d_nn
+    return x, y, polarity, d_nn, left, right, floor, width
+
+
+def find_frame(grey, cell_width_mm, bead_d_mm, d_px=None, k1=None, tolerance=0.06):
+    """Find the cell's inner faces and the map photo -> cell.
+
+    Parameters
+    ----------
+    grey : (H, W) float32 ndarray
+        The photo.
+    cell_width_mm, bead_d_mm : float, [mm]
+        The cell's inner width and the beads' diameter.
+    d_px : float or None, [px]
+        The bead diameter if the camera's scale is known; found from the
+        photo's texture when None.
+    k1 : float or None
+        The lens's radial distortion if known (0 for undistorted points);
+        fitted to the faces' straightness when None.
+    tolerance : float
+        Largest relative disagreement between the width found in bead
+        diameters and ``cell_width_mm / bead_d_mm``.
+
+    Returns
+    -------
+    frame : CellFrame
+    bed : tuple of (N,) ndarrays
+        The bed's candidate centres ``(x_px, y_px)`` and the polarity.
+
+    Raises
+    ------
+    PhotoError
+        With what was seen, when the cell cannot be established.
+    """
+    h, w = grey.shape
+    centre = (0.5 * (w - 1), 0.5 * (h - 1))
+    half = 0.5 * math.hypot(w, h)
+    expected = cell_width_mm / bead_d_mm
+    guesses = [] if d_px is None else [("the camera's scale", d_px)]
+    if d_px is None:
+        try:
+            legacy = find_cell(grey)
+            guesses.append(("the photo's outermost straight edges",
+                            legacy.px_per_mm(cell_width_mm) * bead_d_mm))
+        except PhotoError:
+            pass
+    seen = []
+    found = None
+    for source, guess in guesses + [("the beads' spacing", None)]:
+        trials = [guess] if guess is not None else bead_diameters_px(grey)[:6]
+        for trial in trials:
+            if not (trial >= MIN_D_PX):
+                continue
+            bed = _bed_lines(grey, trial)
+            if isinstance(bed, str):
+                seen.append(f"{source}: {bed}")
+                continue
+            width_beads = bed[-1]
+            if abs(width_beads / expected - 1.0) <= tolerance:
+                found = bed
+                break
+            seen.append(f"{source}: the bed is {width_beads:.1f} beads of {bed[3]:.1f} px wide")
+        if found is not None:
+            break
+    if found is None:
+        raise PhotoError(
+            f"no cell found: a {cell_width_mm} mm cell of {bead_d_mm} mm beads holds "
+            f"{expected:.1f} beads across; " + "; ".join(seen[:3])
+            + ": check cell.width_mm and beads.diameter_mm, and that the cell is in view")
+    x, y, polarity, d_px, left, right, floor, width_beads = found
+    r = 0.5 * d_px
+
+    faces, info = {}, {}
+    blur = max(0.8, 0.03 * d_px)
+    specs = {}
+    y_floor = np.polyval(floor[:2], 0.5 * w)
+    for name, env, side in (("left", left, -1), ("right", right, +1)):
+        # Centres on x = a + b y; the face is r further out along the normal.
+        b, a = env[0], env[1]
+        e = np.array([b, 1.0]) / math.hypot(b, 1.0)
+        inward = -side * np.array([e[1], -e[0]])
+        specs[name] = (np.array([a, 0.0]) - inward * r, e, inward, 0.0, y_floor - r)
+    b, a = floor[0], floor[1]
+    e = np.array([1.0, b]) / math.hypot(1.0, b)
+    inward = np.array([e[1], -e[0]])
+    specs["floor"] = (np.array([0.0, a]) - inward * r, e, inward,
+                      np.polyval(left[:2], y_floor) - r, np.polyval(right[:2], y_floor) + r)
+    for name, (p0, e, inward, lo, hi) in specs.items():
+        if name == "floor":
+            # The floor's edge shows only in the cusps between the beads
+            # resting on it, beside their shadows and reflections: the
+            # beads themselves place it (half a bead below their centres;
+            # the refined centres correct it, `_pipeline._rig_cell`).
+            pts = np.column_stack([floor[3], floor[4]]) - inward[None, :] * r
+            faces[name] = pts
+            info[name] = {"points": int(len(pts)), "contrast": float("nan"),
+                          "from": "beads resting on it"}
+            continue
+        t_lo, t_hi = (lo - p0[1]) / e[1], (hi - p0[1]) / e[1]
+        got = _sample_face(grey, (p0, e), t_lo, t_hi, inward, x, y, r, blur)
+        if got is None:
+            raise PhotoError(f"no cell found: the {name} {'face' if name == 'floor' else 'wall'}"
+                             f"'s inner face is hidden (fewer than 20 clean points beside the "
+                             "beads lining it)")
+        # Again about the line through the edge points found, within a fifth
+        # of a bead (a barrel lens bows a wall by up to ~0.15 d): the
+        # prediction's direction came from few beads.
+        n, c, _, keep = _fit_line(got[0][:, 0], got[0][:, 1])
+        e2 = np.array([-n[1], n[0]]) * np.sign(np.dot([-n[1], n[0]], e))
+        q0 = np.array(c * n)
+        t2 = (p0 + t_lo * e - q0) @ e2, (p0 + t_hi * e - q0) @ e2
+        again = _sample_face(grey, (q0, e2), t2[0], t2[1], inward, x, y, r, got[2], reach_d=0.2)
+        got = again if again is not None else got
+        faces[name], contrast, blur_fit = got
+        info[name] = {"points": int(len(faces[name])), "contrast": contrast,
+                      "blur_px": blur_fit}
+    if k1 is None:
+        walls = [faces["left"], faces["right"]]
+        k1 = _fit_k1(walls, centre, half)
+        # Kept only when it straightens the walls clearly: the edge points'
+        # scatter alone lets a fit wander by ~1e-3.
+        if _straightness(walls, k1, centre, half) > 0.8 * _straightness(walls, 0.0, centre, half):
+            k1 = 0.0
+        k1_fitted = True
+    else:
+        k1_fitted = False
+    lines = {}
+    for name, pts in faces.items():
+        u, v = undistort(pts[:, 0], pts[:, 1], k1, centre, half)
+        n, c, rms, keep = _fit_line(u, v)
+        lines[name] = np.array([n[0], n[1], -c])
+        info[name].update(rms_px=rms, kept=int(keep.sum()),
+                          err_px=rms / math.sqrt(max(keep.sum(), 1)))
+        if name != "floor" and abs(info[name]["contrast"]) < 1e-3:
+            raise PhotoError(f"no cell found: the {name} wall's inner face shows no edge")
+    frame = _homography(lines, cell_width_mm, centre, x, y, k1, half)
+    # The walls' convergence: a keystone tilt of the cell (0 when square).
+    cos = abs(float(np.dot(lines["left"][:2], lines["right"][:2])))
+    info["walls_converge_deg"] = math.degrees(math.acos(min(1.0, cos)))
+    # Uncertainty: each face's offset from its points' scatter; the scale
+    # from the two walls'.
+    s = frame["px_per_mm"]
+    face_err = {name: info[name]["err_px"] / s for name in lines}
+    scale_rel = math.hypot(face_err["left"], face_err["right"]) / cell_width_mm
+    blur = float(np.median([info[name]["blur_px"] for name in ("left", "right")]))
+    diagnostics = {"faces": info, "k1": k1, "k1_fitted": k1_fitted,
+                   "bead_d_px": d_px, "bed_candidates": int(x.size),
+                   "width_in_beads": width_beads}
+    return CellFrame(homography=frame["h"], k1=float(k1), centre_px=centre,
+                     half_diagonal_px=half, px_per_mm=s, blur_px=blur,
+                     scale_rel_err=scale_rel, face_err_mm=face_err,
+                     diagnostics=diagnostics), (x, y, polarity)
+
+
+def _homography(lines, width_mm, centre, x_bed, y_bed, k1, half):
+    # H = [h1 h2 h3] (cell mm -> undistorted px): h3 the bottom-left corner,
+    # h1 along the floor to the bottom-right corner (its vanishing point at
+    # infinity: no tilt about the vertical axis is visible to three lines),
+    # h2 toward the walls' vanishing point, scaled so the map is conformal
+    # at the photo's centre (a pinhole with square pixels: exact there for
+    # a rotation, 1 - cos(tilt) off for a keystone tilt).
+    bl = np.cross(lines["left"], lines["floor"])
+    br = np.cross(lines["right"], lines["floor"])
+    bl, br = bl[:2] / bl[2], br[:2] / br[2]
+    vp = np.cross(lines["left"], lines["right"])
+    vp = vp / np.linalg.norm(vp)
+    h1 = np.r_[(br - bl) / width_mm, 0.0]
+    h3 = np.r_[bl, 1.0]
+    c = np.asarray(centre)
+    lam = np.linalg.norm(h1[:2]) / np.linalg.norm(vp[:2] - vp[2] * c)
+    h = np.column_stack([h1, lam * vp, h3])
+    # Up the cell is where the bed is.
+    u, v = undistort(np.median(x_bed), np.median(y_bed), k1, centre, half)
+    if _apply(np.linalg.inv(h), u, v)[1] < 0:
+        h[:, 1] *= -1
+    return {"h": h, "px_per_mm": float(np.linalg.norm(br - bl) / width_mm)}
+
+
+def rectify(grey, frame, x_range_mm, y_range_mm, step=16):
+    """Resample the photo onto the cell's frame.
+
+    Parameters
+    ----------
+    grey : (H, W) float32 ndarray
+    frame : CellFrame
+    x_range_mm, y_range_mm : tuple of 2 float, [mm]
+        The span of the cell to resample (x from the left face, y up).
+
+    Returns
+    -------
+    image : float32 ndarray
+        Pixel (i, j) centred at x = x0 + j / s, y = y1 - i / s mm, s the
+        frame's scale (``frame.px_per_mm``).
+    """
+    s = frame.px_per_mm
+    x0, x1 = x_range_mm
+    y0, y1 = y_range_mm
+    nw = int(math.ceil((x1 - x0) * s)) + 1
+    nh = int(math.ceil((y1 - y0) * s)) + 1
+    # The map exactly every `step` px and bilinear between (its curvature
+    # over 16 px moves a point by < 0.001 px for any rig's lens and tilt).
+    gc = np.arange(0, nw + step, step, dtype=float)
+    gr = np.arange(0, nh + step, step, dtype=float)
+    mx, my = frame.to_photo(x0 + gc[None, :] / s, y1 - gr[:, None] / s + 0 * gc[None, :])
+    ar = _interp_matrix(nh, step, gr.size)
+    ac = _interp_matrix(nw, step, gc.size)
+    map_x = (ar @ mx @ ac.T).astype(np.float32)
+    map_y = (ar @ my @ ac.T).astype(np.float32)
+    return cv2.remap(grey, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+
+
+def _interp_matrix(n, step, m):
+    # (n, m) matrix of linear interpolation from samples every `step` to
+    # every point 0 .. n - 1.
+    i = np.arange(n)
+    k = i // step
+    t = (i % step) / step
+    a = np.zeros((n, m))
+    a[i, k] = 1 - t
+    a[i, k + 1] = t
+    return a

@@ -1,0 +1,64 @@
+"""The cell found in photos of the whole rig (imaging._frame and the rig path)."""
+
+import functools
+
+import numpy as np
+import pytest
+
+from imaging import PhotoError, ProcessConfig, process_image, synthetic, synthetic_rig
+from imaging._frame import distort, undistort
+
+CELL_MM = 12.0
+
+
+@functools.lru_cache(maxsize=None)
+def _rig_photo(style, rotation_deg, seed=3):
+    # A 12 mm cell of 260 beads (~20 rows) at 24 px per bead, the whole
+    # rig in view: walls with their outer faces, frame, clamps, table,
+    # glare and specks.
+    x, y, z = synthetic.dense_packing(260, CELL_MM, seed=seed)
+    return synthetic_rig.render_rig(x, y, 1.0, z, cell_width_mm=CELL_MM, style=style,
+                                    px_per_mm=24.0, rotation_deg=rotation_deg, seed=seed + 7,
+                                    margin_mm=2.0)
+
+
+@pytest.mark.parametrize("style,rotation", [("ring", 3.0), ("front", -2.0)])
+def test_rig_photo_measured_in_the_cell_frame(style, rotation):
+    # The rig renderer is written apart from the detector. Rotated by up to
+    # 3 degrees, the walls and the floor found, the beads are found in the
+    # cell's frame to within the issue's 0.005 d (ring and front light give
+    # 0.002-0.004 d on the 28 mm benchmark cell); phi is counted in the true
+    # window within 5e-4.
+    image, truth = _rig_photo(style, rotation)
+    result = process_image(image, ProcessConfig(cell_width_mm=CELL_MM, margin_mm=2.0))
+    assert result.status == "ok", result.error
+    assert result.diagnostics["geometry"] == "rig"
+    score = synthetic_rig.score_rig(result.x_mm, result.y_mm, truth)
+    assert score["recall"] == 1.0 and score["precision"] == 1.0
+    assert score["rms_d"] < 0.005
+    assert abs(result.phi - truth["phi"]) < 5e-4
+    # phi_err is the sum in quadrature of its parts, each > 0.
+    parts = result.diagnostics["phi_err_parts"]
+    assert all(v > 0 for v in parts.values())
+    assert result.phi_err == pytest.approx(np.sqrt(sum(v * v for v in parts.values())))
+    # The centroids in px are the same beads as those in mm.
+    back = synthetic_rig.photo_to_cell(truth, result.x_px, result.y_px)
+    assert np.max(np.hypot(back[0] - result.x_mm, back[1] - result.y_mm)) < 0.05
+
+
+def test_wrong_cell_width_is_an_error_saying_what_was_seen():
+    # The bed is 12 beads wide; told the cell is 16 mm, no geometry fits and
+    # the photo is an error naming the width seen, never a phi.
+    image, _ = _rig_photo("ring", 3.0)
+    with pytest.raises(PhotoError, match=r"holds 16\.0 beads across.*beads .* wide"):
+        process_image(image, ProcessConfig(cell_width_mm=16.0, margin_mm=2.0))
+
+
+def test_distortion_round_trip():
+    u = np.array([0.0, 100.0, 950.0])
+    v = np.array([0.0, 700.0, 20.0])
+    x, y = distort(u, v, -0.02, (480.0, 360.0), 600.0)
+    # Barrel: points move toward the centre, the corner by ~2% of its radius.
+    assert np.all(np.hypot(x - 480, y - 360) < np.hypot(u - 480, v - 360))
+    back = undistort(x, y, -0.02, (480.0, 360.0), 600.0)
+    np.testing.assert_allclose(back, [u, v], atol=1e-6)
