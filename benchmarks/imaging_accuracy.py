@@ -270,7 +270,8 @@ def rig_table(sizes, seed):
     # frame; phi in the true window.
     config = ProcessConfig(cell_width_mm=CELL_MM)
     head = (f"{'effect':8} {'style':5} {'px/d':>4} {'MPix':>4} | {'status':7} {'recall':>6} "
-            f"{'prec':>6} {'rms d':>7} {'phi err':>8} {'s/MPix':>6} | {'recall':>6} "
+            f"{'prec':>6} {'rms d':>7} {'bias x':>7} {'bias y':>7} {'phi err':>8} "
+            f"{'phi_err':>7} {'s/MPix':>6} | {'recall':>6} "
             f"{'prec':>6} {'rms d':>7} {'phi err':>8}  what tapbed said")
     print("rig photos (imaging.synthetic_rig; cell coordinates)  |"
           "                tapbed.imaging                   |"
@@ -292,10 +293,12 @@ def rig_table(sizes, seed):
                     status, message = result.status, result.error
                     ours = synthetic_rig.score_rig(result.x_mm, result.y_mm, truth)
                     ours["phi_err"] = result.phi - truth["phi"]
+                    ours["phi_sigma"] = result.phi_err
                 except PhotoError as err:
                     status, message = "error", str(err)
                     ours = {"recall": 0.0, "precision": float("nan"), "rms_d": float("nan"),
-                            "phi_err": float("nan")}
+                            "phi_err": float("nan"), "phi_sigma": float("nan"),
+                            "bias_d": [float("nan")] * 2}
                 seconds = time.process_time() - start
                 _, _, hx_mm, hy_mm = rig_hough(image, truth, params)
                 theirs = synthetic_rig.score_rig(hx_mm, hy_mm, truth)
@@ -307,12 +310,28 @@ def rig_table(sizes, seed):
                 o, h = ours, theirs
                 print(f"{name:8} {style:5} {px:4.0f} {image.size / 1e6:4.1f} | {status:7} "
                       f"{o['recall']:6.3f} {fmt(o['precision'], '6.3f')} "
-                      f"{fmt(o['rms_d'], '7.5f')} {fmt(o['phi_err'], '+8.1e')} "
+                      f"{fmt(o['rms_d'], '7.5f')} {fmt(o['bias_d'][0], '+7.4f')} "
+                      f"{fmt(o['bias_d'][1], '+7.4f')} {fmt(o['phi_err'], '+8.1e')} "
+                      f"{fmt(o['phi_sigma'], '7.1e')} "
                       f"{seconds / (image.size / 1e6):6.3f} | {h['recall']:6.3f} "
                       f"{fmt(h['precision'], '6.3f')} {fmt(h['rms_d'], '7.5f')} "
                       f"{fmt(h['phi_err'], '+8.1e')}  {message[:90]}", flush=True)
                 rows.append({"effect": name, "style": style, "px": px, "status": status,
                              "ours": o})
+    measured = [r for r in rows if r["status"] != "error"]
+    print()
+    print(f"{len(measured)} of {len(rows)} photos measured ("
+          f"{sum(r['status'] == 'ok' for r in rows)} ok, "
+          f"{sum(r['status'] == 'warning' for r in rows)} warning); goals: recall = precision "
+          "= 1, rms <= 0.005 d, |phi err| <= 5e-4")
+    wrong_ok = [r for r in rows if r["status"] == "ok" and abs(r["ours"]["phi_err"]) > 5e-4]
+    print(f"ok but |phi - true phi| > 5e-4: {len(wrong_ok)} "
+          + " ".join(f"({r['effect']} {r['style']} {r['px']:.0f})" for r in wrong_ok))
+    if measured:
+        err = np.array([r["ours"]["phi_err"] for r in measured])
+        sig = np.array([r["ours"]["phi_sigma"] for r in measured])
+        print(f"rms |phi - true phi| {np.sqrt(np.mean(err ** 2)):.1e} against rms phi_err "
+              f"{np.sqrt(np.mean(sig ** 2)):.1e} over the measured photos")
     return rows
 
 

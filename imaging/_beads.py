@@ -53,7 +53,7 @@ SYMMETRIC_BELOW = 0.05
 CANDIDATE_SIGMA = 3.0
 
 
-def find_candidates(grey, d_px, bounds):
+def find_candidates(grey, d_px, bounds, polarity=None):
     """Candidate bead centres, to about 0.05 d, down to the noise.
 
     Parameters
@@ -65,6 +65,9 @@ def find_candidates(grey, d_px, bounds):
     bounds : tuple of 4 float, [px]
         ``(left, right, top, bottom)`` region beads may lie in (the cell's
         interior).
+    polarity : {1, -1} or None
+        The beads' contrast if already known (judged where the beads are);
+        decided from the peaks in ``bounds`` when None.
 
     Returns
     -------
@@ -128,7 +131,8 @@ def find_candidates(grey, d_px, bounds):
     found = {sign: _peaks(coherence, mask, sign, (r0, c0), f, 0.6 * d_px)
              for sign, mask in ((1, peaks_hi), (-1, peaks_lo))}
     totals = {sign: v[v > clear].sum() for sign, (_, _, v) in found.items()}
-    polarity = 1 if totals[1] >= totals[-1] else -1
+    if polarity is None:
+        polarity = 1 if totals[1] >= totals[-1] else -1
     x, y, values = found[polarity]
     return x, y, values, values / noise, polarity
 

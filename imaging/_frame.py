@@ -44,12 +44,12 @@ MIN_D_PX, MAX_D_PX = 8.0, 160.0
 # touching beads sit 0.99-1.01 d apart in projection; 1.25 d leaves room
 # for the candidates' ~0.05 d error and loose beads.
 LINK_D = 1.25
-# A face is searched this far (in d) to either side of its prediction from
-# the beads lining it (their centres are off by ~0.05 d at the candidate
-# stage, and a bead need not touch the face in every band): the next
-# straight edges of a rig (a reflection inside a 4 mm wall, its outer face)
-# lie 1 mm and more away.
-FACE_SEARCH_D = 0.3
+# A face is searched this far (in d) outward of its prediction from the
+# beads lining it, and 0.1 d inward (their centres are off by ~0.05 d at the
+# candidate stage; a bead nearer than half a bead to the face would be
+# inside it): the next straight edges of a rig (a reflection inside a 4 mm
+# wall, its outer face) lie 1 mm and more away.
+FACE_SEARCH_D = 0.2
 
 
 @dataclass(frozen=True)
@@ -191,8 +191,12 @@ def find_bed(grey, d_px):
         +1 for dark beads, -1 for bright.
     """
     h, w = grey.shape
-    x, y, strength, significance, polarity = find_candidates(grey, d_px,
-                                                             (0.0, w - 1.0, 0.0, h - 1.0))
+    # The beads' contrast is judged in the photo's central part, where the
+    # bed is: over the whole photo a table's or frame's texture may outvote
+    # them.
+    polarity = find_candidates(grey, d_px, (0.25 * w, 0.75 * w, 0.25 * h, 0.75 * h))[4]
+    x, y, strength, significance, polarity = find_candidates(
+        grey, d_px, (0.0, w - 1.0, 0.0, h - 1.0), polarity=polarity)
     clear = significance > CANDIDATE_SIGMA
     # Spots that ring like a bead but less coherently (a bead's shadow or
     # reflection on the floor bar, the gaps under the bottom row): on the
@@ -290,7 +294,7 @@ def _envelope(along, across, d_px, side, slope=None):
 
 
 def _sample_face(grey, line, t_lo, t_hi, inward, x_bed, y_bed, r_px, blur, step=1.5,
-                 reach_d=FACE_SEARCH_D):
+                 reach_d=(FACE_SEARCH_D, 0.1)):
     # Edge points of one face near the predicted line. `line` is (p0, e):
     # a point and the unit vector along it; `inward` the unit normal into
     # the cell. Returns the points (x, y), the per-point contrast sign, and
@@ -309,15 +313,16 @@ def _sample_face(grey, line, t_lo, t_hi, inward, x_bed, y_bed, r_px, blur, step=
     if clean.sum() < 20:
         return None
     pts = pts[clean]
-    reach = reach_d * 2 * r_px
-    s = np.arange(-reach - half, reach + half + 1.0, 0.5)
+    # Searched reach_d[0] outward (into the wall) and reach_d[1] inward, in d.
+    out_px, in_px = reach_d[0] * 2 * r_px, reach_d[1] * 2 * r_px
+    s = np.arange(-out_px - half, in_px + half + 1.0, 0.5)
     coords = pts[:, None, :] + s[None, :, None] * inward[None, None, :]
     prof = ndimage.map_coordinates(grey, [coords[..., 1].ravel(), coords[..., 0].ravel()],
                                    order=1, mode="nearest").reshape(coords.shape[:2])
     g = np.diff(prof, axis=1)
     sg = 0.5 * (s[1:] + s[:-1])
     mean = g.mean(0)
-    search = (sg >= -reach) & (sg <= reach)
+    search = (sg >= -out_px) & (sg <= in_px)
     k = int(np.argmax(np.where(search, np.abs(mean), 0.0)))
     sign = np.sign(mean[k])
     # The mean edge's width gives the blur (the gradient of a blurred step;
@@ -326,10 +331,23 @@ def _sample_face(grey, line, t_lo, t_hi, inward, x_bed, y_bed, r_px, blur, step=
     wm = np.clip(sign * mean * win, 0.0, None)
     centre = (wm * sg).sum() / wm.sum()
     blur_fit = math.sqrt(max((wm * (sg - centre) ** 2).sum() / wm.sum() - 1 / 12.0, 0.0))
-    # Per point: the centroid of its own signed gradient about the mean edge.
-    wp = np.clip(sign * g * win[None, :], 0.0, None)
+    # Per point: its strongest edge of that sign in the search; the face is
+    # the line most of them lie along (offset linear along the prediction,
+    # fitted with trimming at 3 robust sigmas: a bead's edge seen in a gap,
+    # a glint, lie off it), and each point's centroid of its own signed
+    # gradient within the edge's width about that line.
+    t_pts = (pts - p0[None, :]) @ e
+    peak = sg[np.argmax(np.where(search[None, :], sign * g, -np.inf), axis=1)]
+    keep = np.ones(peak.size, dtype=bool)
+    for _ in range(4):
+        coef = np.polyfit(t_pts[keep], peak[keep], 1)
+        res = peak - np.polyval(coef, t_pts)
+        sigma = 1.4826 * float(np.median(np.abs(res[keep])))
+        keep = np.abs(res) <= max(3.0 * sigma, 1.0)
+    at = np.polyval(coef, t_pts)
+    wp = np.clip(sign * g * (np.abs(sg[None, :] - at[:, None]) <= half), 0.0, None)
     total = wp.sum(1)
-    ok = total > 0.25 * np.median(total)
+    ok = keep & (total > 0.25 * np.median(total))
     off = (wp * sg[None, :]).sum(1) / np.maximum(total, 1e-12)
     edge = pts[ok] + off[ok, None] * inward[None, :]
     contrast = float(sign * mean[win].sum())
@@ -337,8 +355,8 @@ def _sample_face(grey, line, t_lo, t_hi, inward, x_bed, y_bed, r_px, blur, step=
 
 
 def _fit_line(x, y, iters=3):
-    # Total least squares line n . p = c with trimming at 3 sigma; returns
-    # (n, c, rms, kept).
+    # Total least squares line n . p = c, trimmed; returns (n, c, rms of
+    # the points kept, kept).
     keep = np.ones(x.size, dtype=bool)
     for _ in range(iters):
         mx, my = x[keep].mean(), y[keep].mean()
@@ -348,7 +366,10 @@ def _fit_line(x, y, iters=3):
         c = n[0] * mx + n[1] * my
         res = n[0] * x + n[1] * y - c
         rms = float(np.sqrt(np.mean(res[keep] ** 2)))
-        keep = np.abs(res) <= max(3.0 * rms, 0.05)
+        # Trimmed at 3 robust sigmas (the median absolute residual's), so a
+        # run of points on another edge does not widen the cut.
+        sigma = 1.4826 * float(np.median(np.abs(res[keep])))
+        keep = np.abs(res) <= max(3.0 * sigma, 0.05)
     return n, c, rms, keep
 
 
@@ -512,14 +533,15 @@ def find_frame(grey, cell_width_mm, bead_d_mm, d_px=None, k1=None, tolerance=0.0
             raise PhotoError(f"no cell found: the {name} {'face' if name == 'floor' else 'wall'}"
                              f"'s inner face is hidden (fewer than 20 clean points beside the "
                              "beads lining it)")
-        # Again about the line through the edge points found, within a fifth
-        # of a bead (a barrel lens bows a wall by up to ~0.15 d): the
-        # prediction's direction came from few beads.
+        # Again about the line through the edge points found, within 0.12 d
+        # (a barrel lens bows a wall by ~0.1 d): the prediction's direction
+        # came from few beads.
         n, c, _, keep = _fit_line(got[0][:, 0], got[0][:, 1])
         e2 = np.array([-n[1], n[0]]) * np.sign(np.dot([-n[1], n[0]], e))
         q0 = np.array(c * n)
         t2 = (p0 + t_lo * e - q0) @ e2, (p0 + t_hi * e - q0) @ e2
-        again = _sample_face(grey, (q0, e2), t2[0], t2[1], inward, x, y, r, got[2], reach_d=0.2)
+        again = _sample_face(grey, (q0, e2), t2[0], t2[1], inward, x, y, r, got[2],
+                             reach_d=(0.12, 0.12))
         got = again if again is not None else got
         faces[name], contrast, blur_fit = got
         info[name] = {"points": int(len(faces[name])), "contrast": contrast,
