@@ -19,6 +19,24 @@ packing and noise seed) of the same style and size.
 
 Run:  python benchmarks/imaging_accuracy.py            (~4 min on one core)
       python benchmarks/imaging_accuracy.py --quick    (26 and 48 px only)
+      python benchmarks/imaging_accuracy.py --rig      (~15 min: the rig table)
+
+The rig table (`--rig`): photos of the paper's whole cell as a rig takes them,
+drawn by `imaging.synthetic_rig` (a second renderer, written apart from the
+first and from the detector): 28 mm, 900 beads, walls 4 mm thick with their
+outer faces, frame, clamps, table, glare lines and specks in view; front,
+back and ring light with random lamp, spot and ring settings; 26 and 48 px
+per bead; each effect alone (rotation 3 and -1.5 degrees, keystone 2
+degrees, barrel k1 = -0.02 over the half-diagonal, JPEG 60, bead sd 1%) and
+all together. Per photo: status, recall and precision within d/4, centroid
+rms and mean bias (x, y) in d in the cell's frame, phi - true phi in the
+true window, the photo's phi_err, CPU s/MPix; HoughCircles beside it (tuned
+per style and size on a rig photo of another seed, scored through the true
+camera). Then the counts of photos measured, of photos marked ok with
+|phi - true phi| > 5e-4, and the rms phi error against the rms phi_err.
+Before the rig path (commit 6923b29) every one of the 48 photos ended in
+status error (walls found on outer faces or the frame: "beads look 0.75 mm
+across", "no cell walls found", "no room for a window").
 
 Last run (`OMP_NUM_THREADS=1 python benchmarks/imaging_accuracy.py`, seed 11, 2
 shared x86-64 cores, other jobs paused; timings are CPU seconds of one thread,

@@ -11,8 +11,18 @@ Detection
     gives ``status == "error"`` and the reason, never an exception.
 ``process_image(image, config) -> PhotoResult``
     The same on an array; raises `PhotoError` when the photo gives no phi.
+    ``status`` is ``"ok"``, ``"warning"`` (measured with low confidence,
+    why in ``error``) or ``"error"``; ``phi_err`` is phi's one-sigma
+    uncertainty (centroid scatter, scale, window placement). A photo cropped
+    to a cell square to the camera is read from its outermost straight
+    edges, accepted only when its beads touch those faces and rest square on
+    the floor; any other photo (the whole rig in view, turned, tilted, through
+    a lens) has its cell found from the beads lining the inner faces, a
+    homography to the cell's frame and the lens's bow fitted to the walls
+    (`imaging._frame`), and is measured on the photo resampled onto that frame.
 ``ProcessConfig(cell_width_mm, bead_d_mm=1.0, margin_mm=4.0, px_per_mm=None,
-scale_tolerance=0.01, bead_size_tolerance=0.06, min_quality=0.5)``
+scale_tolerance=0.01, bead_size_tolerance=0.06, min_quality=0.5,
+centroid_err_d=0.005, touch_tolerance_d=0.15)``
     The cell and the tolerances of the scale checks.
 ``load_photo(path) -> (grey float32 in [0, 1], bit_depth)``
 ``draw_overlay(image, result, max_width=1600)`` / ``write_overlay(path, ...)``

@@ -432,10 +432,12 @@ def _outlines(to_photo, window, width_mm, top_mm, n=24):
             for name, pts in (("window", box), ("faces", faces))}
 
 
-def _detect(grey, cell, d_px, config, clock):
+def _detect(grey, cell, d_px, config, clock, spacing_check=False):
     # The beads inside `cell` (axis-aligned inner faces in this image):
     # candidates, the coarse rounds, the hole search, the last round.
-    # Returns x, y, quality (px of `grey`) and diagnostics.
+    # Returns x, y, quality (px of `grey`) and diagnostics. With
+    # `spacing_check`, candidates spaced unlike beads of d_px (a scale from
+    # edges that are not the inner faces) end it before the fit.
     # Pixels a blurred wall edge reaches belong to no bead.
     guard = 1.0 + 2.5 * cell.blur_px
     bounds = (cell.left_px + guard, cell.right_px - guard, 0.0, cell.floor_px - guard)
@@ -447,6 +449,16 @@ def _detect(grey, cell, d_px, config, clock):
     clock["candidates"] = time.perf_counter()
     if x0.size == 0:
         raise PhotoError("no beads found in the cell")
+    if spacing_check and x0.size >= 10:
+        nn, _ = cKDTree(np.column_stack([x0, y0])).query(np.column_stack([x0, y0]), 2)
+        spacing = float(np.median(nn[:, 1])) / d_px
+        # Touching beads sit 0.99-1.01 d apart; candidates are good to 0.05 d.
+        if abs(spacing - 1.0) > 0.15:
+            raise PhotoError(
+                f"no beads found at the edges' scale: beads look "
+                f"{spacing * config.bead_d_mm:.3f} mm across (median spacing of "
+                f"the bead-like spots) at the scale of a {config.cell_width_mm} mm cell, "
+                f"expected {config.bead_d_mm} mm: check cell.width_mm and beads.diameter_mm")
     x, y, quality, coarse = _refine(grey, x0, y0, strength, d_px, bounds, config.min_quality,
                                     COARSE_FIT_PX, symmetric_below=4 * SYMMETRIC_BELOW)
 
@@ -510,7 +522,7 @@ def _square_cell(grey, config, clock):
         raise PhotoError(f"beads would be {d_px:.1f} px across at the scale the walls give "
                          f"({scale:.2f} px/mm); expected at least 8 px per bead")
     clock["cell"] = time.perf_counter()
-    x, y, quality, diagnostics = _detect(grey, cell, d_px, config, clock)
+    x, y, quality, diagnostics = _detect(grey, cell, d_px, config, clock, spacing_check=True)
     cell = refine_edges(grey, cell, x, y, d_px)
     scale = cell.px_per_mm(config.cell_width_mm)
     diagnostics.update({
