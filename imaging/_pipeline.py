@@ -294,7 +294,8 @@ def _touch_check(x_mm, y_mm, config, diagnostics):
     return warnings
 
 
-def phi_uncertainty(x_mm, y_mm, config, window, phi, scale_rel_err, face_err_mm):
+def phi_uncertainty(x_mm, y_mm, config, window, phi, scale_rel_err, face_err_mm,
+                    look_rel_err=0.0):
     """One-sigma uncertainty of phi and its parts.
 
     Parameters
@@ -310,12 +311,15 @@ def phi_uncertainty(x_mm, y_mm, config, window, phi, scale_rel_err, face_err_mm)
     face_err_mm : float, [mm]
         One-sigma uncertainty of each face's position (it places the
         window).
+    look_rel_err : float
+        Relative change of lengths a centring bias of the bead look may
+        bring where it varies across the bed (0 when not measured).
 
     Returns
     -------
     phi_err : float
     parts : dict
-        ``centroids``, ``scale``, ``window``: the three terms added in
+        ``centroids``, ``scale``, ``window``, ``look``: the terms added in
         quadrature.
     """
     d = config.bead_d_mm
@@ -340,8 +344,9 @@ def phi_uncertainty(x_mm, y_mm, config, window, phi, scale_rel_err, face_err_mm)
         moved = (xmin + dx, xmax + dx, ymin + dy, ymax + dy)
         shifted.append(packing_fraction(x_mm, y_mm, d, moved) - phi)
     place = float(np.hypot(*shifted))
-    parts = {"centroids": centroids, "scale": scale, "window": place}
-    return float(np.sqrt(centroids ** 2 + scale ** 2 + place ** 2)), parts
+    look = 2.0 * phi * look_rel_err
+    parts = {"centroids": centroids, "scale": scale, "window": place, "look": look}
+    return float(np.sqrt(centroids ** 2 + scale ** 2 + place ** 2 + look ** 2)), parts
 
 
 def process_image(image, config):
@@ -383,6 +388,7 @@ def process_image(image, config):
         path = "rig"
     (x, y, x_mm, y_mm, quality, scale, diagnostics, scale_rel_err, face_err_mm,
      to_photo) = found
+    look_rel_err = diagnostics.pop("look_rel_err", 0.0)
     diagnostics["geometry"] = path
     if config.px_per_mm is not None:
         mismatch = scale / config.px_per_mm - 1.0
@@ -400,7 +406,7 @@ def process_image(image, config):
         raise PhotoError(str(err)) from None
     phi = packing_fraction(x_mm, y_mm, config.bead_d_mm, window)
     phi_err, parts = phi_uncertainty(x_mm, y_mm, config, window, phi, scale_rel_err,
-                                     face_err_mm)
+                                     face_err_mm, look_rel_err)
     diagnostics["phi_err_parts"] = parts
     diagnostics["outline_px"] = _outlines(to_photo, window, config.cell_width_mm,
                                           float(y_mm.max()) + config.bead_d_mm)
@@ -578,6 +584,11 @@ def _lining(x_mm, y_mm, config):
     return out
 
 
+# Mean centring bias across, measured on the beads leaning on the walls,
+# above which a look is reported, [d]: 0.0002-0.005 d under front and ring
+# light on the rig benchmark, 0.011-0.019 d under back light whose spots move
+# with parallax (phi 1.4-2.7e-3 off).
+LOOK_BIAS_WARN_D = 0.008
 # Convergence of the walls above which a keystone is reported, [degree]: the
 # walls' directions are measured to ~0.002 degrees (300 edge points each).
 KEYSTONE_WARN_DEG = 0.03
@@ -630,10 +641,15 @@ def _rig_cell(grey, config, clock):
     lining = _lining(x_mm, y_mm, config)
     offsets = np.r_[lining["left wall"][1], -lining["right wall"][1]]
     offsets = offsets - np.sign(offsets) * 0.5 * config.bead_d_mm
-    if offsets.size >= 3:
-        shift = float(np.median(offsets))
-        x_mm = x_mm - shift
-        diagnostics["bias_across_mm"] = shift
+    shift = float(np.median(offsets)) if offsets.size >= 3 else 0.0
+    x_mm = x_mm - shift
+    diagnostics["bias_across_mm"] = shift
+    # Where the look's bias varies across the bed by about its mean (a back
+    # light's spot moving with parallax), lengths change by up to that over
+    # the bed's width and height.
+    height = float(np.percentile(y_mm, 99)) + 0.5 * config.bead_d_mm
+    diagnostics["look_rel_err"] = abs(shift) * math.hypot(1.0 / config.cell_width_mm,
+                                                           1.0 / max(height, config.bead_d_mm))
     diagnostics.update({"frame": frame.diagnostics, "blur_px": frame.blur_px,
                         "homography": frame.homography.tolist(), "k1": frame.k1,
                         "silhouette_d_mm": diagnostics["silhouette_d_px"] / s})
@@ -647,6 +663,10 @@ def _rig_cell(grey, config, clock):
         warnings.append(f"the walls converge by {converge:.2f} degrees (keystone): heights "
                         "assume the cell's scale along equals its scale across at the photo's "
                         "centre; a camera square to the cell removes this doubt")
+    if abs(shift) > LOOK_BIAS_WARN_D * config.bead_d_mm:
+        warnings.append(f"the beads leaning on the walls sit {shift / config.bead_d_mm:+.3f} d "
+                        "off half a bead from the faces: the bead look biases centroids (by "
+                        "this on average, corrected; where it varies across the photo, not)")
     if frame.k1 != 0.0:
         warnings.append(f"lens distortion k1 = {frame.k1:+.4f} fitted to the walls' bow; "
                         "a camera calibration would make it exact")

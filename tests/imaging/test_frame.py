@@ -31,7 +31,10 @@ def test_rig_photo_measured_in_the_cell_frame(style, rotation):
     # window within 5e-4.
     image, truth = _rig_photo(style, rotation)
     result = process_image(image, ProcessConfig(cell_width_mm=CELL_MM, margin_mm=2.0))
-    assert result.status == "ok", result.error
+    # A lamp to one side biases every front-lit bead the same way: measured
+    # on the beads leaning on the walls, corrected on average and reported.
+    assert result.status == "ok" or (style == "front" and result.status == "warning"
+                                     and "bead look" in result.error), result.error
     assert result.diagnostics["geometry"] == "rig"
     score = synthetic_rig.score_rig(result.x_mm, result.y_mm, truth)
     assert score["recall"] == 1.0 and score["precision"] == 1.0
