@@ -559,15 +559,18 @@ def _square_cell(grey, config, clock):
     if abs(tilt) > SQUARE_SLOPE:
         raise PhotoError(f"the beads resting on the floor are not square to the photo "
                          f"(slope {tilt:+.4f})")
-    # The walls' and the floor's edges are measured to ~0.05 px each
-    # (benchmark: scale within 1e-4 of the truth at 26 px/mm).
-    face_err_mm = 0.05 / scale
+    # On the benchmark's photos (every style, 26 px per bead) the walls come
+    # out within 0.006-0.019 px of the truth (scale within 1.5e-5) and the
+    # floor within 0.08-0.11 px: 0.02 px a wall for the scale, 0.1 px for
+    # the window's placement.
+    face_err_mm = 0.1 / scale
+    scale_rel_err = math.sqrt(2) * 0.02 / (scale * config.cell_width_mm)
 
     def to_photo(u, v):
         return cell.left_px + np.asarray(u) * scale, cell.floor_px - np.asarray(v) * scale
 
-    return (x, y, x_mm, y_mm, quality, scale, diagnostics,
-            math.sqrt(2) * face_err_mm / config.cell_width_mm, face_err_mm, to_photo)
+    return (x, y, x_mm, y_mm, quality, scale, diagnostics, scale_rel_err, face_err_mm,
+            to_photo)
 
 
 def _lining(x_mm, y_mm, config):
