@@ -38,6 +38,26 @@ Before the rig path (commit 6923b29) every one of the 48 photos ended in
 status error (walls found on outer faces or the frame: "beads look 0.75 mm
 across", "no cell walls found", "no room for a window").
 
+Last rig run (`OMP_NUM_THREADS=1 python benchmarks/imaging_accuracy.py --rig`,
+seed 11, 2 shared cores under other jobs): 47 of 48 photos measured, none
+marked ok with |phi - true phi| > 5e-4.
+  ok (20: front and ring light, clean rig, rotation 3 and -1.5, JPEG 60, sd 1%):
+    recall = precision = 1, rms 0.0006-0.0042 d, |phi err| <= 2.7e-4,
+    rms phi err 1.6e-4 against rms phi_err 2.0e-4.
+  warning (27): keystone 2 (walls converge 0.2 degrees: rms ~0.011 d, a
+    -0.010 d bias in y from the foreshortening 1 - cos(2 deg) three lines
+    cannot see, |phi err| 6-7e-4); barrel (k1 fitted 15-20% short of -0.02:
+    rms 0.007-0.011 d, |phi err| <= 1.1e-3); every back-light photo (the
+    spot's parallax biases centroids 0.01-0.02 d, rms 0.019-0.038 d,
+    phi 1.4-2.7e-3 high, reported by the bias of the beads leaning on the
+    walls); precision 0.999 in three; rms phi err 1.5e-3 against rms
+    phi_err 9.7e-4.
+  error (1): all effects, front light, 48 px: the right wall found half a
+    bead from the beads leaning on it.
+  CPU 0.06-0.58 s/MPix (most 0.1-0.5) under load; HoughCircles: rms
+    0.10 d front, 0.02-0.05 d elsewhere, recall 0.0-0.67 under back light at
+    26 px and ring light.
+
 Last run (`OMP_NUM_THREADS=1 python benchmarks/imaging_accuracy.py`, seed 11, 2
 shared x86-64 cores, other jobs paused; timings are CPU seconds of one thread,
 the least of seven runs of each photo taken a pass over all photos apart):
