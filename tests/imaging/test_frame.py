@@ -65,3 +65,13 @@ def test_distortion_round_trip():
     assert np.all(np.hypot(x - 480, y - 360) < np.hypot(u - 480, v - 360))
     back = undistort(x, y, -0.02, (480.0, 360.0), 600.0)
     np.testing.assert_allclose(back, [u, v], atol=1e-6)
+
+
+def test_faces_the_beads_do_not_touch_are_an_error(packing):
+    # A 10 mm cell whose beads fill only its left 6 mm (a heap against one
+    # wall): the outermost straight edges are the cell's, but the right one
+    # bounds no bead, and the bed is 6 beads wide, not 10. No phi.
+    x, y, z = packing(n=90, width=6.0)
+    image, _ = synthetic.render(x, y, 1.0, 10.0, z_mm=z, px_per_mm=26.0, seed=2)
+    with pytest.raises(PhotoError, match="do not bound the bed|touch"):
+        process_image(image, ProcessConfig(cell_width_mm=10.0, margin_mm=2.0))
