@@ -19,6 +19,44 @@ packing and noise seed) of the same style and size.
 
 Run:  python benchmarks/imaging_accuracy.py            (~4 min on one core)
       python benchmarks/imaging_accuracy.py --quick    (26 and 48 px only)
+      python benchmarks/imaging_accuracy.py --rig      (~15 min: the rig table)
+
+The rig table (`--rig`): photos of the paper's whole cell as a rig takes them,
+drawn by `imaging.synthetic_rig` (a second renderer, written apart from the
+first and from the detector): 28 mm, 900 beads, walls 4 mm thick with their
+outer faces, frame, clamps, table, glare lines and specks in view; front,
+back and ring light with random lamp, spot and ring settings; 26 and 48 px
+per bead; each effect alone (rotation 3 and -1.5 degrees, keystone 2
+degrees, barrel k1 = -0.02 over the half-diagonal, JPEG 60, bead sd 1%) and
+all together. Per photo: status, recall and precision within d/4, centroid
+rms and mean bias (x, y) in d in the cell's frame, phi - true phi in the
+true window, the photo's phi_err, CPU s/MPix; HoughCircles beside it (tuned
+per style and size on a rig photo of another seed, scored through the true
+camera). Then the counts of photos measured, of photos marked ok with
+|phi - true phi| > 5e-4, and the rms phi error against the rms phi_err.
+Before the rig path (commit 6923b29) every one of the 48 photos ended in
+status error (walls found on outer faces or the frame: "beads look 0.75 mm
+across", "no cell walls found", "no room for a window").
+
+Last rig run (`OMP_NUM_THREADS=1 python benchmarks/imaging_accuracy.py --rig`,
+seed 11, 2 shared cores under other jobs): 47 of 48 photos measured, none
+marked ok with |phi - true phi| > 5e-4.
+  ok (20: front and ring light, clean rig, rotation 3 and -1.5, JPEG 60, sd 1%):
+    recall = precision = 1, rms 0.0006-0.0042 d, |phi err| <= 2.7e-4,
+    rms phi err 1.6e-4 against rms phi_err 2.0e-4.
+  warning (27): keystone 2 (walls converge 0.2 degrees: rms ~0.011 d, a
+    -0.010 d bias in y from the foreshortening 1 - cos(2 deg) three lines
+    cannot see, |phi err| 6-7e-4); barrel (k1 fitted 15-20% short of -0.02:
+    rms 0.007-0.011 d, |phi err| <= 1.1e-3); every back-light photo (the
+    spot's parallax biases centroids 0.01-0.02 d, rms 0.019-0.038 d,
+    phi 1.4-2.7e-3 high, reported by the bias of the beads leaning on the
+    walls); precision 0.999 in three; rms phi err 1.5e-3 against rms
+    phi_err 9.7e-4.
+  error (1): all effects, front light, 48 px: the right wall found half a
+    bead from the beads leaning on it.
+  CPU 0.06-0.58 s/MPix (most 0.1-0.5) under load; HoughCircles: rms
+    0.10 d front, 0.02-0.05 d elsewhere, recall 0.0-0.67 under back light at
+    26 px and ring light.
 
 Last run (`OMP_NUM_THREADS=1 python benchmarks/imaging_accuracy.py`, seed 11, 2
 shared x86-64 cores, other jobs paused; timings are CPU seconds of one thread,
@@ -63,7 +101,8 @@ import numpy as np
 from scipy import stats
 from scipy.spatial import cKDTree
 
-from imaging import ProcessConfig, measurement_window, packing_fraction, process_image, synthetic
+from imaging import (PhotoError, ProcessConfig, measurement_window, packing_fraction,
+                     process_image, synthetic, synthetic_rig)
 
 CELL_MM = 28.0
 N_BEADS = 900
@@ -226,13 +265,126 @@ def fmt(v, spec):
     return "nan" if v is None or not np.isfinite(v) else format(v, spec)
 
 
+# The effects a rig adds, one at a time and all together (issue 14's set):
+# the whole cell is in view in every photo (walls with their outer faces,
+# frame, clamps, table, glare lines and specks).
+RIG_EFFECTS = {
+    "rig": {},
+    "rot 3": {"rotation_deg": 3.0},
+    "rot -1.5": {"rotation_deg": -1.5},
+    "key 2": {"keystone_deg": 2.0},
+    "barrel": {"k1": -0.02},
+    "jpeg 60": {"jpeg_quality": 60},
+    "sd 1%": {"d_sd": 0.01},
+    "all": {"rotation_deg": 3.0, "keystone_deg": 2.0, "k1": -0.02, "jpeg_quality": 60,
+            "d_sd": 0.01},
+}
+
+
+def make_rig_photo(style, px_per_bead, effects, seed):
+    # The paper's cell: 28 mm, 900 beads of d = 1 mm (sd 0.1% unless the
+    # effect spreads them), drawn by the second renderer.
+    effects = dict(effects)
+    d_sd = effects.pop("d_sd", 0.001)
+    x, y, z = synthetic.dense_packing(N_BEADS, CELL_MM, seed=seed)
+    d = 1.0 + d_sd * np.random.default_rng(seed).standard_normal(N_BEADS)
+    return synthetic_rig.render_rig(x, y, d, z, cell_width_mm=CELL_MM, style=style,
+                                    px_per_mm=px_per_bead, seed=seed + 1000, **effects)
+
+
+def rig_hough(image, truth, params):
+    # HoughCircles over the whole photo, its centres mapped to the cell by
+    # the true camera and kept inside the cell, its phi in the true window.
+    whole = dict(truth, cell_left_px=-np.inf, cell_right_px=np.inf, floor_px=np.inf)
+    hx, hy = hough(image, whole, *params)
+    x_mm, y_mm = synthetic_rig.photo_to_cell(truth, hx, hy)
+    inside = (x_mm > 0) & (x_mm < CELL_MM) & (y_mm > 0)
+    return hx[inside], hy[inside], x_mm[inside], y_mm[inside]
+
+
+def rig_table(sizes, seed):
+    # One row per style, size and effect: tapbed.imaging and HoughCircles
+    # (tuned on a clean rig photo of another seed) scored in the cell's
+    # frame; phi in the true window.
+    config = ProcessConfig(cell_width_mm=CELL_MM)
+    head = (f"{'effect':8} {'style':5} {'px/d':>4} {'MPix':>4} | {'status':7} {'recall':>6} "
+            f"{'prec':>6} {'rms d':>7} {'bias x':>7} {'bias y':>7} {'phi err':>8} "
+            f"{'phi_err':>7} {'s/MPix':>6} | {'recall':>6} "
+            f"{'prec':>6} {'rms d':>7} {'phi err':>8}  what tapbed said")
+    print("rig photos (imaging.synthetic_rig; cell coordinates)  |"
+          "                tapbed.imaging                   |"
+          "        cv2.HoughCircles (tuned)")
+    print(head)
+    print("-" * len(head))
+    rows = []
+    for style in synthetic_rig.RIG_STYLES:
+        for px in sizes:
+            tune_image, tune_truth = make_rig_photo(style, px, {}, seed + 50)
+            whole = dict(tune_truth, cell_left_px=-np.inf, cell_right_px=np.inf,
+                         floor_px=np.inf)
+            params = tune_hough(tune_image, whole)
+            for name, effects in RIG_EFFECTS.items():
+                image, truth = make_rig_photo(style, px, effects, seed)
+                start = time.process_time()
+                try:
+                    result = process_image(image, config)
+                    status, message = result.status, result.error
+                    ours = synthetic_rig.score_rig(result.x_mm, result.y_mm, truth)
+                    ours["phi_err"] = result.phi - truth["phi"]
+                    ours["phi_sigma"] = result.phi_err
+                except PhotoError as err:
+                    status, message = "error", str(err)
+                    ours = {"recall": 0.0, "precision": float("nan"), "rms_d": float("nan"),
+                            "phi_err": float("nan"), "phi_sigma": float("nan"),
+                            "bias_d": [float("nan")] * 2}
+                seconds = time.process_time() - start
+                _, _, hx_mm, hy_mm = rig_hough(image, truth, params)
+                theirs = synthetic_rig.score_rig(hx_mm, hy_mm, truth)
+                try:
+                    window = measurement_window(hx_mm, hy_mm, 1.0, CELL_MM, 4.0)
+                    theirs["phi_err"] = packing_fraction(hx_mm, hy_mm, 1.0, window) - truth["phi"]
+                except ValueError:
+                    theirs["phi_err"] = float("nan")
+                o, h = ours, theirs
+                print(f"{name:8} {style:5} {px:4.0f} {image.size / 1e6:4.1f} | {status:7} "
+                      f"{o['recall']:6.3f} {fmt(o['precision'], '6.3f')} "
+                      f"{fmt(o['rms_d'], '7.5f')} {fmt(o['bias_d'][0], '+7.4f')} "
+                      f"{fmt(o['bias_d'][1], '+7.4f')} {fmt(o['phi_err'], '+8.1e')} "
+                      f"{fmt(o['phi_sigma'], '7.1e')} "
+                      f"{seconds / (image.size / 1e6):6.3f} | {h['recall']:6.3f} "
+                      f"{fmt(h['precision'], '6.3f')} {fmt(h['rms_d'], '7.5f')} "
+                      f"{fmt(h['phi_err'], '+8.1e')}  {message[:90]}", flush=True)
+                rows.append({"effect": name, "style": style, "px": px, "status": status,
+                             "ours": o})
+    measured = [r for r in rows if r["status"] != "error"]
+    print()
+    print(f"{len(measured)} of {len(rows)} photos measured ("
+          f"{sum(r['status'] == 'ok' for r in rows)} ok, "
+          f"{sum(r['status'] == 'warning' for r in rows)} warning); goals: recall = precision "
+          "= 1, rms <= 0.005 d, |phi err| <= 5e-4")
+    wrong_ok = [r for r in rows if r["status"] == "ok" and abs(r["ours"]["phi_err"]) > 5e-4]
+    print(f"ok but |phi - true phi| > 5e-4: {len(wrong_ok)} "
+          + " ".join(f"({r['effect']} {r['style']} {r['px']:.0f})" for r in wrong_ok))
+    if measured:
+        err = np.array([r["ours"]["phi_err"] for r in measured])
+        sig = np.array([r["ours"]["phi_sigma"] for r in measured])
+        print(f"rms |phi - true phi| {np.sqrt(np.mean(err ** 2)):.1e} against rms phi_err "
+              f"{np.sqrt(np.mean(sig ** 2)):.1e} over the measured photos")
+    return rows
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="26 and 48 px per bead only")
     parser.add_argument("--seed", type=int, default=11)
     parser.add_argument("--no-memory", action="store_true", help="skip the 12 MPix memory run")
+    parser.add_argument("--rig", action="store_true",
+                        help="only the rig photos' table (imaging.synthetic_rig, 26 and 48 px)")
     args = parser.parse_args(argv)
     cv2.setNumThreads(1)
+    if args.rig:
+        rig_table((26.0, 48.0), args.seed)
+        return
     sizes = (26.0, 48.0) if args.quick else (26.0, 48.0, 88.0)
     cases = [(style, px, 1.15) for px in sizes for style in synthetic.STYLES]
     cases += [(style, 26.0, 1.44) for style in synthetic.STYLES]

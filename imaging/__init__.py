@@ -11,8 +11,18 @@ Detection
     gives ``status == "error"`` and the reason, never an exception.
 ``process_image(image, config) -> PhotoResult``
     The same on an array; raises `PhotoError` when the photo gives no phi.
+    ``status`` is ``"ok"``, ``"warning"`` (measured with low confidence,
+    why in ``error``) or ``"error"``; ``phi_err`` is phi's one-sigma
+    uncertainty (centroid scatter, scale, window placement). A photo cropped
+    to a cell square to the camera is read from its outermost straight
+    edges, accepted only when its beads touch those faces and rest square on
+    the floor; any other photo (the whole rig in view, turned, tilted, through
+    a lens) has its cell found from the beads lining the inner faces, a
+    homography to the cell's frame and the lens's bow fitted to the walls
+    (`imaging._frame`), and is measured on the photo resampled onto that frame.
 ``ProcessConfig(cell_width_mm, bead_d_mm=1.0, margin_mm=4.0, px_per_mm=None,
-scale_tolerance=0.01, bead_size_tolerance=0.06, min_quality=0.5)``
+scale_tolerance=0.01, bead_size_tolerance=0.06, min_quality=0.5,
+centroid_err_d=0.005, touch_tolerance_d=0.15)``
     The cell and the tolerances of the scale checks.
 ``load_photo(path) -> (grey float32 in [0, 1], bit_depth)``
 ``draw_overlay(image, result, max_width=1600)`` / ``write_overlay(path, ...)``
@@ -33,9 +43,19 @@ albedo_spread=0.04) -> (image ndarray, truth dict)``
 ``synthetic.dense_packing(n_beads, cell_width_mm, d_mm=1.0, *, gap_mm=None,
 crystal_fraction=0.5, vacancy_fraction=0.02, seed=0) -> (x_mm, y_mm, z_mm)``
 ``synthetic.score_detection(x_px, y_px, truth, match_d=0.25) -> dict``
+
+Rig photos (`imaging.synthetic_rig`, public)
+--------------------------------------------
+A second renderer, written apart from the first and from the detector: the
+whole cell as a lab camera sees it (walls with their outer faces, frame,
+clamps, table; rotation, keystone, lens distortion, JPEG, glare, specks).
+``synthetic_rig.render_rig(x_mm, y_mm, d_mm, z_mm=None, *, style="front",
+px_per_mm=26.0, rotation_deg=0.0, keystone_deg=0.0, k1=0.0, jpeg_quality=None,
+...) -> (image, truth)``, ``synthetic_rig.cell_to_photo``,
+``synthetic_rig.photo_to_cell``, ``synthetic_rig.score_rig``.
 """
 
-from . import synthetic
+from . import synthetic, synthetic_rig
 from ._load import PhotoError, load_photo, to_grey
 from ._overlay import draw_overlay, write_overlay
 from ._pipeline import PhotoResult, ProcessConfig, process_image, process_photo
@@ -53,6 +73,7 @@ __all__ = [
     "process_image",
     "process_photo",
     "synthetic",
+    "synthetic_rig",
     "to_grey",
     "warm_up",
     "write_overlay",
