@@ -31,6 +31,8 @@ from ._toml import (
     unknown_keys,
 )
 from ._versions import package_version, versions
+from ._frames import STACK_SUFFIXES, VIDEO_SUFFIXES, Frame, frame_address, resolve_frames
+from ._tables import CENTROID_COLUMNS, PHI_COLUMNS, TAPS_COLUMNS
 from ._run import IMAGE_SUFFIXES, RunFolder, load_run, tap_number
 from ._trace import PULSE_COLUMNS, Pulse, analyze_trace, from_g, measure_pulses, read_trace, to_g
 from .errors import InputError
@@ -53,17 +55,22 @@ __all__ = [
     "atomic_path",
     "atomic_write",
     "IMAGE_SUFFIXES",
+    "CENTROID_COLUMNS",
+    "PHI_COLUMNS",
+    "TAPS_COLUMNS",
     "PULSE_COLUMNS",
     "AccelerometerConfig",
     "BeadsConfig",
     "CameraConfig",
     "CellConfig",
+    "Frame",
     "InputError",
     "Protocol",
     "Pulse",
     "PulseConfig",
     "RunConfig",
     "RunFolder",
+    "STACK_SUFFIXES",
     "Segment",
     "WindowConfig",
     "amplitude",
@@ -74,6 +81,7 @@ __all__ = [
     "describe",
     "did_you_mean",
     "disk_rectangle_area",
+    "frame_address",
     "from_g",
     "gamma_from_amplitude",
     "load_run",
@@ -83,6 +91,7 @@ __all__ = [
     "read_toml",
     "read_trace",
     "require",
+    "resolve_frames",
     "synthetic_trace",
     "tap_number",
     "to_g",
@@ -91,6 +100,7 @@ __all__ = [
     "to_sim_amplitude",
     "to_sim_nu",
     "unknown_keys",
+    "VIDEO_SUFFIXES",
     "versions",
     "window_packing_fraction",
     "write_run_config",

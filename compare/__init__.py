@@ -5,7 +5,8 @@ Works from the tables of DESIGN section 7 (``taps.csv``, ``phi.csv``,
 point for a whole report is `build_report`; the pieces it is made of are
 public too:
 
-- `load_simulation`, `load_experiment`: read the folders;
+- `load_simulation`, `load_experiment`: read the folders; `load_run`: one
+  ``phi.csv`` or ``taps.csv`` as a DataFrame with the contract's columns;
 - `steady_state`, `combine_runs`, `mser_truncation`, `integrated_autocorr_time`,
   `block_sem`: statistics of tap series;
 - `simulation_series`, `experiment_series`, `build_states`, `history_segments`:
@@ -20,7 +21,7 @@ from ._claims import (NOT_ENOUGH, NOT_SUPPORTED, SUPPORTED, Claim, curve_minima,
 from ._collapse import Collapse, Curve, collapse_metric, rescale
 from ._figures import FigureFile
 from ._io import (EXP_COLUMNS, SIM_COLUMNS, ExperimentData, SimulationData, load_experiment,
-                  load_simulation)
+                  load_run, load_simulation)
 from ._minimum import MinimumFit, ZeroCrossing, count_minima, fit_minimum, zero_crossing
 from ._report import Report, build_report
 from ._states import (EXP_QUANTITIES, SIM_QUANTITIES, Series, States, build_states,
@@ -30,7 +31,7 @@ from ._steady import (RunEnsemble, SteadyState, block_sem, combine_runs,
 
 __all__ = [
     "build_report", "Report", "FigureFile",
-    "load_simulation", "load_experiment", "SimulationData", "ExperimentData",
+    "load_simulation", "load_experiment", "load_run", "SimulationData", "ExperimentData",
     "SIM_COLUMNS", "EXP_COLUMNS",
     "steady_state", "combine_runs", "mser_truncation", "integrated_autocorr_time", "block_sem",
     "SteadyState", "RunEnsemble",

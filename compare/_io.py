@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from acquisition import InputError
+from acquisition import PHI_COLUMNS, TAPS_COLUMNS, InputError
 
 __all__ = [
     "SIM_COLUMNS",
@@ -20,11 +20,10 @@ __all__ = [
     "ExperimentData",
     "load_simulation",
     "load_experiment",
+    "load_run",
 ]
 
-SIM_COLUMNS = ("tap", "segment", "gamma", "nu", "phi", "Sigma_xx", "Sigma_xy", "Sigma_yx",
-               "Sigma_yy", "sigma_xx", "sigma_xy", "sigma_yx", "sigma_yy", "n_contacts", "z",
-               "kinetic_energy", "settle_time", "settled")
+SIM_COLUMNS = TAPS_COLUMNS
 """Columns a simulation ``taps.csv`` (and a sweep's ``sweep.csv``) must have."""
 
 WALL_COLUMNS = ("floor_fy", "left_fy", "right_fy")
@@ -236,3 +235,51 @@ def load_experiment(directory):
     good = df[ok].sort_values(["run", "tap"], kind="stable").reset_index(drop=True)
     return ExperimentData(directory, good, len(df), int((~ok).sum()), _thumbnails(directory, good),
                           _read_json(directory / "process.json"))
+
+
+def load_run(path):
+    """One run's tap table as a DataFrame, every row kept, with the contract's columns.
+
+    Parameters
+    ----------
+    path : path-like
+        A ``phi.csv`` or ``taps.csv`` file, or a folder holding one: the
+        output of ``tapbed process`` / ``tapbed watch`` (``phi.csv``) or of
+        ``tapbed simulate`` (``taps.csv``).
+
+    Returns
+    -------
+    pandas.DataFrame
+        The table's rows in file order. A ``phi.csv`` gives the
+        `acquisition.PHI_COLUMNS` it has first (``run``, ``tap``, ``image``,
+        ``gamma``, ``nu``, ``phi``, ``status`` are required; ``phi`` is NaN
+        for a photo that gave none), a ``taps.csv`` the
+        `acquisition.TAPS_COLUMNS`; other columns follow. Pass the ``phi``
+        column to `steady_state` for the steady mean and its error.
+
+    Raises
+    ------
+    acquisition.InputError
+        When there is no such table or a required column is missing.
+    """
+    path = Path(path)
+    if path.is_dir():
+        found = [path / name for name in ("phi.csv", "taps.csv") if (path / name).is_file()]
+        if not found:
+            raise InputError(path, "phi.csv", "a run folder with phi.csv (tapbed process) or "
+                                              "taps.csv (tapbed simulate)")
+        path = found[0]
+    if not path.is_file():
+        raise InputError(path, None, "a phi.csv or taps.csv table")
+    if path.name == "taps.csv":
+        df = _numeric(_read_csv(path, SIM_COLUMNS), path, [c for c in SIM_COLUMNS
+                                                            if c != "settled"])
+        df["settled"] = _as_bool(df["settled"], path, "settled")
+        contract = SIM_COLUMNS
+    else:
+        df = _numeric(_read_csv(path, EXP_COLUMNS), path, ["tap"])
+        for c in ("gamma", "nu", "phi"):
+            df[c] = pd.to_numeric(df[c], errors="coerce")
+        contract = PHI_COLUMNS
+    first = [c for c in contract if c in df.columns]
+    return df[first + [c for c in df.columns if c not in first]]

@@ -22,6 +22,15 @@ scale_tolerance=0.01, bead_size_tolerance=0.06, min_quality=0.5)``
     The window rule and phi (exact disc-rectangle areas from `acquisition`),
     shared by the detector and the synthetic ground truth.
 
+Batch
+-----
+``process_run(run_dir, out_dir=None, *, workers=1, overlays=3, progress=False)
+-> DataFrame``
+    Every photo of a run folder -> the phi table (`acquisition.PHI_COLUMNS`),
+    with centroids, overlays and per-photo records in ``out_dir``; resumes.
+``process_runs(run_dirs, out_dir, ...) -> summary dict``
+    The same for several runs into one folder (``tapbed process``).
+
 Synthetic photos (`imaging.synthetic`, public)
 ----------------------------------------------
 ``synthetic.render(x_mm, y_mm, d_mm, cell_width_mm, *, cell_height_mm=150.0,
@@ -36,6 +45,7 @@ crystal_fraction=0.5, vacancy_fraction=0.02, seed=0) -> (x_mm, y_mm, z_mm)``
 """
 
 from . import synthetic
+from ._batch import process_run, process_runs
 from ._load import PhotoError, load_photo, to_grey
 from ._overlay import draw_overlay, write_overlay
 from ._pipeline import PhotoResult, ProcessConfig, process_image, process_photo
@@ -52,6 +62,8 @@ __all__ = [
     "packing_fraction",
     "process_image",
     "process_photo",
+    "process_run",
+    "process_runs",
     "synthetic",
     "to_grey",
     "warm_up",

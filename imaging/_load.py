@@ -1,9 +1,15 @@
-"""Reading photos: PNG, TIFF (8/16-bit), JPEG; colour to grey; EXIF orientation applied."""
+"""Reading photos: PNG, TIFF (8/16-bit), JPEG; colour to grey; EXIF orientation applied.
+
+Also one frame of a multi-page TIFF stack (tifffile) or of a video
+(imageio with PyAV), addressed as ``<file>#<index>`` (see `acquisition.Frame`).
+"""
 
 from pathlib import Path
 
 import cv2
 import numpy as np
+
+from acquisition import STACK_SUFFIXES, frame_address
 
 __all__ = ["PhotoError", "load_photo", "to_grey"]
 
@@ -55,10 +61,12 @@ def load_photo(path):
 
     Parameters
     ----------
-    path : path-like
+    path : path-like or acquisition.Frame
         PNG, TIFF (8- or 16-bit) or JPEG file. An EXIF orientation tag (any
         of its eight values) is applied, so the image is upright as every
         viewer shows it and (H, W) are the displayed height and width.
+        Or one frame, ``<file>#<index>`` (index 0 first): a page of a TIFF
+        stack (8 or 16 bit) or a frame of a video (mp4, avi, mkv, mov).
 
     Returns
     -------
@@ -71,7 +79,22 @@ def load_photo(path):
     PhotoError
         If the file is missing, corrupt or of an unsupported kind.
     """
-    path = Path(path)
+    address = frame_address(path)
+    if address is not None:
+        image = _read_frame(*address)
+    else:
+        path = Path(path)
+        image = _read_still(path)
+    if min(image.shape[:2]) < 16:
+        raise PhotoError(f"{path}: image is {image.shape[1]}x{image.shape[0]} px, too small")
+    try:
+        grey = to_grey(image)
+    except PhotoError as err:
+        raise PhotoError(f"{path}: {err}") from None
+    return grey, 16 if image.dtype == np.uint16 else 8
+
+
+def _read_still(path):
     if not path.is_file():
         raise PhotoError(f"{path}: no such photo")
     data = np.fromfile(path, dtype=np.uint8)
@@ -82,10 +105,35 @@ def load_photo(path):
     image = cv2.imdecode(data, flags) if data.size else None
     if image is None:
         raise PhotoError(f"{path}: not a readable PNG, TIFF or JPEG image (corrupt or empty file)")
-    if min(image.shape[:2]) < 16:
-        raise PhotoError(f"{path}: image is {image.shape[1]}x{image.shape[0]} px, too small")
+    return image
+
+
+def _read_frame(container, index):
+    """Page or frame ``index`` of a TIFF stack or a video, grey or BGR as `to_grey` takes it."""
+    where = f"{container}#{index}"
+    if not container.is_file():
+        raise PhotoError(f"{where}: no such file {container}")
+    if container.suffix.lower() in STACK_SUFFIXES:
+        import tifffile
+
+        try:
+            with tifffile.TiffFile(container) as tif:
+                if index >= len(tif.pages):
+                    raise PhotoError(f"{where}: the stack has {len(tif.pages)} pages")
+                image = tif.pages[index].asarray()
+        except (OSError, ValueError, tifffile.TiffFileError) as err:
+            raise PhotoError(f"{where}: not a readable TIFF stack ({err})") from None
+        # tifffile gives colour as RGB[A]; to_grey takes OpenCV's BGR[A].
+        return image[..., [2, 1, 0, *range(3, image.shape[2])]] if image.ndim == 3 else image
+    import av
+    import imageio.v3 as iio
+
     try:
-        grey = to_grey(image)
-    except PhotoError as err:
-        raise PhotoError(f"{path}: {err}") from None
-    return grey, 16 if image.dtype == np.uint16 else 8
+        with iio.imopen(container, "r", plugin="pyav") as video:
+            source = str(video.metadata().get("video_format", ""))
+            # A grey video is read as grey, sample for sample, not through RGB.
+            fmt = ("gray16le" if "16" in source else "gray") if source.startswith("gray") \
+                else "bgr24"
+            return video.read(index=index, format=fmt)
+    except (OSError, ValueError, IndexError, StopIteration, av.FFmpegError) as err:
+        raise PhotoError(f"{where}: no such frame in a readable video ({err!r})") from None

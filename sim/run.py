@@ -25,7 +25,8 @@ import numpy as np
 import pandas as pd
 from tqdm.auto import tqdm
 
-from acquisition import InputError, Protocol, atomic_path, atomic_write, package_version
+from acquisition import (TAPS_COLUMNS, InputError, Protocol, atomic_path, atomic_write,
+                         package_version)
 
 from .config import SimConfig, config_diff
 from .measure import contact_forces, measure
@@ -33,11 +34,6 @@ from .state import State
 from .tap import deposit, run_tap
 
 __all__ = ["TAPS_COLUMNS", "saved_meta", "simulate"]
-
-TAPS_COLUMNS = ("tap", "segment", "gamma", "nu", "phi", "Sigma_xx", "Sigma_xy", "Sigma_yx",
-                "Sigma_yy", "sigma_xx", "sigma_xy", "sigma_yx", "sigma_yy", "n_contacts", "z",
-                "kinetic_energy", "settle_time", "settled")
-"""The contract columns of ``taps.csv``, in order; extras follow them."""
 
 EXTRA_COLUMNS = ("steps", "volume", "height", "n_wall_contacts", "floor_fy", "left_fx",
                  "left_fy", "right_fx", "right_fy", "max_speed")

@@ -51,7 +51,7 @@ def register(sub):
 def run(args):
     check_output_folder(args.out)
     from compare import build_report
-    from tapbed.commands.process import process_runs
+    from imaging import process_runs
 
     data = find_sample_data(args.data)
     out = args.out

@@ -20,7 +20,9 @@ import tomli_w
 
 from acquisition import InputError, synthetic_trace
 from imaging import synthetic
+from imaging import _batch
 from tapbed.cli import main, parse_args
+from tapbed.commands import process
 
 RUN = {
     "cell": {"width_mm": 10.0, "height_mm": 150.0, "gap_mm": 1.15},
@@ -212,7 +214,7 @@ def test_an_internal_error_is_never_kept(make_run, tmp_path, monkeypatch, capsys
 
 
 def test_results_follow_the_run_toml(make_run, tmp_path, capsys, monkeypatch):
-    import tapbed
+    import acquisition
 
     folder, _ = make_run(taps=(1, 2), corrupt=(), traces=(1,))
     out = tmp_path / "out"
@@ -259,13 +261,12 @@ def test_results_follow_the_run_toml(make_run, tmp_path, capsys, monkeypatch):
 
     # So does the code: another tapbed version, or edited imaging code under
     # the same version (an editable install), redoes the photos.
-    tapbed.__version__, version = "0.0.0-other", tapbed.__version__
-    try:
+    version = acquisition.package_version()
+    with monkeypatch.context() as patch:
+        patch.setattr(acquisition, "package_version", lambda: "0.0.0-other")
         assert args.func(args) == 0
-    finally:
-        tapbed.__version__ = version
     assert f"tapbed {version} -> 0.0.0-other" in capsys.readouterr().err
-    monkeypatch.setattr(process, "_code_digest", lambda: "edited")
+    monkeypatch.setattr(_batch, "_code_digest", lambda: "edited")
     assert args.func(args) == 0
     captured = capsys.readouterr()
     assert "(2 processed, 0 already done)" in captured.out

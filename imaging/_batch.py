@@ -1,0 +1,476 @@
+"""The photo batch: run folders of tap photos -> phi.csv, centroids/, overlays/.
+
+``process_run(run_dir, out_dir=None, *, workers=1, overlays=3, progress=False)``
+returns the phi table of one run folder as a DataFrame (what a notebook
+wants); ``process_runs(run_dirs, out_dir, ...)`` does several into one folder
+and returns a summary (``tapbed process`` and ``tapbed demo`` call it).
+
+Output (DESIGN section 7, extended for several runs in one folder; the
+columns are `acquisition.PHI_COLUMNS` and `acquisition.CENTROID_COLUMNS`):
+
+``OUT/phi.csv``
+    One row per photo of every run, in the order the runs were given and in
+    tap order: ``tap, image, gamma, nu, phi, n_beads, px_per_mm, status,
+    error`` and then ``run`` (the run folder's name), ``gamma_source``
+    (``"measured"`` from the tap's accelerometer trace, else
+    ``"commanded"`` from run.toml) and ``centroids`` (the centroid file,
+    relative to OUT).
+``OUT/centroids/<run>/<image stem>.csv``
+    ``x_px, y_px, x_mm, y_mm, quality`` per bead (px: x = column, y = row,
+    pixel (0, 0) centred at 0; mm: from the left inner wall, y up from the
+    floor). Keyed by run folder name, so runs whose photos share names do
+    not collide.
+``OUT/overlays/<run>/<image stem>.png``
+    For a sample of photos per run (``overlays``) and every failed photo
+    that could be read.
+``OUT/photos/<run>/<image stem>.json``
+    Per-photo record (result, window, diagnostics, the photo's size and
+    modification time, the settings it was made with, the digest of its
+    centroid file). A record is valid only for what made it: a photo whose
+    record matches the file, the run's current settings (run.toml's cell
+    width, bead diameter, window margin and camera scale, the tapbed version
+    and a digest of the imaging code) and its centroid file is done, and a second call skips it, so an
+    interrupted run loses nothing. Any other photo is done again, and the
+    console says why (a changed setting is named). Gamma and nu are not part
+    of the record: they are read from run.toml and the traces on every call.
+    A photo whose processing failed inside tapbed (a bug, or an interruption,
+    not a property of the photo) gets no record: its row says so, and the
+    next call tries it again.
+``OUT/process.json``
+    Settings, versions, timings, and the problems each run folder has (also
+    printed on the console).
+
+A run folder without photos (``images/`` missing or empty) is an error before
+any work. JSON files hold no NaN (JSON has none): a missing number is null.
+"""
+
+import contextlib
+import functools
+import hashlib
+import json
+import math
+import os
+import sys
+import tempfile
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pandas as pd
+from threadpoolctl import threadpool_limits
+from tqdm import tqdm
+
+import acquisition
+import imaging
+from acquisition import CENTROID_COLUMNS, PHI_COLUMNS, InputError
+from acquisition._parent import ignore_sigint_and_watch_parent
+
+__all__ = ["PHOTO_SETTINGS", "process_run", "process_runs"]
+
+# run.toml key -> the `imaging.ProcessConfig` field it sets: every setting a
+# photo's result depends on, and so part of the key its record is valid for.
+PHOTO_SETTINGS = {"cell.width_mm": "cell_width_mm", "beads.diameter_mm": "bead_d_mm",
+                  "window.margin_mm": "margin_mm", "camera.px_per_mm": "px_per_mm"}
+
+
+def _stamp(path):
+    # A frame (acquisition.Frame) stands or falls with its stack or video file.
+    st = (path if isinstance(path, acquisition.Frame) else Path(path)).stat()
+    return {"size": st.st_size, "mtime_ns": st.st_mtime_ns}
+
+
+def _atomic_write(path, data):
+    # Output sub-folders (centroids/<run>/, photos/<run>/) appear as photos are done.
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    acquisition.atomic_write(path, data)
+
+
+def _digest(data):
+    return hashlib.sha256(data.encode() if isinstance(data, str) else data).hexdigest()
+
+
+@functools.cache
+def _code_digest():
+    """Digest of the code a photo's result comes from: imaging (this batch too), the phi geometry.
+
+    The version number alone does not change while tapbed is worked on (an
+    editable install); the source does. Any edit there redoes the photos.
+    """
+    files = sorted(Path(imaging.__file__).parent.glob("*.py"))
+    files.append(Path(acquisition.geometry.__file__))
+    digest = hashlib.sha256()
+    for path in files:
+        digest.update(path.name.encode() + b"\0" + path.read_bytes())
+    return digest.hexdigest()[:16]
+
+
+def _photo_settings(config):
+    """What a photo's result depends on besides the photo: the key its record is valid for."""
+    values = {}
+    for key in PHOTO_SETTINGS:
+        table, name = key.split(".")
+        values[key] = getattr(getattr(config, table), name)
+    return {"run.toml": values, "tapbed": acquisition.package_version(), "code": _code_digest()}
+
+
+def _changed(old, new):
+    """The settings that differ between two `_photo_settings`, as ``key old -> new``."""
+    if not isinstance(old, dict):
+        return ["settings not recorded (an older tapbed)"]
+    diff = [f"tapbed {old.get('tapbed')} -> {new['tapbed']}"] \
+        if old.get("tapbed") != new["tapbed"] else []
+    if old.get("code") != new["code"]:
+        diff.append("tapbed's imaging code changed")
+    before = old.get("run.toml") if isinstance(old.get("run.toml"), dict) else {}
+    diff += [f"{key} {before.get(key)} -> {value}" for key, value in new["run.toml"].items()
+             if before.get(key) != value]
+    return diff or ["settings differ"]
+
+
+def _check(paths, image, settings):
+    """``(record, None)`` for a photo that is done, else ``(None, why it is to be done)``.
+
+    ``why`` is None for a photo never processed (or whose record is unreadable).
+    """
+    record = _read_record(paths["record"])
+    if record is None:
+        return None, None
+    if record.get("source") != _stamp(image):
+        return None, "the photo changed"
+    if record.get("settings") != settings:
+        changed = _changed(record.get("settings"), settings)
+        return None, f"made with other settings: {', '.join(changed)}"
+    try:
+        data = paths["centroids"].read_bytes()
+    except OSError:
+        data = None
+    if data is None or _digest(data) != record.get("centroids_sha256"):
+        return None, "its centroid file is missing or changed"
+    return record, None
+
+
+@contextlib.contextmanager
+def _single_threaded():
+    # One photo is many small array operations: the thread pools of BLAS and
+    # OpenCV cost more than they give there (at 26 px per bead a photo took
+    # 2-4x longer beside other work), and N workers x N threads oversubscribe
+    # the cores. The parallelism is across photos.
+    limits = threadpool_limits(1)
+    threads = cv2.getNumThreads()
+    cv2.setNumThreads(1)
+    try:
+        yield
+    finally:
+        limits.restore_original_limits()
+        cv2.setNumThreads(threads)
+
+
+def _interrupted(err):
+    # A Ctrl-C that lands inside compiled code can surface as another error
+    # (numba: SystemError "returned a result with an exception set") with the
+    # KeyboardInterrupt in its chain.
+    seen = set()
+    while err is not None and id(err) not in seen:
+        if isinstance(err, KeyboardInterrupt):
+            return True
+        seen.add(id(err))
+        err = err.__cause__ or err.__context__
+    return False
+
+
+def _internal_record(image_path, err):
+    return {"status": "error", "phi": None, "n_beads": 0, "px_per_mm": None, "internal": True,
+            "error": f"{image_path}: internal error (not a property of the photo; not kept, "
+                     f"retried on the next call): {err!r}"}
+
+
+def _process_one(task):
+    """Worker: one photo -> centroid CSV, overlay, record. Returns the record.
+
+    A failure inside tapbed is returned as a record marked ``internal`` and
+    written nowhere (an old record of the photo is removed), so the photo is
+    tried again on the next call; an interruption is raised as such.
+    """
+    import imaging
+
+    image_path, settings, paths, want_overlay, source = task
+    config = imaging.ProcessConfig(**{PHOTO_SETTINGS[key]: value
+                                      for key, value in settings["run.toml"].items()})
+    start = time.perf_counter()
+    try:
+        result = imaging.process_photo(image_path, config)
+        table = pd.DataFrame({"x_px": result.x_px, "y_px": result.y_px, "x_mm": result.x_mm,
+                              "y_mm": result.y_mm, "quality": result.quality},
+                             columns=list(CENTROID_COLUMNS))
+        centroids = table.to_csv(index=False, float_format="%.5f")
+    except Exception as err:  # noqa: BLE001 - one photo must never end the run
+        if _interrupted(err):
+            raise KeyboardInterrupt from err
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(paths["record"])
+        return _internal_record(image_path, err)
+    seconds = time.perf_counter() - start
+    _atomic_write(paths["centroids"], centroids)
+    if want_overlay:
+        try:
+            grey, _ = imaging.load_photo(image_path)
+            imaging.write_overlay(paths["overlay"], grey, result)
+        except imaging.PhotoError:
+            pass  # an unreadable photo has nothing to draw on; its row says why
+    record = {
+        "status": result.status, "error": result.error, "phi": result.phi,
+        "n_beads": result.n_beads, "px_per_mm": result.px_per_mm,
+        "window_mm": None if result.window_mm is None else list(result.window_mm),
+        "diagnostics": result.diagnostics, "seconds": seconds, "source": source,
+        "settings": settings, "centroids_sha256": _digest(centroids),
+    }
+    _atomic_write(paths["record"], _json(record))
+    return record
+
+
+def _plain(value):
+    """``value`` with NaN and infinities as None and numpy scalars and arrays as Python ones."""
+    if isinstance(value, dict):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple, np.ndarray)):
+        return [_plain(v) for v in value]
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, (str, int, float, bool)) or value is None:
+        return value
+    return str(value)
+
+
+def _json(value, indent=None):
+    """Strict JSON text (no NaN, which is not JSON) of records and metadata."""
+    return json.dumps(_plain(value), indent=indent, allow_nan=False)
+
+
+def _pulses(run):
+    # Tap -> (gamma, nu, source): measured where the trace gave a pulse.
+    measured = {}
+    if run.traces:
+        table = acquisition.measure_pulses(run)
+        for row in table.itertuples(index=False):
+            if row.status != "error" and np.isfinite(row.gamma) and np.isfinite(row.nu):
+                measured[int(row.tap)] = (float(row.gamma), float(row.nu), "measured")
+    commanded = (float(run.config.pulse.gamma), float(run.config.pulse.nu_hz), "commanded")
+    return {tap: measured.get(tap, commanded) for tap in run.images}
+
+
+def _overlay_taps(taps, k):
+    if k == 0 or not taps:
+        return set()
+    idx = np.unique(np.linspace(0, len(taps) - 1, min(k, len(taps))).round().astype(int))
+    return {taps[i] for i in idx}
+
+
+def process_run(run_dir, out_dir=None, *, workers=1, overlays=3, progress=False):
+    """Process the photos of one run folder and return its phi table.
+
+    Parameters
+    ----------
+    run_dir : path-like
+        A run folder (DESIGN section 4).
+    out_dir : path-like, optional
+        Where the results go (see the module docstring); a second call with
+        the same folder skips the photos already done. None: a temporary
+        folder, removed on return, so nothing is kept (and the table's
+        ``centroids`` paths point nowhere).
+    workers, overlays, progress
+        As for `process_runs`.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per photo, in tap order, with the `acquisition.PHI_COLUMNS`:
+        what ``phi.csv`` holds (``phi`` NaN where ``status`` is not ``"ok"``).
+    """
+    if out_dir is None:
+        with tempfile.TemporaryDirectory(prefix="tapbed-") as tmp:
+            return process_run(run_dir, tmp, workers=workers, overlays=overlays,
+                               progress=progress)
+    return process_runs([run_dir], out_dir, workers=workers, overlays=overlays,
+                        progress=progress)["table"]
+
+
+def process_runs(run_paths, output, *, workers=1, overlays=3, progress=True, only=None,
+                 command="tapbed process"):
+    """Process every photo of the given run folders into ``output``.
+
+    Parameters
+    ----------
+    run_paths : list of path-like
+        Run folders (DESIGN section 4).
+    output : path-like
+        The output folder (created if missing); see the module docstring.
+    workers : int
+        Worker processes; 1 processes in this process.
+    overlays : int
+        Overlay pictures per run, spread evenly over its taps.
+    progress : bool
+        Show a progress bar (tqdm, on stderr).
+    only : dict, optional
+        Run folder name -> the taps to take; other photos are left out of
+        this call and of its ``phi.csv`` (``tapbed watch`` passes the photos
+        that are complete). None: every photo.
+    command : str
+        The name the console messages and ``process.json`` give.
+
+    Returns
+    -------
+    summary : dict
+        ``photos``, ``processed``, ``skipped``, ``errors`` counts,
+        ``internal`` (photos that failed inside tapbed, kept nowhere), the
+        path of ``phi.csv`` and ``table``, its DataFrame.
+
+    Raises
+    ------
+    InputError
+        For a bad run folder or ``run.toml``, two runs with one name, or a
+        run without photos; before anything is written.
+    """
+    start = time.perf_counter()
+    out = Path(output)
+    runs = [acquisition.resolve_frames(acquisition.load_run(p)) for p in run_paths]
+    names = [r.name for r in runs]
+    for name in set(names):
+        if names.count(name) > 1:
+            raise InputError(name, None, "two run folders with the same name; centroids/ and "
+                                         "phi.csv key runs by folder name, expected unique names")
+    for r in runs:
+        if not r.images:
+            # load_run has said why (images/ missing or empty, unusable files).
+            raise InputError(r.path, None, "a run folder with photos to process; "
+                                           + "; ".join(r.problems))
+    out.mkdir(parents=True, exist_ok=True)
+
+    rows, tasks = [], []
+    for r in runs:
+        for problem in r.problems:
+            print(f"{command}: {r.path}: {problem}", file=sys.stderr)
+        settings = _photo_settings(r.config)
+        pulses = _pulses(r)
+        sample = _overlay_taps(list(r.images), overlays)
+        redo = {}
+        for tap, image in r.images.items():
+            if only is not None and tap not in only.get(r.name, ()):
+                continue
+            stem = image.stem
+            paths = {"centroids": out / "centroids" / r.name / f"{stem}.csv",
+                     "overlay": out / "overlays" / r.name / f"{stem}.png",
+                     "record": out / "photos" / r.name / f"{stem}.json"}
+            rows.append((r.name, tap, image, pulses[tap], paths, settings))
+            record, why = _check(paths, image, settings)
+            if record is None:
+                tasks.append((str(image), settings, paths, tap in sample, _stamp(image)))
+                if why is not None:
+                    redo.setdefault(why, []).append(image.name)
+        for why, images in redo.items():
+            print(f"{command}: {r.path}: {len(images)} photo(s) done again, {why} "
+                  f"({', '.join(images[:3])}{', ...' if len(images) > 3 else ''})",
+                  file=sys.stderr)
+
+    fresh = {}  # record path -> record, for the photos done in this call
+    bar = tqdm(total=len(tasks), desc=command, unit="photo", disable=not progress,
+               file=sys.stderr)
+    try:
+        # Set in this process before the workers fork, so they start with it:
+        # a fork that resizes thread pools which have run can hang.
+        with _single_threaded():
+            if workers == 1 or len(tasks) <= 1:
+                for task in tasks:
+                    fresh[task[2]["record"]] = _process_one(task)
+                    bar.update()
+            else:
+                imaging.warm_up()
+                _pool_map(tasks, min(workers, len(tasks)), fresh, bar)
+    finally:
+        bar.close()
+        table = _phi_table(rows, out, fresh)
+        _atomic_write(out / "phi.csv", table.to_csv(index=False))
+    errors = int((table["status"] != "ok").sum())
+    internal = sum(bool(rec.get("internal")) for rec in fresh.values())
+    meta = {
+        "command": command,
+        "runs": [{"path": str(r.path), "name": r.name, "config": r.config.to_dict(),
+                  "photos": len(r.images), "problems": list(r.problems)} for r in runs],
+        "settings": {"workers": workers, "overlays": overlays},
+        "versions": acquisition.versions("numpy", "scipy", "cv2", "numba", "pandas"),
+        "photos": len(rows), "processed": len(tasks), "skipped": len(rows) - len(tasks),
+        "errors": errors, "internal_errors": internal,
+        "seconds": {"wall": time.perf_counter() - start,
+                    "per_photo_mean": _mean_seconds(rows)},
+    }
+    _atomic_write(out / "process.json", _json(meta, indent=2))
+    return {"photos": len(rows), "processed": len(tasks), "skipped": len(rows) - len(tasks),
+            "errors": errors, "internal": internal, "phi_csv": out / "phi.csv", "table": table}
+
+
+def _pool_map(tasks, workers, fresh, bar):
+    """Run `_process_one` over ``tasks`` in a pool of ``workers`` processes."""
+    # The workers leave Ctrl-C (sent to the whole process group) to this
+    # process, so no photo is interrupted half-way and taken for a bad one,
+    # and they exit by themselves if this process is killed.
+    pool = ProcessPoolExecutor(max_workers=workers, initializer=ignore_sigint_and_watch_parent,
+                               initargs=(os.getpid(),))
+    try:
+        futures = {pool.submit(_process_one, t): t for t in tasks}
+        for future in as_completed(futures):
+            task = futures[future]
+            try:
+                fresh[task[2]["record"]] = future.result()
+            except BrokenProcessPool as err:
+                # A worker died (killed, out of memory): its photo, and those
+                # not started, are no photo's fault; they are tried again.
+                fresh[task[2]["record"]] = _internal_record(task[0], err)
+            bar.update()
+    except BaseException:
+        # Photos under way finish (seconds) and are kept; none starts after.
+        pool.shutdown(wait=True, cancel_futures=True)
+        raise
+    pool.shutdown(wait=True)
+
+
+def _read_record(path):
+    try:
+        return json.loads(Path(path).read_text())
+    except (OSError, ValueError):
+        return None
+
+
+def _number(value):
+    return math.nan if value is None else float(value)
+
+
+def _phi_table(rows, out, fresh):
+    records = []
+    for name, tap, image, (gamma, nu, source), paths, settings in rows:
+        rec = fresh.get(paths["record"])
+        if rec is None:
+            # Only a record valid for the current settings stands for the photo.
+            rec, _ = _check(paths, image, settings)
+        if rec is None:
+            rec = {"status": "error", "error": f"{image}: not processed (interrupted)",
+                   "phi": None, "n_beads": 0, "px_per_mm": None}
+        records.append({
+            "tap": tap, "image": image.name, "gamma": gamma, "nu": nu,
+            "phi": _number(rec["phi"]), "n_beads": rec["n_beads"],
+            "px_per_mm": _number(rec["px_per_mm"]),
+            "status": rec["status"], "error": rec["error"], "run": name,
+            "gamma_source": source,
+            "centroids": paths["centroids"].relative_to(out).as_posix(),
+        })
+    return pd.DataFrame(records, columns=list(PHI_COLUMNS))
+
+
+def _mean_seconds(rows):
+    seconds = [rec["seconds"] for *_, paths, _ in rows
+               if (rec := _read_record(paths["record"])) is not None and "seconds" in rec]
+    return float(np.mean(seconds)) if seconds else None
