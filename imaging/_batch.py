@@ -301,7 +301,7 @@ def process_run(run_dir, out_dir=None, *, workers=1, overlays=3, progress=False)
 
 
 def process_runs(run_paths, output, *, workers=1, overlays=3, progress=True, only=None,
-                 command="tapbed process"):
+                 command="tapbed process", report_problems=True):
     """Process every photo of the given run folders into ``output``.
 
     Parameters
@@ -322,6 +322,9 @@ def process_runs(run_paths, output, *, workers=1, overlays=3, progress=True, onl
         that are complete). None: every photo.
     command : str
         The name the console messages and ``process.json`` give.
+    report_problems : bool
+        Print each run folder's problems (they are in ``process.json`` either
+        way); a run followed while it is written has new ones every second.
 
     Returns
     -------
@@ -353,7 +356,7 @@ def process_runs(run_paths, output, *, workers=1, overlays=3, progress=True, onl
 
     rows, tasks = [], []
     for r in runs:
-        for problem in r.problems:
+        for problem in r.problems if report_problems else ():
             print(f"{command}: {r.path}: {problem}", file=sys.stderr)
         settings = _photo_settings(r.config)
         pulses = _pulses(r)

@@ -32,6 +32,8 @@ COMMANDS = {
                "write the experiment-vs-simulation report (DIR/index.html)"),
     "synth": ("tapbed.commands.synth",
               "render a virtual experiment run folder from a DEM simulation"),
+    "watch": ("tapbed.commands.watch",
+              "follow a run folder while the rig writes it: phi.csv, steady state, forecast"),
     "crosscheck": ("tapbed.commands.crosscheck",
                    "the pymunk cross-check scenes, with a verdict each"),
 }

@@ -39,6 +39,7 @@ COMMAND_LINES = {
     "synth": ["synth", "--gamma", "4", "--nu-hz", "40", "--taps", "1", "--count", "20",
               "--quiet", "-o", "OUT"],
     "crosscheck": ["crosscheck", "-o", "OUT"],
+    "watch": ["watch", "RUN", "-o", "OUT", "--idle-exit", "0", "--quiet"],
 }
 
 
@@ -118,7 +119,7 @@ def write_bad(path, kind):
 
 
 @pytest.mark.parametrize("kind", list(BAD_CONFIGS))
-@pytest.mark.parametrize("command", ["process", "inspect"])
+@pytest.mark.parametrize("command", ["process", "inspect", "watch"])
 def test_bad_run_toml(command, kind, inputs, tmp_path, capsys):
     run_toml = tmp_path / "run" / "run.toml"
     words = write_bad(run_toml, kind)
