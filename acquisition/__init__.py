@@ -31,7 +31,8 @@ from ._toml import (
     unknown_keys,
 )
 from ._versions import package_version, versions
-from ._frames import STACK_SUFFIXES, VIDEO_SUFFIXES, Frame, frame_address, resolve_frames
+from ._frames import (STACK_SUFFIXES, VIDEO_SUFFIXES, Frame, frame_address, image_stem,
+                      resolve_frames)
 from ._tables import CENTROID_COLUMNS, PHI_COLUMNS, TAPS_COLUMNS
 from ._run import IMAGE_SUFFIXES, RunFolder, load_run, tap_number
 from ._trace import PULSE_COLUMNS, Pulse, analyze_trace, from_g, measure_pulses, read_trace, to_g
@@ -83,6 +84,7 @@ __all__ = [
     "disk_rectangle_area",
     "frame_address",
     "from_g",
+    "image_stem",
     "gamma_from_amplitude",
     "load_run",
     "measure_pulses",

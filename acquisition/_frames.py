@@ -45,7 +45,8 @@ from ._run import tap_number
 from ._toml import check_number, read_toml, unknown_keys
 from .errors import InputError
 
-__all__ = ["STACK_SUFFIXES", "VIDEO_SUFFIXES", "Frame", "frame_address", "resolve_frames"]
+__all__ = ["STACK_SUFFIXES", "VIDEO_SUFFIXES", "Frame", "frame_address", "image_stem",
+           "resolve_frames"]
 
 STACK_SUFFIXES = (".tif", ".tiff")
 VIDEO_SUFFIXES = (".mp4", ".avi", ".mkv", ".mov")
@@ -103,6 +104,19 @@ def frame_address(path):
     if match is None or Path(text).exists():
         return None
     return Path(match["path"]), int(match["index"])
+
+
+def image_stem(name):
+    """The stem of the files written for a photo named ``name`` in phi.csv's ``image`` column.
+
+    ``tap_000016.png`` -> ``tap_000016``; a frame ``run.mkv#12`` ->
+    ``run_frame000012`` (`Frame.stem`), as ``centroids/`` and ``overlays/``
+    name them.
+    """
+    match = _ADDRESS.match(str(name))
+    if match is None:
+        return Path(str(name)).stem
+    return Frame(Path(match["path"]), int(match["index"])).stem
 
 
 def _stack_pages(path):

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from acquisition import PHI_COLUMNS, TAPS_COLUMNS, InputError
+from acquisition import PHI_COLUMNS, TAPS_COLUMNS, InputError, image_stem
 
 __all__ = [
     "SIM_COLUMNS",
@@ -194,7 +194,7 @@ def _thumbnails(directory, taps):
         folder = directory / "overlays" / str(run)
         if not folder.is_dir():
             continue
-        named = [folder / f"{Path(str(image)).stem}.png" for image in rows["image"]]
+        named = [folder / f"{image_stem(image)}.png" for image in rows["image"]]
         hit = next((p for p in reversed(named) if p.is_file()), None)
         if hit is None:
             hit = next(iter(sorted(folder.glob("*.png"))), None)

@@ -301,7 +301,7 @@ def process_run(run_dir, out_dir=None, *, workers=1, overlays=3, progress=False)
 
 
 def process_runs(run_paths, output, *, workers=1, overlays=3, progress=True, only=None,
-                 command="tapbed process", report_problems=True):
+                 command="tapbed process", report_problems=True, overlay_taps=None):
     """Process every photo of the given run folders into ``output``.
 
     Parameters
@@ -322,6 +322,9 @@ def process_runs(run_paths, output, *, workers=1, overlays=3, progress=True, onl
         that are complete). None: every photo.
     command : str
         The name the console messages and ``process.json`` give.
+    overlay_taps : dict, optional
+        Run folder name -> the taps to draw an overlay of (when they are
+        processed in this call), instead of ``overlays`` spread over the run.
     report_problems : bool
         Print each run folder's problems (they are in ``process.json`` either
         way); a run followed while it is written has new ones every second.
@@ -360,7 +363,8 @@ def process_runs(run_paths, output, *, workers=1, overlays=3, progress=True, onl
             print(f"{command}: {r.path}: {problem}", file=sys.stderr)
         settings = _photo_settings(r.config)
         pulses = _pulses(r)
-        sample = _overlay_taps(list(r.images), overlays)
+        sample = (_overlay_taps(list(r.images), overlays) if overlay_taps is None
+                  else set(overlay_taps.get(r.name, ())))
         redo = {}
         for tap, image in r.images.items():
             if only is not None and tap not in only.get(r.name, ()):

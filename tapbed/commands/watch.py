@@ -12,7 +12,8 @@ way, their file standing for each frame.
 Output, in DIR (the batch of `imaging.process_runs`, as ``tapbed process``):
 
 ``DIR/phi.csv``, ``centroids/``, ``photos/``, ``process.json``
-    The same files ``tapbed process RUN -o DIR`` writes; ``phi.csv`` is
+    The files ``tapbed process RUN -o DIR`` writes (the same; ``overlays/``
+    holds the latest photo's overlay only); ``phi.csv`` is
     rewritten atomically after each new photo and holds, once the rig is
     done, the same bytes ``tapbed process`` writes for the folder (rows of
     the photos complete so far until then).
@@ -29,7 +30,9 @@ Output, in DIR (the batch of `imaging.process_runs`, as ``tapbed process``):
     that rate). JSON has no NaN: a missing number is null.
 ``DIR/watch.html``
     A page that reloads itself every few seconds: phi against tap with the
-    transient and the steady mean, and the forecast.
+    transient and the steady mean, the forecast, and the overlay of the
+    latest photo (``DIR/overlays/<run>/``, only the latest kept; ``overlay``
+    in watch.json).
 
 The console gets one line per tap: tap, Gamma (measured or commanded), phi
 (with ``+- phi_err`` where the table has that column), the running steady
@@ -46,7 +49,6 @@ resumes like ``tapbed process``: photos done are not done again.
 import html
 import json
 import math
-import sys
 import threading
 import time
 from datetime import datetime, timezone
@@ -242,15 +244,17 @@ def _json_text(value):
     return json.dumps(value, indent=2, allow_nan=False)
 
 
-def _write_status(out, run_dir, state, status, table):
-    doc = {"state": status, "run": str(run_dir), "phi_csv": str(Path(out) / "phi.csv"),
+def _write_status(out, run_dir, state, status, table, overlay=None):
+    out = Path(out)
+    doc = {"state": status, "run": str(run_dir), "phi_csv": str(out / "phi.csv"),
+           "overlay": None if overlay is None else overlay.relative_to(out).as_posix(),
            "updated": datetime.now(timezone.utc).isoformat(timespec="seconds"), **state}
-    acquisition.atomic_write(Path(out) / "watch.json", _json_text(doc))
-    acquisition.atomic_write(Path(out) / "watch.html", _page(doc, table))
+    acquisition.atomic_write(out / "watch.json", _json_text(doc))
+    acquisition.atomic_write(out / "watch.html", _page(doc, table))
 
 
 def _page(doc, table):
-    """A self-refreshing page: phi against tap (inline SVG) and the forecast."""
+    """A self-refreshing page: phi against tap (inline SVG), the forecast, the latest overlay."""
     ok = table[table["status"] == "ok"] if table is not None else None
     svg = ""
     if ok is not None and len(ok) > 1:
@@ -286,6 +290,8 @@ def _page(doc, table):
             f'{html.escape(doc["run"])}</h2><p>{html.escape(doc["state"])}, updated '
             f'{doc["updated"]}, last tap {doc["last_tap"]}</p><p>{html.escape(summary)}</p>'
             f'<p>{html.escape(_forecast_text(doc))}</p>{svg}'
+            + (f'<p>latest photo:<br><img src="{html.escape(doc["overlay"])}" '
+               f'style="max-height:480px"></p>' if doc["overlay"] else "") +
             f'<p><a href="watch.json">watch.json</a> · <a href="phi.csv">phi.csv</a></p>'
             f'</body></html>')
 
@@ -313,7 +319,7 @@ def run(args):
     table = _previous_table(out)
     known = set() if table is None else set(table["tap"])
     wake = _Wakeup(run_dir, use_events=not args.poll)
-    seen, taken, state, rate = {}, set(), None, None
+    seen, taken, state, rate, drawn = {}, set(), None, None, None
     if table is not None:
         # A watch.json left by a run that ended says so no longer.
         _write_status(out, run_dir, _state(table, args, rate), "watching", table)
@@ -325,11 +331,18 @@ def run(args):
             folder = acquisition.resolve_frames(acquisition.load_run(run_dir))
             ready = _complete(folder, seen, now, args.settle)
             if ready - taken:
+                latest = max(ready - taken)
                 taken |= ready
                 summary = imaging.process_runs(
-                    [run_dir], out, workers=1, overlays=0, progress=False,
-                    only={folder.name: taken}, command="tapbed watch", report_problems=False)
+                    [run_dir], out, workers=1, progress=False, only={folder.name: taken},
+                    overlay_taps={folder.name: {latest}}, command="tapbed watch",
+                    report_problems=False)
                 table = summary["table"]
+                overlay = out / "overlays" / folder.name / f"{folder.images[latest].stem}.png"
+                if overlay.is_file():
+                    if drawn is not None and drawn != overlay:
+                        drawn.unlink(missing_ok=True)  # the page shows the latest tap only
+                    drawn = overlay
                 rate = _rate(folder, taken)
                 fresh = [tap for tap in table["tap"] if tap not in known]
                 if not args.quiet and resumed:
@@ -348,14 +361,14 @@ def run(args):
                     print(f"  {_forecast_text(state)}", flush=True)
                 last_new = now
                 if state["reached"]:
-                    _write_status(out, run_dir, state, "reached", table)
+                    _write_status(out, run_dir, state, "reached", table, drawn)
                     print(f"tapbed watch: target reached: {_forecast_text(state)}")
                     return 0
-                _write_status(out, run_dir, state, "watching", table)
+                _write_status(out, run_dir, state, "watching", table, drawn)
             elif args.idle_exit is not None and now - last_new >= args.idle_exit:
                 if table is not None:
                     _write_status(out, run_dir, state or _state(table, args, rate), "idle",
-                                  table)
+                                  table, drawn)
                 print(f"tapbed watch: no new photo for {args.idle_exit:g} s; "
                       f"{0 if table is None else len(table)} taps in {out / 'phi.csv'}")
                 targeted = args.target_taps is not None or args.target_err is not None
@@ -363,7 +376,7 @@ def run(args):
             wake.wait(args.interval)
     except KeyboardInterrupt:
         if table is not None:
-            _write_status(out, run_dir, _state(table, args, rate), "stopped", table)
+            _write_status(out, run_dir, _state(table, args, rate), "stopped", table, drawn)
         raise
     finally:
         wake.close()

@@ -80,7 +80,12 @@ def test_watch_follows_a_rig_and_writes_what_process_writes(tmp_path):
         assert doc["forecast"]["taps"] == 0 and len(table) < len(taps)  # the rig goes on
         lines = [ln for ln in stdout.splitlines() if ln.startswith("tap ")]
         assert [int(ln.split()[1]) for ln in lines] == table.tap.tolist()  # one line per tap
-        assert "<meta http-equiv=\"refresh\"" in (out / "watch.html").read_text()
+        page = (out / "watch.html").read_text()
+        assert "<meta http-equiv=\"refresh\"" in page and "<polyline" in page
+        # The page shows the latest photo's overlay, and only that one is kept.
+        latest = f"overlays/{run.name}/tap_{table.tap.iloc[-1]:06d}.png"
+        assert doc["overlay"] == latest and f'src="{latest}"' in page
+        assert [p.name for p in (out / "overlays" / run.name).iterdir()] == [Path(latest).name]
 
         # Started again it resumes; a Ctrl-C stops it cleanly; a third one finishes.
         second = _watch(run, out)

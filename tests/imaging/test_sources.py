@@ -1,6 +1,7 @@
 """Tap photos from TIFF stacks and videos give exactly the phi of the same stills."""
 
 import shutil
+from pathlib import Path
 
 import av
 import cv2
@@ -14,8 +15,7 @@ import imaging
 from acquisition import Frame, InputError
 
 SAMPLE = acquisition.load_run(
-    __import__("pathlib").Path(__file__).resolve().parents[2] / "sample_data" / "experiment"
-    / "nu25hz_g04.0")
+    Path(__file__).resolve().parents[2] / "sample_data" / "experiment" / "nu25hz_g04.0")
 TAPS = list(SAMPLE.images)[:3]
 
 
@@ -139,6 +139,8 @@ def test_frame_addresses_and_bad_frames(tmp_path):
     grey, bits = imaging.load_photo(Frame(stack, 1))
     assert bits == 8 and grey.shape == (32, 32) and np.allclose(grey, 200 / 255)
     assert str(Frame(stack, 1)) == f"{stack}#1" and Frame(stack, 1).name == "s.tif#1"
+    assert acquisition.image_stem("s.tif#1") == Frame(stack, 1).stem == "s_frame000001"
+    assert acquisition.image_stem("tap_000016.png") == "tap_000016"
     with pytest.raises(imaging.PhotoError, match=r"s.tif#2: the stack has 2 pages"):
         imaging.load_photo(f"{stack}#2")
     with pytest.raises(imaging.PhotoError, match="no such"):
