@@ -22,7 +22,8 @@ def _rig(run, taps, period=0.5):
     """Write the sample run's photos and traces into ``run`` as a rig does, one tap a period.
 
     Each photo is written in two parts with a pause between, as a camera's
-    file grows on disk, and its trace after it.
+    file grows on disk, and its trace after it; the last tap has no trace
+    (its photo is complete once its size stays put).
     """
     for tap in taps:
         start = time.monotonic()
@@ -32,7 +33,8 @@ def _rig(run, taps, period=0.5):
             fh.flush()
             time.sleep(0.05)
             fh.write(data[len(data) // 2:])
-        shutil.copy(SAMPLE / "accel" / f"tap_{tap:06d}.csv", run / "accel")
+        if tap != taps[-1]:
+            shutil.copy(SAMPLE / "accel" / f"tap_{tap:06d}.csv", run / "accel")
         time.sleep(max(0.0, period - (time.monotonic() - start)))
 
 
@@ -98,11 +100,13 @@ def test_watch_follows_a_rig_and_writes_what_process_writes(tmp_path):
             "state"] == "stopped"
     finally:
         rig.join()
-    third = _watch(run, out, "--idle-exit", "3", "--target-err", "1e-9")
+    # Polling, as on a network share.
+    third = _watch(run, out, "--idle-exit", "3", "--target-err", "1e-9", "--poll")
     stdout, stderr = third.communicate(timeout=240)
     assert third.returncode == 1, stderr  # idle before an impossible target
     doc, table = _tells_the_truth(out)
     assert doc["state"] == "idle" and not doc["reached"] and table.tap.tolist() == taps
+    assert table.gamma_source.tolist() == ["measured"] * (len(taps) - 1) + ["commanded"]
     assert doc["forecast"]["err_taps"] > 0 and doc["taps_per_s"] == pytest.approx(2.0, rel=0.25)
 
     # Byte for byte what tapbed process writes for the finished folder.
