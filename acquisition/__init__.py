@@ -31,6 +31,9 @@ from ._toml import (
     unknown_keys,
 )
 from ._versions import package_version, source_digest, versions
+from ._frames import (STACK_SUFFIXES, VIDEO_SUFFIXES, Frame, frame_address, image_stem,
+                      resolve_frames)
+from ._tables import CENTROID_COLUMNS, PHI_COLUMNS, TAPS_COLUMNS
 from ._run import IMAGE_SUFFIXES, RunFolder, load_run, tap_number
 from ._trace import PULSE_COLUMNS, Pulse, analyze_trace, from_g, measure_pulses, read_trace, to_g
 from .errors import InputError
@@ -53,17 +56,22 @@ __all__ = [
     "atomic_path",
     "atomic_write",
     "IMAGE_SUFFIXES",
+    "CENTROID_COLUMNS",
+    "PHI_COLUMNS",
+    "TAPS_COLUMNS",
     "PULSE_COLUMNS",
     "AccelerometerConfig",
     "BeadsConfig",
     "CameraConfig",
     "CellConfig",
+    "Frame",
     "InputError",
     "Protocol",
     "Pulse",
     "PulseConfig",
     "RunConfig",
     "RunFolder",
+    "STACK_SUFFIXES",
     "Segment",
     "WindowConfig",
     "amplitude",
@@ -74,7 +82,9 @@ __all__ = [
     "describe",
     "did_you_mean",
     "disk_rectangle_area",
+    "frame_address",
     "from_g",
+    "image_stem",
     "gamma_from_amplitude",
     "load_run",
     "measure_pulses",
@@ -83,6 +93,7 @@ __all__ = [
     "read_toml",
     "read_trace",
     "require",
+    "resolve_frames",
     "source_digest",
     "synthetic_trace",
     "tap_number",
@@ -92,6 +103,7 @@ __all__ = [
     "to_sim_amplitude",
     "to_sim_nu",
     "unknown_keys",
+    "VIDEO_SUFFIXES",
     "versions",
     "window_packing_fraction",
     "write_run_config",

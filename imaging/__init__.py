@@ -32,6 +32,15 @@ centroid_err_d=0.005, touch_tolerance_d=0.15)``
     The window rule and phi (exact disc-rectangle areas from `acquisition`),
     shared by the detector and the synthetic ground truth.
 
+Batch
+-----
+``process_run(run_dir, out_dir=None, *, workers=1, overlays=3, progress=False)
+-> DataFrame``
+    Every photo of a run folder -> the phi table (`acquisition.PHI_COLUMNS`),
+    with centroids, overlays and per-photo records in ``out_dir``; resumes.
+``process_runs(run_dirs, out_dir, ...) -> summary dict``
+    The same for several runs into one folder (``tapbed process``).
+
 Synthetic photos (`imaging.synthetic`, public)
 ----------------------------------------------
 ``synthetic.render(x_mm, y_mm, d_mm, cell_width_mm, *, cell_height_mm=150.0,
@@ -56,6 +65,7 @@ px_per_mm=26.0, rotation_deg=0.0, keystone_deg=0.0, k1=0.0, jpeg_quality=None,
 """
 
 from . import synthetic, synthetic_rig
+from ._batch import process_run, process_runs
 from ._load import PhotoError, load_photo, to_grey
 from ._overlay import draw_overlay, write_overlay
 from ._pipeline import PhotoResult, ProcessConfig, process_image, process_photo
@@ -72,6 +82,8 @@ __all__ = [
     "packing_fraction",
     "process_image",
     "process_photo",
+    "process_run",
+    "process_runs",
     "synthetic",
     "synthetic_rig",
     "to_grey",
