@@ -19,8 +19,7 @@ os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 
 from acquisition import Protocol  # noqa: E402
-from sim import SimConfig, deposit, run_tap, simulate  # noqa: E402
-from sim.config import System  # noqa: E402
+from sim import SimConfig, System, deposit, run_tap, simulate  # noqa: E402
 from sim.tap import integrate  # noqa: E402
 
 

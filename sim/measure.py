@@ -21,7 +21,8 @@ import numpy as np
 
 from acquisition import window_packing_fraction
 
-from .forces import ALL_WALLS, compute_forces
+from . import _bundles
+from ._forces import ALL_WALLS, compute_forces
 
 __all__ = ["WINDOW_SIDE_MARGIN", "WINDOW_HEIGHT_FRACTION", "contact_forces", "measure",
            "phi_window"]
@@ -56,17 +57,17 @@ def contact_forces(state, cfg, walls=ALL_WALLS, gravity=(0.0, -1.0)):
         each disk including gravity, [m g].
     """
     n, cap = state.nb_j.shape
-    pair_fx = np.zeros((n, cap))
-    pair_fy = np.zeros((n, cap))
-    wall_fx = np.zeros((n, 3))
-    wall_fy = np.zeros((n, 3))
-    fx, fy, tq = np.empty(n), np.empty(n), np.empty(n)
-    # Work on copies of the history so that evaluating cannot disturb the run.
-    compute_forces(state.x, state.y, state.vx, state.vy, state.w, fx, fy, tq, state.d,
-                   state.mass, gravity[0], gravity[1], state.nb_j, state.nb_n,
-                   state.nb_zeta.copy(), state.nb_touch.copy(), state.wall_zeta.copy(),
-                   state.wall_touch.copy(), cfg.system.width, walls, 0.0, 0.0, *cfg.material.kernel_args(),
-                   0.0, False, 1.0, True, pair_fx, pair_fy, wall_fx, wall_fy)
+    rec = _bundles.record(n, cap)
+    p = state.particles()._replace(fx=np.empty(n), fy=np.empty(n), tq=np.empty(n))
+    # Work on copies of the history (and dt = 0) so that evaluating cannot disturb the run.
+    c = state.contacts()
+    c = c._replace(nb_zeta=c.nb_zeta.copy(), nb_touch=c.nb_touch.copy(),
+                   wall_zeta=c.wall_zeta.copy(), wall_touch=c.wall_touch.copy())
+    step = _bundles.stepping(cfg.integration)._replace(dt=0.0, max_overlap=1.0)
+    compute_forces(p, c, _bundles.law(cfg.material),
+                   _bundles.box(cfg.system.width, walls, gravity), step, 0.0, 0.0, rec)
+    fx, fy = p.fx, p.fy
+    pair_fx, pair_fy, wall_fx, wall_fy = rec
     rows = np.repeat(np.arange(n), cap).reshape(n, cap)
     valid = np.arange(cap)[None, :] < state.nb_n[:, None]
     j = np.where(valid, state.nb_j, 0)

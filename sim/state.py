@@ -11,7 +11,8 @@ import numpy as np
 
 from acquisition import atomic_path
 
-from .neighbours import max_neighbours, rebuild
+from ._bundles import Contacts, Particles
+from ._neighbours import max_neighbours, rebuild
 
 __all__ = ["State"]
 
@@ -83,11 +84,18 @@ class State:
         """Number of disks."""
         return self.x.size
 
+    def particles(self):
+        """The disks' arrays as the kernels take them (`sim._bundles.Particles`), shared."""
+        return Particles(*(getattr(self, name) for name in Particles._fields))
+
+    def contacts(self):
+        """The neighbour list and contact history as the kernels take them
+        (`sim._bundles.Contacts`), shared."""
+        return Contacts(*(getattr(self, name) for name in Contacts._fields))
+
     def rebuild(self, width, skin):
         """Rebuild the neighbour list now (the kernels also do it when needed)."""
-        if not rebuild(self.x, self.y, self.d, width, skin, self.nb_j, self.nb_n, self.nb_zeta,
-                       self.nb_touch, self.old_j, self.old_n, self.old_zeta, self.old_touch,
-                       self.x_ref, self.y_ref):
+        if not rebuild(self.particles(), self.contacts(), float(width), float(skin)):
             raise RuntimeError("neighbour list overflow: more disks within reach than "
                                "geometrically possible; the state is broken")
 

@@ -9,11 +9,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .forces import ALL_WALLS
-from .integrate import NOT_FINITE, OVERFLOW, OVERLAP, SETTLED, advance
+from . import _bundles
+from ._forces import ALL_WALLS, FLOOR, LEFT, RIGHT
+from ._verlet import NOT_FINITE, OVERFLOW, OVERLAP, RUNNING, SETTLED, advance
 from .state import State
 
-__all__ = ["BlowUpError", "TapResult", "deposit", "run_tap", "warm_up"]
+__all__ = ["ALL_WALLS", "BlowUpError", "FLOOR", "LEFT", "RIGHT", "RUNNING", "SETTLED",
+           "TapResult", "deposit", "integrate", "run_tap", "warm_up"]
 
 # Steps per call into the compiled loop: long enough that the Python call is
 # free, short enough for a live progress display (0.5 sqrt(d/g) at dt = 1e-4).
@@ -64,7 +66,7 @@ def integrate(state, cfg, amp, nu, max_steps, hold_steps, gravity=(0.0, -1.0),
     gravity : (float, float)
         Gravity vector, [g].
     walls : int
-        Wall bit mask (see `sim.forces`).
+        Bit mask of the walls present: `FLOOR`, `LEFT`, `RIGHT` or'ed (`ALL_WALLS`).
     on_chunk : callable, optional
         Called with the steps done so far after every chunk.
     label : str
@@ -73,22 +75,20 @@ def integrate(state, cfg, amp, nu, max_steps, hold_steps, gravity=(0.0, -1.0),
     Returns
     -------
     status : int
-        The kernel's final status (`sim.integrate.SETTLED` or ``RUNNING``).
+        The kernel's final status, `SETTLED` or `RUNNING`.
     steps : int
         Steps done.
     """
     e, i = cfg.equilibrium, cfg.integration
+    p, c = state.particles(), state.contacts()
+    law = _bundles.law(cfg.material)
+    box = _bundles.box(cfg.system.width, walls, gravity, amp, nu)
+    step = _bundles.stepping(i, e, hold_steps)
     done = 0
-    status = 0
+    status = RUNNING
     while done < max_steps:
-        status, steps, bad = advance(
-            state.x, state.y, state.vx, state.vy, state.w, state.fx, state.fy, state.tq,
-            state.d, state.mass, state.inv_m, state.inv_i, gravity[0], gravity[1],
-            state.nb_j, state.nb_n, state.nb_zeta, state.nb_touch, state.wall_zeta,
-            state.wall_touch, state.old_j, state.old_n, state.old_zeta, state.old_touch,
-            state.x_ref, state.y_ref, state.clock, cfg.system.width, walls, *cfg.material.kernel_args(),
-            i.dt, amp, nu, i.skin, i.max_overlap, hold_steps, e.speed_tol,
-            min(CHUNK_STEPS, max_steps - done))
+        status, steps, bad = advance(p, c, law, box, step, state.clock,
+                                     min(CHUNK_STEPS, max_steps - done))
         done += steps
         if status in (NOT_FINITE, OVERLAP, OVERFLOW):
             what = {NOT_FINITE: "a non-finite position",

@@ -30,8 +30,7 @@ import numpy as np
 import pymunk
 
 from sim import State
-from sim.forces import ALL_WALLS, FLOOR, LEFT, RIGHT
-from sim.tap import integrate
+from sim.tap import ALL_WALLS, FLOOR, LEFT, RIGHT, integrate
 
 from ._theory import restitution
 
@@ -76,7 +75,7 @@ def dem_run(state, cfg, duration, gravity=(0.0, -1.0), walls=ALL_WALLS, sample=N
     With ``sample`` [sqrt(d/g)], returns the times and copies of ``x, y, vx,
     vy, w`` every ``sample``; with ``settle``, stops at mechanical equilibrium
     (`SimConfig.equilibrium`) and returns whether it was reached. ``box =
-    (amp, nu)`` moves the box as a tap does (`sim.integrate.box_motion`),
+    (amp, nu)`` moves the box as a tap does (`sim._verlet.box_motion`),
     from the pulse's start.
     """
     dt = cfg.integration.dt

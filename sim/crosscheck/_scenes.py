@@ -16,7 +16,7 @@ from scipy.optimize import minimize_scalar
 
 from sim import SimConfig
 from sim.config import Equilibrium, Integration, Material, System
-from sim.forces import ALL_WALLS, FLOOR, LEFT, RIGHT
+from sim.tap import ALL_WALLS, FLOOR, LEFT, RIGHT
 from sim.measure import contact_forces
 
 from ._engines import (PYMUNK_SLOP, PYMUNK_WALL_TILT, add_disk, add_fixed_disk, dem_run, dem_state,

@@ -14,7 +14,7 @@ def _oscillator(k_n, gamma_n, m_eff, dt=0.0):
 
     With ``dt = 0`` those of the ODE ``m_eff x'' = -k_n x - gamma_n x'``;
     with ``dt > 0`` those of our integrator's step map inside a contact
-    (`sim.integrate`: the half-step velocity ``w`` obeys ``w' = (1 - 2 beta
+    (`sim._verlet`: the half-step velocity ``w`` obeys ``w' = (1 - 2 beta
     dt) w - dt omega_0^2 x``, ``x' = x + dt w'``), whose eigenvalues
     ``exp((-beta' +- i omega') dt)`` have ``|z|^2 = 1 - 2 beta dt`` and
     ``cos(omega' dt) = (1 - beta dt - omega_0^2 dt^2 / 2) / |z|``. Inside a

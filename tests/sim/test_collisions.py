@@ -7,7 +7,7 @@ import pytest
 
 from sim import SimConfig
 from sim.config import Integration
-from sim.forces import FLOOR
+from sim.tap import FLOOR
 
 from .conftest import run_steps, scene
 

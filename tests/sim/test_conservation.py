@@ -5,7 +5,7 @@ import pytest
 
 from sim import SimConfig
 from sim.config import Integration, Material, System
-from sim.forces import ALL_WALLS
+from sim.tap import ALL_WALLS
 
 from .conftest import run_steps, scene
 

@@ -17,8 +17,8 @@ import math
 
 from numba import njit
 
-from .forces import compute_forces
-from .neighbours import rebuild
+from ._forces import compute_forces
+from ._neighbours import rebuild
 
 __all__ = ["RUNNING", "SETTLED", "NOT_FINITE", "OVERLAP", "OVERFLOW", "advance", "box_motion"]
 
@@ -39,11 +39,7 @@ def box_motion(t, amp, nu):
 
 
 @njit(cache=True)
-def advance(x, y, vx, vy, w, fx, fy, tq, d, mass, inv_m, inv_i, gx, gy,
-            nb_j, nb_n, nb_zeta, nb_touch, wall_zeta, wall_touch,
-            old_j, old_n, old_zeta, old_touch, x_ref, y_ref, clock,
-            width, walls, k_n, gamma_n, k_s, gamma_s, mu, truncated, dt,
-            amp, nu, skin, max_overlap, hold_steps, speed_tol, max_steps):
+def advance(p, c, law, box, step, clock, max_steps):
     """Advance the state by at most ``max_steps`` steps, stopping at equilibrium.
 
     All state is in the arrays passed in, so consecutive calls continue
@@ -55,38 +51,23 @@ def advance(x, y, vx, vy, w, fx, fy, tq, d, mass, inv_m, inv_i, gx, gy,
 
     Parameters
     ----------
-    x, y, vx, vy, w, fx, fy, tq : (N,) float
-        State, updated in place: positions [d], velocities [sqrt(g d)],
-        angular velocities [sqrt(g/d)], and the forces [m g] and torques
-        [m g d] of the last evaluation (the next half kick needs them).
-    d, mass, inv_m, inv_i : (N,) float
-        Diameters [d], masses [m], inverse masses and inverse moments of
-        inertia [1 / (m d^2)].
-    gx, gy : float
-        Gravity, [g].
-    nb_j ... y_ref
-        Neighbour list, wall contacts and their scratch (see `sim.neighbours`).
+    p : sim._bundles.Particles
+        Disks, updated in place; ``fx, fy, tq`` hold the forces of the last
+        evaluation (the next half kick needs them).
+    c : sim._bundles.Contacts
+        Neighbour list and contact history (see `sim._neighbours`), updated.
+    law : sim._bundles.Law
+        The contact law (see `sim.contact`).
+    box : sim._bundles.Box
+        Width, walls and gravity, and this tap's pulse: amplitude ``amp`` [d]
+        (0 for none) and frequency ``nu`` [sqrt(g/d)].
+    step : sim._bundles.Stepping
+        Time step, skin, blow-up overlap, and the equilibrium criterion: the
+        steps the contact network must hold (negative: run all
+        ``max_steps``) and the largest disk speed at equilibrium.
     clock : (3,) int64
         ``[step in this tap, steps since the contact network last changed,
         neighbour-list rebuilds]``, updated.
-    width, walls
-        Box width [d] and wall bit mask (see `sim.forces`).
-    k_n, gamma_n, k_s, gamma_s, mu, truncated
-        The contact law (see `sim.contact`).
-    dt : float
-        Time step, [sqrt(d/g)].
-    amp, nu : float
-        Pulse amplitude [d] and frequency [sqrt(g/d)] of this tap; ``amp = 0``
-        for none.
-    skin : float
-        Neighbour-list skin, [d].
-    max_overlap : float
-        Overlap as a fraction of ``d_ij`` that counts as a blown-up state.
-    hold_steps : int
-        Steps the contact network must hold; a negative value disables the
-        equilibrium stop (the call then runs all ``max_steps``).
-    speed_tol : float
-        Largest disk speed at equilibrium, [sqrt(g d)].
     max_steps : int
         Steps to run at most in this call.
 
@@ -100,13 +81,15 @@ def advance(x, y, vx, vy, w, fx, fy, tq, d, mass, inv_m, inv_i, gx, gy,
     bad : int
         The disk at fault for an error, else -1.
     """
+    x, y, vx, vy, w, fx, fy, tq = p.x, p.y, p.vx, p.vy, p.w, p.fx, p.fy, p.tq
+    inv_m, inv_i, x_ref, y_ref = p.inv_m, p.inv_i, p.x_ref, p.y_ref
+    dt, skin, hold_steps, speed_tol = step.dt, step.skin, step.hold_steps, step.speed_tol
+    amp, nu, width = box.amp, box.nu, box.width
     n = x.shape[0]
     half = 0.5 * dt
     trigger = (0.5 * skin) ** 2
     t_end = 0.5 / nu if amp > 0.0 else 0.0
-    dummy_pair = nb_zeta[:1, :1]
-    dummy_wall = wall_zeta[:1, :1]
-    for step in range(max_steps):
+    for done in range(max_steps):
         moved = 0.0
         for i in range(n):
             vx[i] += half * fx[i] * inv_m[i]
@@ -115,7 +98,7 @@ def advance(x, y, vx, vy, w, fx, fy, tq, d, mass, inv_m, inv_i, gx, gy,
             x[i] += dt * vx[i]
             y[i] += dt * vy[i]
             if not (math.isfinite(x[i]) and math.isfinite(y[i])):
-                return NOT_FINITE, step + 1, i
+                return NOT_FINITE, done + 1, i
             ddx = x[i] - x_ref[i]
             ddy = y[i] - y_ref[i]
             moved = max(moved, ddx * ddx + ddy * ddy)
@@ -124,17 +107,12 @@ def advance(x, y, vx, vy, w, fx, fy, tq, d, mass, inv_m, inv_i, gx, gy,
         y_floor, _ = box_motion(t, amp, nu)
         _, v_box = box_motion(t - half, amp, nu)
         if moved > trigger:
-            if not rebuild(x, y, d, width, skin, nb_j, nb_n, nb_zeta, nb_touch,
-                           old_j, old_n, old_zeta, old_touch, x_ref, y_ref):
-                return OVERFLOW, step + 1, -1
+            if not rebuild(p, c, width, skin):
+                return OVERFLOW, done + 1, -1
             clock[2] += 1
-        changed, bad = compute_forces(
-            x, y, vx, vy, w, fx, fy, tq, d, mass, gx, gy,
-            nb_j, nb_n, nb_zeta, nb_touch, wall_zeta, wall_touch,
-            width, walls, y_floor, v_box, k_n, gamma_n, k_s, gamma_s, mu, truncated,
-            dt, True, max_overlap, False, dummy_pair, dummy_pair, dummy_wall, dummy_wall)
+        changed, bad = compute_forces(p, c, law, box, step, y_floor, v_box, None)
         if bad >= 0:
-            return OVERLAP, step + 1, bad
+            return OVERLAP, done + 1, bad
         for i in range(n):
             vx[i] += half * fx[i] * inv_m[i]
             vy[i] += half * fy[i] * inv_m[i]
@@ -149,5 +127,5 @@ def advance(x, y, vx, vy, w, fx, fy, tq, d, mass, inv_m, inv_i, gx, gy,
             for i in range(n):
                 fastest = max(fastest, vx[i] * vx[i] + vy[i] * vy[i])
             if fastest < speed_tol * speed_tol:
-                return SETTLED, step + 1, -1
+                return SETTLED, done + 1, -1
     return RUNNING, max_steps, -1

@@ -5,7 +5,7 @@ layout: row ``i`` of ``nb_j`` holds ``nb_n[i]`` entries). The list is rebuilt
 when some disk has moved more than ``skin / 2`` since the last build, which
 guarantees no contact is missed in between. The shear history ``zeta`` and the
 in-contact flag belong to the contact, not to the list: a rebuild carries them
-over to the new list, and only an opening contact clears them (in `sim.forces`).
+over to the new list, and only an opening contact clears them (in `sim._forces`).
 """
 
 import math
@@ -30,33 +30,30 @@ def max_neighbours(d_min, d_max, skin, max_overlap):
 
 
 @njit(cache=True)
-def rebuild(x, y, d, width, skin, nb_j, nb_n, nb_zeta, nb_touch,
-            old_j, old_n, old_zeta, old_touch, x_ref, y_ref):
+def rebuild(p, c, width, skin):
     """Rebuild the neighbour list in place, carrying each contact's history over.
 
     Parameters
     ----------
-    x, y : (N,) float
-        Disk centres, [d].
-    d : (N,) float
-        Disk diameters, [d].
+    p : sim._bundles.Particles
+        Disk centres ``x, y`` [d] and diameters ``d`` [d]; ``x_ref, y_ref``
+        receive the centres at this build (for the skin criterion).
+    c : sim._bundles.Contacts
+        The list (``nb_j, nb_n, nb_zeta, nb_touch``), overwritten; its
+        ``old_*`` scratch receives the previous list.
     width : float
         Box width, [d]; the cell grid spans ``0 <= x <= width``.
     skin : float
         Extra reach of the list beyond contact, [d].
-    nb_j, nb_n, nb_zeta, nb_touch : arrays
-        The list (neighbour index, row length, shear history [d], in-contact
-        flag), overwritten.
-    old_j, old_n, old_zeta, old_touch : arrays
-        Scratch of the same shapes, receiving the previous list.
-    x_ref, y_ref : (N,) float
-        Positions at this build, overwritten (for the skin criterion).
 
     Returns
     -------
     ok : bool
         False if a row overflowed (more neighbours than ``nb_j.shape[1]``).
     """
+    x, y, d, x_ref, y_ref = p.x, p.y, p.d, p.x_ref, p.y_ref
+    nb_j, nb_n, nb_zeta, nb_touch = c.nb_j, c.nb_n, c.nb_zeta, c.nb_touch
+    old_j, old_n, old_zeta, old_touch = c.old_j, c.old_n, c.old_zeta, c.old_touch
     n = x.shape[0]
     cap = nb_j.shape[1]
     old_j[:, :] = nb_j

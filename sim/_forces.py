@@ -25,68 +25,59 @@ ALL_WALLS = FLOOR | LEFT | RIGHT
 
 
 @njit(cache=True, inline="always")
-def _wall(k, i, xi, v_n, v_t, nx, ny, half_d, wall_zeta, wall_touch, dt, update,
-          k_n, gamma_n, k_s, gamma_s, mu, truncated):
+def _wall(k, i, xi, v_n, v_t, nx, ny, half_d, c, law, dt):
     # One wall contact of disk i; returns the force on i and whether a contact formed.
-    f_n, f_t, z = contact_force(xi, v_n, v_t, wall_zeta[i, k], dt,
-                                k_n, gamma_n, k_s, gamma_s, mu, truncated)
-    formed = False
-    if update:
-        wall_zeta[i, k] = z
-        if wall_touch[i, k] == 0:
-            wall_touch[i, k] = 1
-            formed = True
+    f_n, f_t, z = contact_force(xi, v_n, v_t, c.wall_zeta[i, k], dt, law.k_n, law.gamma_n,
+                                law.k_s, law.gamma_s, law.mu, law.truncated)
+    c.wall_zeta[i, k] = z
+    formed = c.wall_touch[i, k] == 0
+    if formed:
+        c.wall_touch[i, k] = 1
     return f_n * nx + f_t * ny, f_n * ny - f_t * nx, half_d * f_t, formed
 
 
 @njit(cache=True)
-def compute_forces(x, y, vx, vy, w, fx, fy, tq, d, mass, gx, gy,
-                   nb_j, nb_n, nb_zeta, nb_touch, wall_zeta, wall_touch,
-                   width, walls, y_floor, v_box,
-                   k_n, gamma_n, k_s, gamma_s, mu, truncated,
-                   dt, update, max_overlap, record, pair_fx, pair_fy, wall_fx, wall_fy):
-    """Gravity plus every contact force, written into ``fx, fy, tq``.
+def compute_forces(p, c, law, box, step, y_floor, v_box, record):
+    """Gravity plus every contact force, written into ``p.fx, p.fy, p.tq``.
+
+    The contact history in ``c`` advances over ``step.dt``: a contact that
+    forms is flagged, one that opens is cleared. To evaluate forces without
+    disturbing a run, pass a copy of the history and ``dt = 0``.
 
     Parameters
     ----------
-    x, y, vx, vy, w : (N,) float
-        Positions [d], velocities [sqrt(g d)] and angular velocities
-        [sqrt(g/d)] at which the forces are evaluated.
-    fx, fy, tq : (N,) float
-        Output: force [m g] and torque [m g d] on each disk.
-    d, mass : (N,) float
-        Diameters [d] and masses [m].
-    gx, gy : float
-        Gravity, [g]; ``(0, -1)`` for the upright box.
-    nb_j, nb_n, nb_zeta, nb_touch : arrays
-        Neighbour list with per-contact shear history (see `sim.neighbours`).
-    wall_zeta, wall_touch : (N, 3) arrays
-        Shear history and contact flag of each disk with floor, left, right wall.
-    width : float
-        Box width, [d].
-    walls : int
-        Bit mask of the walls present (`FLOOR`, `LEFT`, `RIGHT`).
-    y_floor, v_box : float
-        Floor height [d] and box velocity [sqrt(g d)].
-    k_n, gamma_n, k_s, gamma_s, mu, truncated
+    p : sim._bundles.Particles
+        Positions, velocities and angular velocities at which the forces are
+        evaluated; ``fx, fy, tq`` receive the force [m g] and torque [m g d]
+        on each disk.
+    c : sim._bundles.Contacts
+        Neighbour list and contact history (see `sim._neighbours`), updated.
+    law : sim._bundles.Law
         The contact law (see `sim.contact.contact_force`).
-    dt : float
-        Step over which the shear history advances, [sqrt(d/g)].
-    update : bool
-        Advance the contact history (False to only evaluate the forces).
-    max_overlap : float
-        Overlap, as a fraction of ``d_ij``, beyond which the state is broken.
-    record : bool
-        Also write per-contact forces on i: ``pair_fx, pair_fy`` (shape of
-        ``nb_j``) and ``wall_fx, wall_fy`` (N, 3).
+    box : sim._bundles.Box
+        Width [d], walls present (`FLOOR`, `LEFT`, `RIGHT`) and gravity [g].
+    step : sim._bundles.Stepping
+        ``dt``, the step over which the shear history advances [sqrt(d/g)],
+        and ``max_overlap``, the overlap as a fraction of ``d_ij`` beyond
+        which the state is broken.
+    y_floor, v_box : float
+        Floor height [d] and box velocity [sqrt(g d)] now.
+    record : sim._bundles.Record or None
+        Where to also write each contact's force on i.
 
     Returns
     -------
     changed : bool
-        A contact formed or opened (only tracked when ``update``).
+        A contact formed or opened.
     bad : int
-        Index of a disk overlapping beyond ``max_overlap``, or -1.
+        Index of a disk overlapping beyond ``step.max_overlap``, or -1.
     """
+    x, y, vx, vy, w, fx, fy, tq, d, mass = p.x, p.y, p.vx, p.vy, p.w, p.fx, p.fy, p.tq, p.d, p.mass
+    nb_j, nb_n, nb_zeta, nb_touch, wall_zeta, wall_touch = (c.nb_j, c.nb_n, c.nb_zeta, c.nb_touch,
+                                                            c.wall_zeta, c.wall_touch)
+    gx, gy, width, walls = box.gx, box.gy, box.width, box.walls
+    dt, max_overlap = step.dt, step.max_overlap
+    k_n, gamma_n, k_s, gamma_s, mu, truncated = law
     n = x.shape[0]
     changed = False
     for i in range(n):
@@ -108,7 +99,7 @@ def compute_forces(x, y, vx, vy, w, fx, fy, tq, d, mass, gx, gy,
             else:
                 xi = half_d - (width - x[i])
             if xi <= 0.0:
-                if wall_touch[i, k] != 0 and update:
+                if wall_touch[i, k] != 0:
                     wall_touch[i, k] = 0
                     wall_zeta[i, k] = 0.0
                     changed = True
@@ -127,16 +118,14 @@ def compute_forces(x, y, vx, vy, w, fx, fy, tq, d, mass, gx, gy,
                 nx, ny = -1.0, 0.0
                 v_n = -vx[i]
                 v_t = (vy[i] - v_box) + half_d * w[i]
-            ffx, ffy, torque, formed = _wall(
-                k, i, xi, v_n, v_t, nx, ny, half_d, wall_zeta, wall_touch, dt, update,
-                k_n, gamma_n, k_s, gamma_s, mu, truncated)
+            ffx, ffy, torque, formed = _wall(k, i, xi, v_n, v_t, nx, ny, half_d, c, law, dt)
             changed = changed or formed
             fx[i] += ffx
             fy[i] += ffy
             tq[i] += torque
-            if record:
-                wall_fx[i, k] = ffx
-                wall_fy[i, k] = ffy
+            if record is not None:
+                record.wall_fx[i, k] = ffx
+                record.wall_fy[i, k] = ffy
 
         xi_, yi_, vxi, vyi, wi, di = x[i], y[i], vx[i], vy[i], w[i], d[i]
         for k in range(nb_n[i]):
@@ -159,11 +148,10 @@ def compute_forces(x, y, vx, vy, w, fx, fy, tq, d, mass, gx, gy,
                 v_t = dvx * ny - dvy * nx + 0.5 * (di * wi + d[j] * w[j])
                 f_n, f_t, z = contact_force(xi, v_n, v_t, nb_zeta[i, k], dt,
                                             k_n, gamma_n, k_s, gamma_s, mu, truncated)
-                if update:
-                    nb_zeta[i, k] = z
-                    if nb_touch[i, k] == 0:
-                        nb_touch[i, k] = 1
-                        changed = True
+                nb_zeta[i, k] = z
+                if nb_touch[i, k] == 0:
+                    nb_touch[i, k] = 1
+                    changed = True
                 ffx = f_n * nx + f_t * ny
                 ffy = f_n * ny - f_t * nx
                 fx[i] += ffx
@@ -172,10 +160,10 @@ def compute_forces(x, y, vx, vy, w, fx, fy, tq, d, mass, gx, gy,
                 fy[j] -= ffy
                 tq[i] += 0.5 * di * f_t
                 tq[j] += 0.5 * d[j] * f_t
-                if record:
-                    pair_fx[i, k] = ffx
-                    pair_fy[i, k] = ffy
-            elif nb_touch[i, k] != 0 and update:
+                if record is not None:
+                    record.pair_fx[i, k] = ffx
+                    record.pair_fy[i, k] = ffy
+            elif nb_touch[i, k] != 0:
                 nb_touch[i, k] = 0
                 nb_zeta[i, k] = 0.0
                 changed = True
