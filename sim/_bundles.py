@@ -26,11 +26,12 @@ __all__ = ["Box", "Contacts", "Law", "Particles", "Record", "Stepping", "box", "
            "record", "stepping"]
 
 Particles = namedtuple("Particles", ["x", "y", "vx", "vy", "w", "fx", "fy", "tq", "d", "mass",
-                                     "inv_m", "inv_i", "x_ref", "y_ref"])
+                                     "inv_m", "inv_i", "x_ref", "y_ref", "tag"])
 """Per-disk arrays, (N,) float: centres [d], velocities [sqrt(g d)], angular velocities
 [sqrt(g/d)], forces [m g] and torques [m g d] of the last evaluation, diameters [d],
-masses [m], inverse masses [1/m] and moments of inertia [1/(m d^2)], and the centres
-at the last neighbour-list build [d]."""
+masses [m], inverse masses [1/m] and moments of inertia [1/(m d^2)], the centres
+at the last neighbour-list build [d]; ``tag`` (N,) int64 is each disk's number at
+creation, which a renumbering in cell order carries along."""
 
 Contacts = namedtuple("Contacts", ["nb_j", "nb_n", "nb_zeta", "nb_touch", "wall_zeta",
                                    "wall_touch", "old_j", "old_n", "old_zeta", "old_touch"])
@@ -47,11 +48,12 @@ Box = namedtuple("Box", ["width", "walls", "gx", "gy", "amp", "nu"])
 """The box and its motion: width [d], bit mask of the walls present, gravity [g], and
 the pulse of the current tap, amplitude [d] (0 for none) and frequency [sqrt(g/d)]."""
 
-Stepping = namedtuple("Stepping", ["dt", "skin", "max_overlap", "hold_steps", "speed_tol"])
+Stepping = namedtuple("Stepping", ["dt", "skin", "max_overlap", "hold_steps", "speed_tol",
+                                   "sort"])
 """Integration and equilibrium: time step [sqrt(d/g)], neighbour-list skin [d], the
 overlap (fraction of ``d_ij``) that counts as blown up, the steps the contact network
-must hold (negative: never stop at equilibrium) and the speed below which every disk
-must be [sqrt(g d)]."""
+must hold (negative: never stop at equilibrium), the speed below which every disk
+must be [sqrt(g d)], and whether rebuilds renumber the disks in cell order."""
 
 Record = namedtuple("Record", ["pair_fx", "pair_fy", "wall_fx", "wall_fy"])
 """Where a force evaluation writes each contact's force on i, [m g]: ``pair_*`` of the
@@ -72,12 +74,13 @@ def box(width, walls, gravity, amp=0.0, nu=1.0):
                float(nu))
 
 
-def stepping(integration, equilibrium=None, hold_steps=-1):
+def stepping(integration, equilibrium=None, hold_steps=-1, sort=False):
     """The `Stepping` of a `sim.config.Integration` (and `Equilibrium`, whose speed
     tolerance counts only when ``hold_steps >= 0``)."""
     speed_tol = equilibrium.speed_tol if equilibrium is not None else 0.0
     return Stepping(float(integration.dt), float(integration.skin),
-                    float(integration.max_overlap), int(hold_steps), float(speed_tol))
+                    float(integration.max_overlap), int(hold_steps), float(speed_tol),
+                    bool(sort))
 
 
 def record(n, cap):

@@ -14,6 +14,7 @@ vertically with the box at ``v_box`` and do not rotate.
 
 import math
 
+import numpy as np
 from numba import njit
 
 from .contact import contact_force
@@ -24,7 +25,7 @@ FLOOR, LEFT, RIGHT = 1, 2, 4
 ALL_WALLS = FLOOR | LEFT | RIGHT
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _wall(k, i, xi, v_n, v_t, nx, ny, half_d, c, law, dt):
     # One wall contact of disk i; returns the force on i and whether a contact formed.
     f_n, f_t, z = contact_force(xi, v_n, v_t, c.wall_zeta[i, k], dt, law.k_n, law.gamma_n,
@@ -36,7 +37,7 @@ def _wall(k, i, xi, v_n, v_t, nx, ny, half_d, c, law, dt):
     return f_n * nx + f_t * ny, f_n * ny - f_t * nx, half_d * f_t, formed
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def compute_forces(p, c, law, box, step, y_floor, v_box, record):
     """Gravity plus every contact force, written into ``p.fx, p.fy, p.tq``.
 
@@ -128,8 +129,12 @@ def compute_forces(p, c, law, box, step, y_floor, v_box, record):
                 record.wall_fy[i, k] = ffy
 
         xi_, yi_, vxi, vyi, wi, di = x[i], y[i], vx[i], vy[i], w[i], d[i]
+        # Disk i's sums in registers: its row lists only j > i, so nothing else writes
+        # them meanwhile, and the additions are the same, in the same order.
+        fxi, fyi, tqi = fx[i], fy[i], tq[i]
         for k in range(nb_n[i]):
-            j = nb_j[i, k]
+            # Unsigned: an index known >= 0 needs no negative-index wraparound.
+            j = np.uintp(nb_j[i, k])
             dx = xi_ - x[j]
             dy = yi_ - y[j]
             r2 = dx * dx + dy * dy
@@ -154,11 +159,11 @@ def compute_forces(p, c, law, box, step, y_floor, v_box, record):
                     changed = True
                 ffx = f_n * nx + f_t * ny
                 ffy = f_n * ny - f_t * nx
-                fx[i] += ffx
-                fy[i] += ffy
+                fxi += ffx
+                fyi += ffy
                 fx[j] -= ffx
                 fy[j] -= ffy
-                tq[i] += 0.5 * di * f_t
+                tqi += 0.5 * di * f_t
                 tq[j] += 0.5 * d[j] * f_t
                 if record is not None:
                     record.pair_fx[i, k] = ffx
@@ -167,4 +172,7 @@ def compute_forces(p, c, law, box, step, y_floor, v_box, record):
                 nb_touch[i, k] = 0
                 nb_zeta[i, k] = 0.0
                 changed = True
+        fx[i] = fxi
+        fy[i] = fyi
+        tq[i] = tqi
     return changed, -1

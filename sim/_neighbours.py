@@ -29,22 +29,40 @@ def max_neighbours(d_min, d_max, skin, max_overlap):
     return int(math.ceil(((reach + 0.5 * s) / (0.5 * s)) ** 2 * math.pi / (2.0 * math.sqrt(3.0)))) + 1
 
 
-@njit(cache=True)
-def rebuild(p, c, width, skin):
+@njit(cache=True, inline="always")
+def _permute(a, order, tmp):
+    # a[:] = a[order] for an (N,) or (N, 3) array, through the scratch tmp of a's shape.
+    for i in range(order.shape[0]):
+        tmp[i] = a[order[i]]
+    a[:] = tmp
+
+
+@njit(cache=True, error_model="numpy")
+def rebuild(p, c, width, skin, sort):
     """Rebuild the neighbour list in place, carrying each contact's history over.
+
+    With ``sort``, the disks are first renumbered in cell order (row by row
+    of the cell grid, in their previous order within a cell; ``p.tag`` follows
+    them), so that disks that touch sit close together in memory: the force
+    loop then reads its neighbours from cache lines it has just used. Without
+    it the numbering is kept, as a scene placed by hand needs.
 
     Parameters
     ----------
     p : sim._bundles.Particles
         Disk centres ``x, y`` [d] and diameters ``d`` [d]; ``x_ref, y_ref``
-        receive the centres at this build (for the skin criterion).
+        receive the centres at this build (for the skin criterion). With
+        ``sort`` every per-disk array is permuted.
     c : sim._bundles.Contacts
         The list (``nb_j, nb_n, nb_zeta, nb_touch``), overwritten; its
-        ``old_*`` scratch receives the previous list.
+        ``old_*`` scratch receives the previous list. With ``sort`` the wall
+        contacts' rows are permuted with the disks.
     width : float
         Box width, [d]; the cell grid spans ``0 <= x <= width``.
     skin : float
         Extra reach of the list beyond contact, [d].
+    sort : bool
+        Renumber the disks in cell order.
 
     Returns
     -------
@@ -75,44 +93,67 @@ def rebuild(p, c, width, skin):
     cx = width / ncx
     ncy = int((y_hi - y_lo) / cell) + 1
 
-    head = np.full(ncx * ncy, -1, dtype=np.int64)
-    nxt = np.empty(n, dtype=np.int64)
-    cell_x = np.empty(n, dtype=np.int64)
-    cell_y = np.empty(n, dtype=np.int64)
-    # Insert in reverse so each cell's chain lists disks in increasing index:
-    # the list's order, and so the force summation order, depends only on positions.
-    for i in range(n - 1, -1, -1):
+    # Counting sort by cell, stable: ``member[start[k]:start[k + 1]]`` are the
+    # disks of cell k in increasing index, so the list's order, and with it the
+    # force summation order, depends only on positions and the numbering.
+    cell_of = np.empty(n, dtype=np.int64)
+    start = np.zeros(ncx * ncy + 1, dtype=np.int64)
+    for i in range(n):
         ix = min(max(int(x[i] / cx), 0), ncx - 1)
         iy = min(int((y[i] - y_lo) / cell), ncy - 1)
-        cell_x[i] = ix
-        cell_y[i] = iy
-        c = iy * ncx + ix
-        nxt[i] = head[c]
-        head[c] = i
+        cell_of[i] = iy * ncx + ix
+        start[cell_of[i] + 1] += 1
+    for k in range(ncx * ncy):
+        start[k + 1] += start[k]
+    member = np.empty(n, dtype=np.int64)
+    fill = start[:-1].copy()
+    for i in range(n):
+        member[fill[cell_of[i]]] = i
+        fill[cell_of[i]] += 1
+
+    # prev[i]: the number disk i had in the previous list.
+    if sort:
+        prev = member.copy()
+        tmp = np.empty(n)
+        for a in (p.x, p.y, p.vx, p.vy, p.w, p.fx, p.fy, p.tq, p.d, p.mass, p.inv_m, p.inv_i):
+            _permute(a, prev, tmp)
+        _permute(p.tag, prev, np.empty(n, dtype=p.tag.dtype))
+        _permute(c.wall_zeta, prev, np.empty_like(c.wall_zeta))
+        _permute(c.wall_touch, prev, np.empty_like(c.wall_touch))
+        _permute(cell_of, prev, np.empty(n, dtype=np.int64))
+        for i in range(n):
+            member[i] = i
+    else:
+        prev = np.arange(n)
 
     for i in range(n):
         count = 0
-        for iy in range(max(cell_y[i] - 1, 0), min(cell_y[i] + 2, ncy)):
-            for ix in range(max(cell_x[i] - 1, 0), min(cell_x[i] + 2, ncx)):
-                j = head[iy * ncx + ix]
-                while j >= 0:
-                    if j > i:
-                        reach = 0.5 * (d[i] + d[j]) + skin
-                        dx = x[i] - x[j]
-                        dy = y[i] - y[j]
-                        if dx * dx + dy * dy < reach * reach:
-                            if count == cap:
-                                return False
-                            nb_j[i, count] = j
-                            nb_zeta[i, count] = 0.0
-                            nb_touch[i, count] = 0
-                            for k in range(old_n[i]):
-                                if old_j[i, k] == j:
-                                    nb_zeta[i, count] = old_zeta[i, k]
-                                    nb_touch[i, count] = old_touch[i, k]
-                                    break
-                            count += 1
-                    j = nxt[j]
+        cy = cell_of[i] // ncx
+        cxi = cell_of[i] - cy * ncx
+        for iy in range(max(cy - 1, 0), min(cy + 2, ncy)):
+            for ix in range(max(cxi - 1, 0), min(cxi + 2, ncx)):
+                k0 = iy * ncx + ix
+                for m in range(start[k0], start[k0 + 1]):
+                    j = member[m]
+                    if j <= i:
+                        continue
+                    reach = 0.5 * (d[i] + d[j]) + skin
+                    dx = x[i] - x[j]
+                    dy = y[i] - y[j]
+                    if dx * dx + dy * dy < reach * reach:
+                        if count == cap:
+                            return False
+                        nb_j[i, count] = j
+                        nb_zeta[i, count] = 0.0
+                        nb_touch[i, count] = 0
+                        # The pair's history sits in the row of its lower old number.
+                        lo, hi = min(prev[i], prev[j]), max(prev[i], prev[j])
+                        for k in range(old_n[lo]):
+                            if old_j[lo, k] == hi:
+                                nb_zeta[i, count] = old_zeta[lo, k]
+                                nb_touch[i, count] = old_touch[lo, k]
+                                break
+                        count += 1
         nb_n[i] = count
         x_ref[i] = x[i]
         y_ref[i] = y[i]

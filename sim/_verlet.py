@@ -29,7 +29,7 @@ RUNNING, SETTLED, NOT_FINITE, OVERLAP, OVERFLOW = 0, 1, 2, 3, 4
 _SPEED_CHECK_EVERY = 16
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def box_motion(t, amp, nu):
     """Height [d] and velocity [sqrt(g d)] of the box at time ``t`` [sqrt(d/g)] into a tap."""
     if amp > 0.0 and 0.0 <= t <= 0.5 / nu:
@@ -38,7 +38,7 @@ def box_motion(t, amp, nu):
     return 0.0, 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def advance(p, c, law, box, step, clock, max_steps):
     """Advance the state by at most ``max_steps`` steps, stopping at equilibrium.
 
@@ -62,9 +62,10 @@ def advance(p, c, law, box, step, clock, max_steps):
         Width, walls and gravity, and this tap's pulse: amplitude ``amp`` [d]
         (0 for none) and frequency ``nu`` [sqrt(g/d)].
     step : sim._bundles.Stepping
-        Time step, skin, blow-up overlap, and the equilibrium criterion: the
-        steps the contact network must hold (negative: run all
-        ``max_steps``) and the largest disk speed at equilibrium.
+        Time step, skin, blow-up overlap, the equilibrium criterion (the
+        steps the contact network must hold, negative to run all
+        ``max_steps``, and the largest disk speed at equilibrium), and
+        whether rebuilds renumber the disks in cell order.
     clock : (3,) int64
         ``[step in this tap, steps since the contact network last changed,
         neighbour-list rebuilds]``, updated.
@@ -107,7 +108,7 @@ def advance(p, c, law, box, step, clock, max_steps):
         y_floor, _ = box_motion(t, amp, nu)
         _, v_box = box_motion(t - half, amp, nu)
         if moved > trigger:
-            if not rebuild(p, c, width, skin):
+            if not rebuild(p, c, width, skin, step.sort):
                 return OVERFLOW, done + 1, -1
             clock[2] += 1
         changed, bad = compute_forces(p, c, law, box, step, y_floor, v_box, None)

@@ -79,6 +79,7 @@ def contact_force(xi, v_n, v_t, zeta, dt, k_n, gamma_n, k_s, gamma_s, mu, trunca
         else:
             f_t = f_s
     else:
-        sign = 1.0 if zeta > 0.0 else (-1.0 if zeta < 0.0 else 0.0)
+        # sign(zeta) without a branch: its sign is a coin toss from contact to contact.
+        sign = int(zeta > 0.0) - int(zeta < 0.0)
         f_t = -min(f_max, abs(f_s)) * sign
     return f_n, f_t, zeta

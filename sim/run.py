@@ -53,12 +53,16 @@ def _taps_csv(rows):
 
 
 def _snapshot(path, state, cfg):
+    # Disks in the order deposit drew them, so that disk k is the same disk in every
+    # snapshot of a run although the state renumbers them (`State.tag`).
     c = contact_forces(state, cfg)
+    o = state.in_creation_order
     with atomic_path(path) as tmp, open(tmp, "wb") as fh:
         np.savez_compressed(
-            fh, x=state.x, y=state.y, d=state.d, box_y=np.float64(0.0), width=cfg.system.width,
-            vx=state.vx, vy=state.vy, w=state.w, contact_i=c["i"], contact_j=c["j"],
-            contact_fx=c["fx"], contact_fy=c["fy"], wall_fx=c["wall_fx"], wall_fy=c["wall_fy"])
+            fh, x=o(state.x), y=o(state.y), d=o(state.d), box_y=np.float64(0.0),
+            width=cfg.system.width, vx=o(state.vx), vy=o(state.vy), w=o(state.w),
+            contact_i=state.tag[c["i"]], contact_j=state.tag[c["j"]], contact_fx=c["fx"],
+            contact_fy=c["fy"], wall_fx=o(c["wall_fx"]), wall_fy=o(c["wall_fy"]))
 
 
 def _check_continuation(run_json, saved, config):

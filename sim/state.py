@@ -19,7 +19,7 @@ __all__ = ["State"]
 # Arrays that define the state; the rest is scratch a rebuild overwrites.
 _PERSISTENT = ("x", "y", "vx", "vy", "w", "fx", "fy", "tq", "d", "mass",
                "nb_j", "nb_n", "nb_zeta", "nb_touch", "wall_zeta", "wall_touch",
-               "x_ref", "y_ref", "clock")
+               "x_ref", "y_ref", "clock", "tag", "cell_order")
 
 
 class State:
@@ -44,9 +44,19 @@ class State:
     clock : (3,) int64
         Step in the current tap, steps since the contact network changed,
         neighbour-list rebuilds.
+    tag : (N,) int64
+        Each disk's number when the state was made. A state made with
+        ``cell_order`` renumbers its disks in cell order at every
+        neighbour-list rebuild (memory locality for the force loop), so
+        ``x[k]`` is disk ``tag[k]``; ``in_creation_order`` undoes it.
+    cell_order : () bool
+        Whether rebuilds renumber the disks.
     """
 
     def __init__(self, arrays):
+        n = arrays["x"].size
+        # States saved before disks were renumbered have neither: they kept their order.
+        arrays = {"tag": np.arange(n, dtype=np.int64), "cell_order": np.array(False), **arrays}
         for name in _PERSISTENT:
             setattr(self, name, arrays[name])
         n, cap = self.nb_j.shape
@@ -58,8 +68,10 @@ class State:
         self.old_touch = np.empty_like(self.nb_touch)
 
     @classmethod
-    def new(cls, x, y, d, mass, width, skin, max_overlap, vx=None, vy=None):
-        """A state at positions ``x, y`` [d] with diameters ``d`` [d], masses ``mass`` [m]."""
+    def new(cls, x, y, d, mass, width, skin, max_overlap, vx=None, vy=None, cell_order=False):
+        """A state at positions ``x, y`` [d] with diameters ``d`` [d], masses ``mass`` [m];
+        with ``cell_order`` its disks are renumbered in cell order at every rebuild
+        (see `tag`), else they keep the numbers given here."""
         x = np.ascontiguousarray(x, dtype=np.float64)
         n = x.size
         zeros = np.zeros(n)
@@ -74,6 +86,7 @@ class State:
             "nb_zeta": np.zeros((n, cap)), "nb_touch": np.zeros((n, cap), dtype=np.uint8),
             "wall_zeta": np.zeros((n, 3)), "wall_touch": np.zeros((n, 3), dtype=np.uint8),
             "x_ref": zeros.copy(), "y_ref": zeros.copy(), "clock": np.zeros(3, dtype=np.int64),
+            "tag": np.arange(n, dtype=np.int64), "cell_order": np.array(bool(cell_order)),
         }
         state = cls(arrays)
         state.rebuild(width, skin)
@@ -95,9 +108,16 @@ class State:
 
     def rebuild(self, width, skin):
         """Rebuild the neighbour list now (the kernels also do it when needed)."""
-        if not rebuild(self.particles(), self.contacts(), float(width), float(skin)):
+        if not rebuild(self.particles(), self.contacts(), float(width), float(skin),
+                       bool(self.cell_order)):
             raise RuntimeError("neighbour list overflow: more disks within reach than "
                                "geometrically possible; the state is broken")
+
+    def in_creation_order(self, values):
+        """``values`` (one entry or row per disk, as ``x``) reordered by `tag`."""
+        out = np.empty_like(values)
+        out[self.tag] = values
+        return out
 
     def arrays(self):
         """The persistent arrays, by name."""

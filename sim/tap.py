@@ -83,7 +83,7 @@ def integrate(state, cfg, amp, nu, max_steps, hold_steps, gravity=(0.0, -1.0),
     p, c = state.particles(), state.contacts()
     law = _bundles.law(cfg.material)
     box = _bundles.box(cfg.system.width, walls, gravity, amp, nu)
-    step = _bundles.stepping(i, e, hold_steps)
+    step = _bundles.stepping(i, e, hold_steps, sort=bool(state.cell_order))
     done = 0
     status = RUNNING
     while done < max_steps:
@@ -132,7 +132,9 @@ def deposit(cfg, on_chunk=None):
     """The initial state: disks on a jittered dilute grid, all in the air, dropped to rest.
 
     Diameters (with `System.polydispersity`), slots and velocities come from
-    ``numpy.random.default_rng(cfg.seed)``.
+    ``numpy.random.default_rng(cfg.seed)``. The state renumbers its disks in
+    cell order at neighbour-list rebuilds (`State.tag` keeps their numbers
+    here, in the order of the draws).
 
     Returns
     -------
@@ -160,7 +162,7 @@ def deposit(cfg, on_chunk=None):
     angle = rng.uniform(0.0, 2.0 * np.pi, n)
     mass = (d / s.diameter) ** 2
     state = State.new(x, y, d, mass, s.width, cfg.integration.skin, cfg.integration.max_overlap,
-                      vx=speed * np.cos(angle), vy=speed * np.sin(angle))
+                      vx=speed * np.cos(angle), vy=speed * np.sin(angle), cell_order=False)
     # Free fall from the top row plus the time to come to rest.
     fall = math.sqrt(2.0 * y.max()) + cfg.equilibrium.max_settle_time
     dt = cfg.integration.dt
