@@ -162,7 +162,7 @@ def deposit(cfg, on_chunk=None):
     angle = rng.uniform(0.0, 2.0 * np.pi, n)
     mass = (d / s.diameter) ** 2
     state = State.new(x, y, d, mass, s.width, cfg.integration.skin, cfg.integration.max_overlap,
-                      vx=speed * np.cos(angle), vy=speed * np.sin(angle), cell_order=False)
+                      vx=speed * np.cos(angle), vy=speed * np.sin(angle), cell_order=True)
     # Free fall from the top row plus the time to come to rest.
     fall = math.sqrt(2.0 * y.max()) + cfg.equilibrium.max_settle_time
     dt = cfg.integration.dt
