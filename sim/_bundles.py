@@ -1,15 +1,18 @@
 """The typed bundles the compiled kernels take: state, contact history, law, box, stepping.
 
-Each bundle is a named tuple: numba compiles a function of named tuples as
-one of their fields (a struct passed by value, its arrays by reference), so
+Each bundle is a named tuple: numba hands a named tuple to a compiled function
+as a struct of its fields (its arrays by reference), so
 ``p.x[i]`` in a kernel costs what ``x[i]`` did, and the kernels stay cacheable
-(``cache=True``). Measured on the pair loop of 512 disks (numba 0.68, one
-core, loaded machine): named tuples ran as fast as the flat arguments they
-replace (29-70 vs 53-114 us per pass, within the machine's noise), while a
-``numba.experimental.jitclass`` ran 15-25% slower and cannot be cached, which
-would add 2-3 s of compilation to every process (each sweep worker).
-Structured arrays would mix the fields the loops stream through into one
-record per disk, a layout change rather than a bundling.
+(``cache=True``). Measured with numba 0.68 on one core of a loaded machine, in
+one process, the flat-argument kernels and these in turns on copies of one
+512-disk bed being tapped (60 runs of 2000 steps, identical trajectories):
+33.8 M particle-steps/s at best and 23.8 in the median with flat arguments,
+34.5 and 23.4 with named tuples, the same within the machine's noise. A
+``numba.experimental.jitclass`` ran a pair loop 15-25% slower than flat
+arguments in a micro-benchmark and cannot be cached, which adds 2-3 s of
+compilation to every process (every sweep worker). Structured arrays would
+interleave the fields the loops stream through into one record per disk, a
+change of memory layout rather than a bundling.
 
 The builders (`law`, `box`, `stepping`) coerce every field to the one type
 the kernels were compiled for, so an ``int`` where a ``float`` is meant does

@@ -39,7 +39,11 @@ def _wall(k, i, xi, v_n, v_t, nx, ny, half_d, c, law, dt):
 
 @njit(cache=True, error_model="numpy")
 def compute_forces(p, c, law, box, step, y_floor, v_box, record):
-    """Gravity plus every contact force, written into ``p.fx, p.fy, p.tq``.
+    """Every contact force, added to ``p.fx, p.fy, p.tq``.
+
+    The caller starts those from gravity, ``mass * (gx, gy)`` and no torque:
+    `sim._verlet.advance` does it in its pass over the disks, which saves
+    this function a pass of its own.
 
     The contact history in ``c`` advances over ``step.dt``: a contact that
     forms is flagged, one that opens is cleared. To evaluate forces without
@@ -49,14 +53,14 @@ def compute_forces(p, c, law, box, step, y_floor, v_box, record):
     ----------
     p : sim._bundles.Particles
         Positions, velocities and angular velocities at which the forces are
-        evaluated; ``fx, fy, tq`` receive the force [m g] and torque [m g d]
-        on each disk.
+        evaluated; the contact forces [m g] and torques [m g d] on each disk
+        are added to ``fx, fy, tq``.
     c : sim._bundles.Contacts
         Neighbour list and contact history (see `sim._neighbours`), updated.
     law : sim._bundles.Law
         The contact law (see `sim.contact.contact_force`).
     box : sim._bundles.Box
-        Width [d], walls present (`FLOOR`, `LEFT`, `RIGHT`) and gravity [g].
+        Width [d] and walls present (`FLOOR`, `LEFT`, `RIGHT`).
     step : sim._bundles.Stepping
         ``dt``, the step over which the shear history advances [sqrt(d/g)],
         and ``max_overlap``, the overlap as a fraction of ``d_ij`` beyond
@@ -73,18 +77,14 @@ def compute_forces(p, c, law, box, step, y_floor, v_box, record):
     bad : int
         Index of a disk overlapping beyond ``step.max_overlap``, or -1.
     """
-    x, y, vx, vy, w, fx, fy, tq, d, mass = p.x, p.y, p.vx, p.vy, p.w, p.fx, p.fy, p.tq, p.d, p.mass
+    x, y, vx, vy, w, fx, fy, tq, d = p.x, p.y, p.vx, p.vy, p.w, p.fx, p.fy, p.tq, p.d
     nb_j, nb_n, nb_zeta, nb_touch, wall_zeta, wall_touch = (c.nb_j, c.nb_n, c.nb_zeta, c.nb_touch,
                                                             c.wall_zeta, c.wall_touch)
-    gx, gy, width, walls = box.gx, box.gy, box.width, box.walls
+    width, walls = box.width, box.walls
     dt, max_overlap = step.dt, step.max_overlap
     k_n, gamma_n, k_s, gamma_s, mu, truncated = law
     n = x.shape[0]
     changed = False
-    for i in range(n):
-        fx[i] = mass[i] * gx
-        fy[i] = mass[i] * gy
-        tq[i] = 0.0
     for i in range(n):
         half_d = 0.5 * d[i]
         # Most disks touch no wall and had none: skip the wall checks for them.

@@ -83,21 +83,34 @@ def advance(p, c, law, box, step, clock, max_steps):
         The disk at fault for an error, else -1.
     """
     x, y, vx, vy, w, fx, fy, tq = p.x, p.y, p.vx, p.vy, p.w, p.fx, p.fy, p.tq
-    inv_m, inv_i, x_ref, y_ref = p.inv_m, p.inv_i, p.x_ref, p.y_ref
+    mass, inv_m, inv_i, x_ref, y_ref = p.mass, p.inv_m, p.inv_i, p.x_ref, p.y_ref
     dt, skin, hold_steps, speed_tol = step.dt, step.skin, step.hold_steps, step.speed_tol
-    amp, nu, width = box.amp, box.nu, box.width
+    amp, nu, width, gx, gy = box.amp, box.nu, box.width, box.gx, box.gy
     n = x.shape[0]
     half = 0.5 * dt
     trigger = (0.5 * skin) ** 2
     t_end = 0.5 / nu if amp > 0.0 else 0.0
+    # The second half kick of a step is deferred into the next step's pass over
+    # the disks, which then kicks twice, in the same order as two passes would:
+    # one pass over the arrays a step instead of two. It is done in its own pass
+    # where the speeds are checked and at the end of a call.
+    pending = False
     for done in range(max_steps):
         moved = 0.0
         for i in range(n):
+            if pending:
+                vx[i] += half * fx[i] * inv_m[i]
+                vy[i] += half * fy[i] * inv_m[i]
+                w[i] += half * tq[i] * inv_i[i]
             vx[i] += half * fx[i] * inv_m[i]
             vy[i] += half * fy[i] * inv_m[i]
             w[i] += half * tq[i] * inv_i[i]
             x[i] += dt * vx[i]
             y[i] += dt * vy[i]
+            # The old forces are spent: start the new ones from gravity (see compute_forces).
+            fx[i] = mass[i] * gx
+            fy[i] = mass[i] * gy
+            tq[i] = 0.0
             if not (math.isfinite(x[i]) and math.isfinite(y[i])):
                 return NOT_FINITE, done + 1, i
             ddx = x[i] - x_ref[i]
@@ -114,16 +127,19 @@ def advance(p, c, law, box, step, clock, max_steps):
         changed, bad = compute_forces(p, c, law, box, step, y_floor, v_box, None)
         if bad >= 0:
             return OVERLAP, done + 1, bad
-        for i in range(n):
-            vx[i] += half * fx[i] * inv_m[i]
-            vy[i] += half * fy[i] * inv_m[i]
-            w[i] += half * tq[i] * inv_i[i]
         if changed:
             clock[1] = 0
         else:
             clock[1] += 1
-        if (hold_steps >= 0 and t > t_end and clock[1] >= hold_steps
-                and clock[0] % _SPEED_CHECK_EVERY == 0):
+        check = (hold_steps >= 0 and t > t_end and clock[1] >= hold_steps
+                 and clock[0] % _SPEED_CHECK_EVERY == 0)
+        pending = not check and done < max_steps - 1
+        if not pending:
+            for i in range(n):
+                vx[i] += half * fx[i] * inv_m[i]
+                vy[i] += half * fy[i] * inv_m[i]
+                w[i] += half * tq[i] * inv_i[i]
+        if check:
             fastest = 0.0
             for i in range(n):
                 fastest = max(fastest, vx[i] * vx[i] + vy[i] * vy[i])

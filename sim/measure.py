@@ -58,7 +58,8 @@ def contact_forces(state, cfg, walls=ALL_WALLS, gravity=(0.0, -1.0)):
     """
     n, cap = state.nb_j.shape
     rec = _bundles.record(n, cap)
-    p = state.particles()._replace(fx=np.empty(n), fy=np.empty(n), tq=np.empty(n))
+    p = state.particles()._replace(fx=state.mass * float(gravity[0]),
+                                   fy=state.mass * float(gravity[1]), tq=np.zeros(n))
     # Work on copies of the history (and dt = 0) so that evaluating cannot disturb the run.
     c = state.contacts()
     c = c._replace(nb_zeta=c.nb_zeta.copy(), nb_touch=c.nb_touch.copy(),
