@@ -94,7 +94,8 @@ def integrate(state, cfg, amp, nu, max_steps, hold_steps, gravity=(0.0, -1.0),
             what = {NOT_FINITE: "a non-finite position",
                     OVERLAP: f"an overlap above {i.max_overlap:g} d",
                     OVERFLOW: "a neighbour-list overflow"}[status]
-            who = f", particle {bad}" if bad >= 0 else ""
+            # The disk by its number at creation: the state may have renumbered it.
+            who = f", particle {int(state.tag[bad])}" if bad >= 0 else ""
             raise BlowUpError(f"{label}, step {int(state.clock[0])}{who}: {what}; "
                               f"reduce dt or check the parameters")
         if on_chunk is not None:
