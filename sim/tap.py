@@ -9,11 +9,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .forces import ALL_WALLS
-from .integrate import NOT_FINITE, OVERFLOW, OVERLAP, SETTLED, advance
+from . import _bundles
+from ._forces import ALL_WALLS, FLOOR, LEFT, RIGHT
+from ._verlet import NOT_FINITE, OVERFLOW, OVERLAP, RUNNING, SETTLED, advance
 from .state import State
 
-__all__ = ["BlowUpError", "TapResult", "deposit", "run_tap", "warm_up"]
+__all__ = ["ALL_WALLS", "BlowUpError", "FLOOR", "LEFT", "RIGHT", "RUNNING", "SETTLED",
+           "TapResult", "deposit", "integrate", "run_tap", "warm_up"]
 
 # Steps per call into the compiled loop: long enough that the Python call is
 # free, short enough for a live progress display (0.5 sqrt(d/g) at dt = 1e-4).
@@ -64,7 +66,7 @@ def integrate(state, cfg, amp, nu, max_steps, hold_steps, gravity=(0.0, -1.0),
     gravity : (float, float)
         Gravity vector, [g].
     walls : int
-        Wall bit mask (see `sim.forces`).
+        Bit mask of the walls present: `FLOOR`, `LEFT`, `RIGHT` or'ed (`ALL_WALLS`).
     on_chunk : callable, optional
         Called with the steps done so far after every chunk.
     label : str
@@ -73,28 +75,27 @@ def integrate(state, cfg, amp, nu, max_steps, hold_steps, gravity=(0.0, -1.0),
     Returns
     -------
     status : int
-        The kernel's final status (`sim.integrate.SETTLED` or ``RUNNING``).
+        The kernel's final status, `SETTLED` or `RUNNING`.
     steps : int
         Steps done.
     """
     e, i = cfg.equilibrium, cfg.integration
+    p, c = state.particles(), state.contacts()
+    law = _bundles.law(cfg.material)
+    box = _bundles.box(cfg.system.width, walls, gravity, amp, nu)
+    step = _bundles.stepping(i, e, hold_steps, sort=bool(state.cell_order))
     done = 0
-    status = 0
+    status = RUNNING
     while done < max_steps:
-        status, steps, bad = advance(
-            state.x, state.y, state.vx, state.vy, state.w, state.fx, state.fy, state.tq,
-            state.d, state.mass, state.inv_m, state.inv_i, gravity[0], gravity[1],
-            state.nb_j, state.nb_n, state.nb_zeta, state.nb_touch, state.wall_zeta,
-            state.wall_touch, state.old_j, state.old_n, state.old_zeta, state.old_touch,
-            state.x_ref, state.y_ref, state.clock, cfg.system.width, walls, *cfg.material.kernel_args(),
-            i.dt, amp, nu, i.skin, i.max_overlap, hold_steps, e.speed_tol,
-            min(CHUNK_STEPS, max_steps - done))
+        status, steps, bad = advance(p, c, law, box, step, state.clock,
+                                     min(CHUNK_STEPS, max_steps - done))
         done += steps
         if status in (NOT_FINITE, OVERLAP, OVERFLOW):
             what = {NOT_FINITE: "a non-finite position",
                     OVERLAP: f"an overlap above {i.max_overlap:g} d",
                     OVERFLOW: "a neighbour-list overflow"}[status]
-            who = f", particle {bad}" if bad >= 0 else ""
+            # The disk by its number at creation: the state may have renumbered it.
+            who = f", particle {int(state.tag[bad])}" if bad >= 0 else ""
             raise BlowUpError(f"{label}, step {int(state.clock[0])}{who}: {what}; "
                               f"reduce dt or check the parameters")
         if on_chunk is not None:
@@ -132,7 +133,9 @@ def deposit(cfg, on_chunk=None):
     """The initial state: disks on a jittered dilute grid, all in the air, dropped to rest.
 
     Diameters (with `System.polydispersity`), slots and velocities come from
-    ``numpy.random.default_rng(cfg.seed)``.
+    ``numpy.random.default_rng(cfg.seed)``. The state renumbers its disks in
+    cell order at neighbour-list rebuilds (`State.tag` keeps their numbers
+    here, in the order of the draws).
 
     Returns
     -------
@@ -160,7 +163,7 @@ def deposit(cfg, on_chunk=None):
     angle = rng.uniform(0.0, 2.0 * np.pi, n)
     mass = (d / s.diameter) ** 2
     state = State.new(x, y, d, mass, s.width, cfg.integration.skin, cfg.integration.max_overlap,
-                      vx=speed * np.cos(angle), vy=speed * np.sin(angle))
+                      vx=speed * np.cos(angle), vy=speed * np.sin(angle), cell_order=True)
     # Free fall from the top row plus the time to come to rest.
     fall = math.sqrt(2.0 * y.max()) + cfg.equilibrium.max_settle_time
     dt = cfg.integration.dt
