@@ -23,7 +23,7 @@ from acquisition import (
 )
 
 from .contact import TANGENTIAL_MODELS
-from .neighbours import max_neighbours
+from ._neighbours import max_neighbours
 
 __all__ = ["Deposition", "Equilibrium", "Integration", "Material", "Output", "SimConfig",
            "System", "config_diff", "footprint", "from_dict", "load_config", "stable_dt"]
@@ -276,7 +276,7 @@ def footprint(cfg):
     -------
     memory : float
         Bytes the state of the run holds: the neighbour list's rows (one slot
-        per disk that can be within reach, `sim.neighbours.max_neighbours`) and
+        per disk that can be within reach, `sim._neighbours.max_neighbours`) and
         the per-disk arrays; the tables and snapshots add little to it.
     deposit_steps : float
         A lower bound on the deposit's time steps: the free fall of the top row

@@ -15,7 +15,7 @@ from ._verlet import NOT_FINITE, OVERFLOW, OVERLAP, RUNNING, SETTLED, advance
 from .state import State
 
 __all__ = ["ALL_WALLS", "BlowUpError", "FLOOR", "LEFT", "RIGHT", "RUNNING", "SETTLED",
-           "TapResult", "deposit", "integrate", "run_tap", "warm_up"]
+           "TapResult", "deposit", "initial_state", "integrate", "run_tap", "warm_up"]
 
 # Steps per call into the compiled loop: long enough that the Python call is
 # free, short enough for a live progress display (0.5 sqrt(d/g) at dt = 1e-4).
@@ -129,19 +129,18 @@ def run_tap(state, cfg, gamma, nu, on_chunk=None, label="tap"):
                      settle_time=max(steps * dt - t_pulse, 0.0))
 
 
-def deposit(cfg, on_chunk=None):
-    """The initial state: disks on a jittered dilute grid, all in the air, dropped to rest.
+def initial_state(cfg):
+    """The deposit's starting state: disks on a jittered dilute grid, all in the air.
 
     Diameters (with `System.polydispersity`), slots and velocities come from
-    ``numpy.random.default_rng(cfg.seed)``. The state renumbers its disks in
-    cell order at neighbour-list rebuilds (`State.tag` keeps their numbers
-    here, in the order of the draws).
+    ``numpy.random.default_rng(cfg.seed)``, so a seed names one starting
+    state for every engine. The state renumbers its disks in cell order at
+    neighbour-list rebuilds (`State.tag` keeps their numbers here, in the
+    order of the draws).
 
     Returns
     -------
-    state : State
-    result : TapResult
-        How the deposition ended (``settle_time`` is its whole duration).
+    State
     """
     rng = np.random.default_rng(cfg.seed)
     s, dep = cfg.system, cfg.deposition
@@ -162,10 +161,22 @@ def deposit(cfg, on_chunk=None):
     speed = dep.max_speed * np.sqrt(rng.uniform(0.0, 1.0, n))
     angle = rng.uniform(0.0, 2.0 * np.pi, n)
     mass = (d / s.diameter) ** 2
-    state = State.new(x, y, d, mass, s.width, cfg.integration.skin, cfg.integration.max_overlap,
-                      vx=speed * np.cos(angle), vy=speed * np.sin(angle), cell_order=True)
+    return State.new(x, y, d, mass, s.width, cfg.integration.skin, cfg.integration.max_overlap,
+                     vx=speed * np.cos(angle), vy=speed * np.sin(angle), cell_order=True)
+
+
+def deposit(cfg, on_chunk=None):
+    """The initial state (`initial_state`) dropped to rest.
+
+    Returns
+    -------
+    state : State
+    result : TapResult
+        How the deposition ended (``settle_time`` is its whole duration).
+    """
+    state = initial_state(cfg)
     # Free fall from the top row plus the time to come to rest.
-    fall = math.sqrt(2.0 * y.max()) + cfg.equilibrium.max_settle_time
+    fall = math.sqrt(2.0 * state.y.max()) + cfg.equilibrium.max_settle_time
     dt = cfg.integration.dt
     hold = _hold_steps(cfg)
     status, steps = integrate(state, cfg, 0.0, 1.0, int(math.ceil(fall / dt)), hold,

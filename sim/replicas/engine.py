@@ -170,6 +170,8 @@ class Replicas:
         self.hold = hold_steps(cfg) if hold is None else int(hold)
         self.d = [None] * self.slots
         self.mass = [None] * self.slots
+        self.tag = [None] * self.slots
+        self.cell_order = [None] * self.slots
         f64, i32, i64 = wp.float64, wp.int32, wp.int64
 
         def zeros(size, dtype):
@@ -278,6 +280,11 @@ class Replicas:
                              ("inv_i", state.inv_i)):
             self._write(name, slot * n, values)
         self.d[slot], self.mass[slot] = state.d.copy(), state.mass.copy()
+        # The engine keeps a replica's numbering (a bed of a few hundred disks
+        # fits a block's cache whatever its order): the state comes back with
+        # the numbers it came in with, and a numba run continuing from it
+        # renumbers as before.
+        self.tag[slot], self.cell_order[slot] = state.tag.copy(), state.cell_order.copy()
         base = slot * self.max_legs
         self._write("amps", base, np.array([leg.amp for leg in legs], dtype=np.float64))
         self._write("nus", base, np.array([leg.nu for leg in legs], dtype=np.float64))
@@ -351,7 +358,9 @@ class Replicas:
                 hj, hn, hz, ht = half_rows(j[s], count[s], zeta[s], touch[s])
                 arrays = {name: np.ascontiguousarray(f[s, :, c]) for c, name in enumerate(
                     ("x", "y", "vx", "vy", "w", "fx", "fy", "tq", "x_ref", "y_ref"))}
-                arrays.update(d=self.d[slot].copy(), mass=self.mass[slot].copy(), nb_j=hj,
+                arrays.update(d=self.d[slot].copy(), mass=self.mass[slot].copy(),
+                              tag=self.tag[slot].copy(),
+                              cell_order=self.cell_order[slot].copy(), nb_j=hj,
                               nb_n=hn, nb_zeta=hz, nb_touch=ht, wall_zeta=wz[s].copy(),
                               wall_touch=wt[s].astype(np.uint8),
                               clock=np.array([rows[s, 1], rows[s, 3], rows[s, 4]], dtype=np.int64))

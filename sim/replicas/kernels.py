@@ -8,13 +8,13 @@ The snapshot ring (what the host reads back) is per replica and per slot,
 ``ring[((r B + s) N + i) cap + k]``, so that one slot of one replica is one
 contiguous block.
 
-The physics is `sim.contact`'s law and `sim.forces`'s geometry, written again
+The physics is `sim.contact`'s law and `sim._forces`'s geometry, written again
 in Warp's Python dialect (a kernel cannot call numba), with the same
 floating-point expressions in the same order, so that both engines agree to
 rounding. Every literal is a float64 constant: Warp types a bare ``0.5`` as
 float32.
 
-One step, as `sim.integrate.advance` does it, is four launches: `kick_drift`
+One step, as `sim._verlet.advance` does it, is four launches: `kick_drift`
 (half kick, drift, skin criterion), `forces` (the disk's own neighbour row
 rebuilt where its replica's skin was crossed, then gravity, walls and pairs),
 `kick` (second half kick, speed criterion) and `control` (per replica: clock,
@@ -43,9 +43,9 @@ import warp as wp
 
 # Replica phases.
 RUN, WAIT, DONE, FAILED = 0, 1, 2, 3
-# Errors, with the codes of `sim.integrate`.
+# Errors, with the codes of `sim._verlet`.
 NOT_FINITE, OVERLAP, OVERFLOW = 2, 3, 4
-# The speed criterion is looked at every this many steps, as in `sim.integrate`.
+# The speed criterion is looked at every this many steps, as in `sim._verlet`.
 SPEED_CHECK_EVERY = 16
 
 ZERO = wp.constant(wp.float64(0.0))
@@ -90,7 +90,7 @@ def contact_force(xi: f64, v_n: f64, v_t: f64, zeta: f64, dt: f64, k_n: f64, gam
 
 @wp.func
 def box_motion(t: f64, amp: f64, nu: f64):
-    """`sim.integrate.box_motion`: height and velocity of the box at ``t`` into a leg."""
+    """`sim._verlet.box_motion`: height and velocity of the box at ``t`` into a leg."""
     y = ZERO
     v = ZERO
     if amp > ZERO and t >= ZERO and t <= HALF / nu:
@@ -206,7 +206,7 @@ def copy_to_ring(b: Bed, p: i32, r: i32):
 
 @wp.func
 def half_kick(b: Bed, p: i32):
-    """Half a step of velocity Verlet's kick with the last forces, as `sim.integrate`."""
+    """Half a step of velocity Verlet's kick with the last forces, as `sim._verlet`."""
     half = HALF * b.dt
     b.vx[p] = b.vx[p] + half * b.fx[p] * b.inv_m[p]
     b.vy[p] = b.vy[p] + half * b.fy[p] * b.inv_m[p]
@@ -247,7 +247,7 @@ def snapshot(b: Bed):
 
 @wp.func
 def wall_forces(b: Bed, p: i32, r: i32, x: f64, y: f64, vx: f64, vy: f64, w: f64, d: f64):
-    """Force and torque of the walls on disk p, updating their history (`sim.forces`).
+    """Force and torque of the walls on disk p, updating their history (`sim._forces`).
 
     Returns ``(fx, fy, torque, bad)``, ``bad`` true for an overlap beyond ``max_overlap``.
     """

@@ -31,10 +31,11 @@ from acquisition import InputError, atomic_write, package_version
 from .. import TAPS_COLUMNS, State, measure
 from .._sweep_task import task_lock
 from ..config import from_dict
+from ..tap import initial_state
 from ..run import EXTRA_COLUMNS, _check_continuation, _taps_csv
 from . import WARP_VERSION, resolve_device
 
-__all__ = ["initial_state", "replica_backend"]
+__all__ = ["replica_backend"]
 
 STEPS_PER_READ = {"cuda": 2000, "cpu": 500}
 """Steps between two reads of the ended taps, [steps]: a CUDA graph of 2000 steps runs
@@ -42,38 +43,6 @@ STEPS_PER_READ = {"cuda": 2000, "cpu": 500}
 
 SLOTS = {"cuda": 4096, "cpu": 16}
 """Replicas held at once by default: thousands fill a GPU; the CPU device runs one core."""
-
-
-def initial_state(cfg):
-    """The state `sim.deposit` starts from: disks on a jittered dilute grid, all in the air.
-
-    The same draws from ``numpy.random.default_rng(cfg.seed)`` in the same
-    order as `sim.deposit`, so a replica deposits the bed the numba core would.
-
-    Returns
-    -------
-    sim.State
-    """
-    rng = np.random.default_rng(cfg.seed)
-    s, dep = cfg.system, cfg.deposition
-    n = s.n_particles
-    d = s.diameter * (1.0 + s.polydispersity * rng.uniform(-1.0, 1.0, n))
-    d_max = s.diameter * (1.0 + s.polydispersity)
-    cols = int((s.width - d_max) / dep.spacing) + 1
-    rows = -(-n // cols)
-    slots = rng.choice((rows + 1) * cols, size=n, replace=False)
-    slots.sort()
-    row, col = np.divmod(slots, cols)
-    x0 = 0.5 * (s.width - (cols - 1) * dep.spacing)
-    jitter = 0.5 * (dep.spacing - d_max) * 0.9
-    x = np.clip(x0 + col * dep.spacing + rng.uniform(-jitter, jitter, n),
-                0.5 * d_max, s.width - 0.5 * d_max)
-    y = 0.5 * d_max + 1.0 + row * dep.spacing + rng.uniform(-jitter, jitter, n)
-    speed = dep.max_speed * np.sqrt(rng.uniform(0.0, 1.0, n))
-    angle = rng.uniform(0.0, 2.0 * np.pi, n)
-    mass = (d / s.diameter) ** 2
-    return State.new(x, y, d, mass, s.width, cfg.integration.skin, cfg.integration.max_overlap,
-                     vx=speed * np.cos(angle), vy=speed * np.sin(angle))
 
 
 def row_length(cfg):

@@ -26,7 +26,8 @@ from sim.config import Equilibrium, Integration, Material, System, from_dict
 from sim.replicas import resolve_device
 from sim.replicas.engine import (Leg, deposition_leg, full_rows, half_rows, run_legs,
                                  tap_leg)
-from sim.replicas.runs import initial_state, replica_backend
+from sim.replicas.runs import replica_backend
+from sim.tap import initial_state
 from sim.sweep import Task, load_sweep, run_sweep
 from tapbed import cli
 
@@ -194,8 +195,9 @@ def test_deposition_is_the_numba_cores():
     steps, settled, state = run_legs([start], cfg, [[deposition_leg(cfg, start.y)]],
                                      device=DEVICE)[0][0]
     assert result.settled and settled and steps == result.steps
-    np.testing.assert_allclose(state.x, ref.x, rtol=0, atol=1e-12)
-    np.testing.assert_allclose(state.y, ref.y, rtol=0, atol=1e-12)
+    for name in ("x", "y"):
+        np.testing.assert_allclose(state.in_creation_order(getattr(state, name)),
+                                   ref.in_creation_order(getattr(ref, name)), rtol=0, atol=1e-12)
 
 
 SMALL = SimConfig().replace(system={"n_particles": 24, "width": 5.0},
@@ -209,8 +211,10 @@ def deposited():
 
 
 def contacts(state):
-    return {(i, int(state.nb_j[i, k])) for i in range(state.n) for k in range(state.nb_n[i])
-            if state.nb_touch[i, k]}
+    """The touching pairs, by the disks' numbers at creation (`sim.State.tag`)."""
+    tag = state.tag
+    return {frozenset((int(tag[i]), int(tag[state.nb_j[i, k]]))) for i in range(state.n)
+            for k in range(state.nb_n[i]) if state.nb_touch[i, k]}
 
 
 @pytest.mark.parametrize("tangential", ["paper", "truncated"])
@@ -239,9 +243,11 @@ def test_short_taps_are_the_numba_cores_to_rounding(deposited, tangential):
             assert (steps, settled) == (result.steps, result.settled)
             assert contacts(state) == contacts(ref)
             assert list(state.clock) == list(ref.clock)
-            np.testing.assert_allclose(state.x, ref.x, rtol=0, atol=1e-5)
-            np.testing.assert_allclose(state.y, ref.y, rtol=0, atol=1e-5)
-            np.testing.assert_allclose(state.vy, ref.vy, rtol=0, atol=1e-3)
+            # The numba core renumbers its disks at rebuilds; the engine keeps them.
+            for name, atol in (("x", 1e-5), ("y", 1e-5), ("vy", 1e-3)):
+                np.testing.assert_allclose(state.in_creation_order(getattr(state, name)),
+                                           ref.in_creation_order(getattr(ref, name)),
+                                           rtol=0, atol=atol)
 
 
 def core_taps(start, cfg, gamma, nu, n_taps):
