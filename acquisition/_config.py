@@ -69,6 +69,10 @@ _SPEC = {
         "units": (lambda v: check_choice(v, ACCEL_UNITS), False, "g"),
         "sensitivity_mv_per_g": (lambda v: check_number(v, "mV/g", 0, lo_open=True), False, None),
     },
+    "video": {
+        "settle_s": (lambda v: check_number(v, "s", 0), False, None),
+        "offset_s": (lambda v: check_number(v, "s"), False, None),
+    },
 }
 _REQUIRED_TABLES = ("cell", "beads", "pulse")
 
@@ -206,6 +210,20 @@ class AccelerometerConfig:
 
 
 @dataclass(frozen=True)
+class VideoConfig:
+    """How a video's frames are matched to taps when no ``frames.csv`` says so
+    (`acquisition.resolve_frames`): ``settle_s`` (>= 0, s), the wait after a
+    pulse ends before the bed is photographed, and ``offset_s`` (s, default 0),
+    the video's time at the traces' ``t_s = 0``; None where not given."""
+
+    settle_s: float | None = None
+    offset_s: float | None = None
+
+    def __post_init__(self):
+        _validate("video", self)
+
+
+@dataclass(frozen=True)
 class RunConfig:
     """A whole ``run.toml``: one pulse setting applied to one bed.
 
@@ -217,6 +235,7 @@ class RunConfig:
     camera : CameraConfig, optional
     window : WindowConfig, optional
     accelerometer : AccelerometerConfig, optional
+    video : VideoConfig, optional
     """
 
     cell: CellConfig
@@ -225,6 +244,7 @@ class RunConfig:
     camera: CameraConfig = field(default_factory=CameraConfig)
     window: WindowConfig = field(default_factory=WindowConfig)
     accelerometer: AccelerometerConfig = field(default_factory=AccelerometerConfig)
+    video: VideoConfig = field(default_factory=VideoConfig)
 
     def __post_init__(self):
         for name, kind in _TABLE_TYPES.items():
@@ -248,7 +268,7 @@ class RunConfig:
 
 _TABLE_TYPES = {"cell": CellConfig, "beads": BeadsConfig, "pulse": PulseConfig,
                 "camera": CameraConfig, "window": WindowConfig,
-                "accelerometer": AccelerometerConfig}
+                "accelerometer": AccelerometerConfig, "video": VideoConfig}
 
 
 def _as_plain(table):

@@ -17,8 +17,7 @@ Which frame is which tap, first match wins:
 3. A video without it: for each tap whose accelerometer trace gives a pulse,
    the first frame at or after the end of the pulse plus a settling delay.
    The delay, and how the traces' clock maps onto the video's, are set in
-   ``RUN/frames.toml`` (a file of its own, so a run.toml stays what every
-   tapbed version reads)::
+   the run's ``run.toml`` (`acquisition.VideoConfig`)::
 
        [video]
        settle_s = 0.5    # required: wait after the pulse ends, [s]
@@ -42,7 +41,6 @@ import numpy as np
 import pandas as pd
 
 from ._run import tap_number
-from ._toml import check_number, read_toml, unknown_keys
 from .errors import InputError
 
 __all__ = ["STACK_SUFFIXES", "VIDEO_SUFFIXES", "Frame", "frame_address", "image_stem",
@@ -155,26 +153,12 @@ def _read_frames_csv(path, containers):
 
 
 def _video_settings(run):
-    path = run.path / "frames.toml"
-    if not path.is_file():
-        raise InputError(path, "video.settle_s", "a frames.toml with [video] settle_s (the wait "
-                                                 "after a pulse, s) to take one video frame per "
-                                                 "tap from the traces, or a frames.csv")
-    data = read_toml(path, "a frames.toml with a [video] table")
-    problems = unknown_keys(data, ["video"], kind="table")
-    video = data.get("video", {})
-    problems += unknown_keys(video, ["settle_s", "offset_s"], "video.")
-    if problems:
-        raise InputError(path, *problems[0], more=problems[1:])
-    if "settle_s" not in video:
-        raise InputError(path, "video.settle_s", "the wait after a pulse ends, s (a number >= 0)")
-    settle, problem = check_number(video["settle_s"], "s", lo=0.0)
-    if problem:
-        raise InputError(path, "video.settle_s", problem)
-    offset, problem = check_number(video.get("offset_s", 0.0), "s")
-    if problem:
-        raise InputError(path, "video.offset_s", problem)
-    return settle, offset
+    video = run.config.video
+    if video.settle_s is None:
+        raise InputError(run.path / "run.toml", "video.settle_s",
+                         "the wait after a pulse ends, s (a number >= 0), to take one video "
+                         "frame per tap from the traces; or a frames.csv")
+    return video.settle_s, video.offset_s or 0.0
 
 
 def _video_rate(path):
@@ -228,7 +212,7 @@ def resolve_frames(run):
     Raises
     ------
     InputError
-        For a bad ``frames.csv`` or ``frames.toml``, or a video without
+        For a bad ``frames.csv`` or ``[video]`` table, or a video without
         either that would say which frame is which tap.
     """
     folder = run.path / "images"

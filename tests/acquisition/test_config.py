@@ -213,3 +213,22 @@ def test_versions_come_from_the_installed_metadata():
     assert found["tapbed"] == package_version() == importlib.metadata.version("tapbed")
     assert found["numpy"] == np.__version__ and found["opencv"] == cv2.__version__
     assert set(found) == {"tapbed", "python", "numpy", "opencv"}
+
+
+@pytest.mark.parametrize(("video", "field", "words"), [
+    ({"settle_s": -0.1}, "video.settle_s", "expected a number >= 0 s, got -0.1"),
+    ({"settle_s": 0.5, "offset": 2.0}, "video.offset", "did you mean 'offset_s'"),
+])
+def test_a_bad_video_table_names_its_key(tmp_path, valid_run, video, field, words):
+    valid_run["video"] = video
+    with pytest.raises(InputError) as info:
+        read_run_config(_write(tmp_path, valid_run))
+    assert info.value.field == field and words in info.value.expected
+
+
+def test_the_video_table_round_trips(tmp_path, valid_run):
+    valid_run["video"] = {"settle_s": 0.5, "offset_s": -1.25}
+    cfg = read_run_config(_write(tmp_path, valid_run))
+    assert (cfg.video.settle_s, cfg.video.offset_s) == (0.5, -1.25)
+    (tmp_path / "copy").mkdir()
+    assert read_run_config(write_run_config(cfg, tmp_path / "copy")) == cfg

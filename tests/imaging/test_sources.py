@@ -115,7 +115,8 @@ def test_a_lossless_video_gives_the_stills_phi_from_frames_csv_or_the_traces(tmp
     timed = _run(tmp_path, "timed", traces)
     _write_video(timed / "images" / "run.avi",
                  [blank if j < 3 else still for still in _stills() for j in range(10)], fps=10)
-    (timed / "frames.toml").write_text("[video]\nsettle_s = 0.5\n")
+    toml = (timed / "run.toml").read_text()
+    (timed / "run.toml").write_text(toml + "\n[video]\nsettle_s = 0.5\n")
     run = acquisition.resolve_frames(acquisition.load_run(timed))
     assert all(isinstance(f, Frame) and 5 <= f.index - 10 * k <= 7
                for k, f in enumerate(run.images.values()))
@@ -125,11 +126,14 @@ def test_a_lossless_video_gives_the_stills_phi_from_frames_csv_or_the_traces(tmp
     assert got_centroids == expected_centroids
 
     # Too short a delay takes the shaking bed: no phi, and the row says so.
-    (timed / "frames.toml").write_text("[video]\nsettle_s = 0.0\n")
+    (timed / "run.toml").write_text(toml + "\n[video]\nsettle_s = 0.0\n")
     early = imaging.process_run(timed, tmp_path / "out-early")
     assert (early.status == "error").all()
-    (timed / "frames.toml").write_text("[video]\nsettle = 0.5\n")
-    with pytest.raises(InputError, match="frames.toml.*video.settle.*did you mean"):
+    (timed / "run.toml").write_text(toml + "\n[video]\nsettle = 0.5\n")
+    with pytest.raises(InputError, match="run.toml.*video.settle.*did you mean"):
+        acquisition.load_run(timed)
+    (timed / "run.toml").write_text(toml)
+    with pytest.raises(InputError, match="run.toml.*video.settle_s"):
         acquisition.resolve_frames(acquisition.load_run(timed))
 
 
