@@ -292,8 +292,8 @@ def _page(doc, table):
             f'<p>{html.escape(_forecast_text(doc))}</p>{svg}'
             + (f'<p>latest photo:<br><img src="{html.escape(doc["overlay"])}" '
                f'style="max-height:480px"></p>' if doc["overlay"] else "") +
-            f'<p><a href="watch.json">watch.json</a> · <a href="phi.csv">phi.csv</a></p>'
-            f'</body></html>')
+            '<p><a href="watch.json">watch.json</a> · <a href="phi.csv">phi.csv</a></p>'
+            '</body></html>')
 
 
 def _previous_table(out):

@@ -1,7 +1,6 @@
 """Conservation laws: energy without dissipation, momentum without walls and gravity."""
 
 import numpy as np
-import pytest
 
 from sim import SimConfig
 from sim.config import Integration, Material, System

@@ -9,11 +9,7 @@ the scenes here are small and short.
 
 import json
 import math
-import os
-import signal
-import subprocess
 import sys
-import time
 
 import numpy as np
 import pandas as pd
@@ -349,28 +345,11 @@ def test_sweep_on_the_device_writes_the_run_folders(gpu_sweep):
     assert meta["n_finished"] == 2 and meta["backend"] == "replicas of the batched engine"
 
 
-def test_sweep_on_the_device_resumes_after_sigkill_to_the_same_bytes(gpu_sweep, sweep_toml,
-                                                                     tmp_path):
+def test_sweep_on_the_device_resumes_after_sigkill_to_the_same_bytes(
+        gpu_sweep, sweep_toml, tmp_path, kill_sweep_after_first_tap):
     out = tmp_path / "killed"
-    code = ("import sys; from sim.sweep import run_sweep; "
-            "run_sweep(sys.argv[1], sys.argv[2], progress=False, device='gpu')")
-    log = tmp_path / "stderr.txt"
-    with open(log, "w") as fh:
-        proc = subprocess.Popen([sys.executable, "-c", code, str(sweep_toml), str(out)],
-                                start_new_session=True, stderr=fh)
-    deadline = time.time() + 300
-    try:
-        while time.time() < deadline:
-            if any(json.loads((p / "run.json").read_text()).get("taps_done", 0) >= 1
-                   for p in out.glob("g*") if (p / "run.json").exists()):
-                break
-            if proc.poll() is not None:
-                pytest.fail("the sweep finished before it could be killed")
-            time.sleep(0.01)
-        os.killpg(proc.pid, signal.SIGKILL)
-    finally:
-        proc.wait()
-    notice = log.read_text().strip().splitlines()
+    stderr = kill_sweep_after_first_tap(sweep_toml, out, timeout_s=300, device="gpu")
+    notice = stderr.strip().splitlines()
     assert notice == ["tapbed: --device gpu: no CUDA GPU found, running the replicas on "
                       "Warp's CPU device (slow)"]
     done = [json.loads((out / n / "run.json").read_text())["status"] for n in NAMES

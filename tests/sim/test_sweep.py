@@ -110,25 +110,10 @@ def test_rerun_of_a_finished_sweep_runs_nothing(pool_sweep, sweep_toml):
     assert (pool_sweep / "sweep.csv").read_bytes() == table
 
 
-def test_sweep_killed_mid_way_resumes_to_the_same_bytes(pool_sweep, sweep_toml, tmp_path):
+def test_sweep_killed_mid_way_resumes_to_the_same_bytes(pool_sweep, sweep_toml, tmp_path,
+                                                        kill_sweep_after_first_tap):
     out = tmp_path / "killed"
-    code = ("import sys; from sim.sweep import run_sweep; "
-            "run_sweep(sys.argv[1], sys.argv[2], workers=1, progress=False)")
-    # Its own session, so SIGKILL reaches the pool's worker too, as kill -9 of a job does.
-    proc = subprocess.Popen([sys.executable, "-c", code, str(sweep_toml), str(out)],
-                            start_new_session=True)
-    deadline = time.time() + 120
-    try:
-        while time.time() < deadline:
-            if any(json.loads((p / "run.json").read_text()).get("taps_done", 0) >= 1
-                   for p in out.glob("g*") if (p / "run.json").exists()):
-                break
-            if proc.poll() is not None:
-                pytest.fail("the sweep finished before it could be killed")
-            time.sleep(0.01)
-        os.killpg(proc.pid, signal.SIGKILL)
-    finally:
-        proc.wait()
+    kill_sweep_after_first_tap(sweep_toml, out, workers=1)
     done = [n for n in NAMES
             if (out / n / "run.json").exists()
             and json.loads((out / n / "run.json").read_text())["status"] == "finished"]
