@@ -101,12 +101,8 @@ def _code_digest():
     The version number alone does not change while tapbed is worked on (an
     editable install); the source does. Any edit there redoes the photos.
     """
-    files = sorted(Path(imaging.__file__).parent.glob("*.py"))
-    files.append(Path(acquisition.geometry.__file__))
-    digest = hashlib.sha256()
-    for path in files:
-        digest.update(path.name.encode() + b"\0" + path.read_bytes())
-    return digest.hexdigest()[:16]
+    files = list(Path(imaging.__file__).parent.glob("*.py"))
+    return acquisition.source_digest(files + [Path(acquisition.geometry.__file__)])
 
 
 def _photo_settings(config):
