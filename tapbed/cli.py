@@ -11,11 +11,12 @@ exit status 2.
 
 import argparse
 import importlib
+import signal
 import sys
 
 from . import __version__
 
-__all__ = ["COMMANDS", "build_parser", "main", "parse_args"]
+__all__ = ["COMMANDS", "build_parser", "entry", "main", "parse_args"]
 
 COMMANDS = {
     "demo": ("tapbed.commands.demo",
@@ -94,6 +95,18 @@ def main(argv=None):
         return 130
 
 
+def entry():
+    """The ``tapbed`` program: `main` on ``sys.argv``, then the process exits.
+
+    Once the command has returned, its results are written; a Ctrl-C landing
+    while the interpreter shuts down would only print a traceback from its
+    exit handlers, so it is ignored from then on.
+    """
+    status = main()
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    return status
+
+
 def _run(argv, prog):
     try:
         args = parse_args(*argv)
@@ -110,4 +123,4 @@ def _run(argv, prog):
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    sys.exit(entry())
