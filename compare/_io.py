@@ -78,6 +78,10 @@ class ExperimentData:
         Rows in ``phi.csv``.
     n_rejected : int
         Rows left out (status not ok, or missing gamma/nu/phi).
+    rejected : dict
+        Why they were left out: ``status -> rows`` for rows whose status is
+        not ok (``warning``, ``error``, ...), and ``"no gamma/nu/phi" -> rows``
+        for ok rows without those numbers; the counts add up to ``n_rejected``.
     thumbnails : dict
         ``run -> Path`` of one overlay photo per run, where one exists
         (``overlays/<run>/<image stem>.png``).
@@ -89,6 +93,7 @@ class ExperimentData:
     taps: pd.DataFrame
     n_rows: int
     n_rejected: int
+    rejected: dict = field(default_factory=dict)
     thumbnails: dict = field(default_factory=dict)
     meta: dict = field(default_factory=dict)
 
@@ -230,11 +235,14 @@ def load_experiment(directory):
     df["run"] = df["run"].astype(str)
     for c in ("gamma", "nu", "phi"):
         df[c] = pd.to_numeric(df[c], errors="coerce")
-    ok = (df["status"].astype(str).str.strip().str.lower() == "ok") & np.isfinite(
-        df[["gamma", "nu", "phi"]]).all(axis=1)
+    status = df["status"].astype(str).str.strip().str.lower()
+    numbers = np.isfinite(df[["gamma", "nu", "phi"]]).all(axis=1)
+    ok = (status == "ok") & numbers
+    reasons = status.where(status != "ok", "no gamma/nu/phi")[~ok]
+    rejected = {reason: int(count) for reason, count in reasons.value_counts().sort_index().items()}
     good = df[ok].sort_values(["run", "tap"], kind="stable").reset_index(drop=True)
-    return ExperimentData(directory, good, len(df), int((~ok).sum()), _thumbnails(directory, good),
-                          _read_json(directory / "process.json"))
+    return ExperimentData(directory, good, len(df), int((~ok).sum()), rejected,
+                          _thumbnails(directory, good), _read_json(directory / "process.json"))
 
 
 def load_run(path):

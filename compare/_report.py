@@ -344,8 +344,9 @@ def _build(out, exps, sims, constant, protocols, exp_series, notes, labels, tran
 
     for e in exps:
         if e.n_rejected:
-            notes.append(f"{e.source}: {e.n_rejected} of {e.n_rows} photos left out "
-                         "(status not ok or no gamma/nu/phi).")
+            why = ", ".join(f"{count} {reason}" for reason, count in e.rejected.items())
+            notes.append(f"{e.source}: {e.n_rejected} of {e.n_rows} photos left out ({why}); "
+                         "only photos with status ok enter the steady states.")
     for s in sims:
         bad = int((~s.taps["settled"]).sum())
         if bad:

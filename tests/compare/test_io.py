@@ -51,6 +51,18 @@ def test_experiment_keeps_ok_rows_and_finds_thumbnails(make_experiment):
     assert set(data.thumbnails) == {"run_30Hz_G5", "run_30Hz_G15"}
 
 
+def test_experiment_counts_left_out_rows_by_reason(make_experiment):
+    folder = make_experiment(nus=(30.0,), gammas=(5.0,), taps=10, overlays=False)
+    table = pd.read_csv(folder / "phi.csv")
+    assert table.loc[7, "status"] == "error"  # the fixture's one failed photo
+    table.loc[[2, 3, 4], "status"] = "warning"
+    table.loc[5, "gamma"] = np.nan
+    table.to_csv(folder / "phi.csv", index=False)
+    data = load_experiment(folder)
+    assert data.rejected == {"error": 1, "no gamma/nu/phi": 1, "warning": 3}
+    assert data.n_rejected == 5 and len(data.taps) == 5
+
+
 def test_experiment_without_overlays(make_experiment):
     data = load_experiment(make_experiment(nus=(30.0,), gammas=(5.0,), taps=10, overlays=False))
     assert data.thumbnails == {}
