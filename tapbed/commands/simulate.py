@@ -8,7 +8,6 @@ cannot fit in memory is refused, and one whose deposit alone takes hours is
 announced, each in one line.
 """
 
-import os
 import sys
 from pathlib import Path
 
@@ -17,6 +16,7 @@ from sim import BlowUpError, SimConfig, load_config, simulate
 from sim.config import footprint, from_dict
 from sim.run import saved_meta
 from tapbed._output import check_output_folder
+from tapbed._resources import refuse_beyond_memory
 
 # Above the whole-run throughput of our DEM on one core (benchmarks/dem_throughput.py:
 # about 28 M particle-steps/s), so a time from it is a lower bound.
@@ -83,18 +83,6 @@ def overrides(args, base):
     return over
 
 
-def _available_memory():
-    """Bytes of memory this process could still get: MemAvailable, else all of it."""
-    try:
-        with open("/proc/meminfo") as fh:
-            for line in fh:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except OSError:
-        pass
-    return os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
-
-
 def _duration(seconds):
     for unit, size in (("days", 86400.0), ("h", 3600.0), ("min", 60.0)):
         if seconds >= size:
@@ -118,12 +106,8 @@ def check_resources(cfg, where):
     """
     n = cfg.system.n_particles
     memory, steps = footprint(cfg)
-    available = _available_memory()
-    if memory > available:
-        raise InputError(where, "system.n_particles",
-                         f"{n} disks need about {memory / 1e9:.3g} GB of memory, more than "
-                         f"the {available / 1e9:.3g} GB available here; expected at most "
-                         f"about {n * available / memory:.2g} disks")
+    refuse_beyond_memory(memory, where, "system.n_particles", f"{n} disks",
+                         lambda available: f"at most about {n * available / memory:.2g} disks")
     seconds = n * steps / PARTICLE_STEPS_PER_S
     if seconds > WARN_SECONDS:
         print(f"tapbed simulate: warning: {n} disks: the deposit alone is at least "

@@ -21,8 +21,10 @@ from sim.config import (
     load_config,
 )
 from sim.sweep import load_sweep
+from tapbed import _resources
 from tapbed.cli import main
 from tapbed.commands import simulate as simulate_cmd
+from tapbed.commands import sweep as sweep_cmd
 
 
 @pytest.fixture
@@ -197,11 +199,30 @@ def test_the_memory_estimate_covers_the_state(monkeypatch, capsys):
         tracemalloc.stop()
     assert peak <= memory <= 2 * peak
     # Refused exactly when the estimate exceeds what is available.
-    monkeypatch.setattr(simulate_cmd, "_available_memory", lambda: memory * 0.99)
+    monkeypatch.setattr(_resources, "available_memory", lambda: memory * 0.99)
     with pytest.raises(InputError, match="system.n_particles: 20000 disks need about"):
         simulate_cmd.check_resources(cfg, "--n-particles")
-    monkeypatch.setattr(simulate_cmd, "_available_memory", lambda: memory * 1.01)
+    monkeypatch.setattr(_resources, "available_memory", lambda: memory * 1.01)
     simulate_cmd.check_resources(cfg, "--n-particles")
+
+
+def test_a_sweep_whose_workers_cannot_fit_is_refused_before_it_starts(monkeypatch, tmp_path,
+                                                                      capsys):
+    # Two grid tasks of 20000 disks: two workers hold two states at once.
+    sweep_toml = tmp_path / "sweep.toml"
+    sweep_toml.write_text(tomli_w.dumps({
+        "base": {"system": {"n_particles": 20000}},
+        "sweep": {"gamma": [5.0], "nu": [0.5], "runs": 2, "equilibration_taps": 0,
+                  "measured_taps": 1}}))
+    one, _ = footprint(SimConfig().replace(system={"n_particles": 20000}))
+    monkeypatch.setattr(_resources, "available_memory", lambda: 1.5 * one)
+    out = tmp_path / "sweep"
+    assert main(["sweep", str(sweep_toml), "-o", str(out), "--workers", "2", "--quiet"]) == 2
+    err = one_line(capsys)
+    assert str(sweep_toml) in err and "base.system.n_particles" in err
+    assert "2 tasks at once" in err and "at most 1 workers" in err
+    assert not out.exists()
+    sweep_cmd.check_memory(sweep_toml, 1)
 
 
 def test_a_long_deposit_is_announced_in_one_line(capsys):
