@@ -9,6 +9,7 @@ tapbed package. Every config of tapbed is read through its one TOML layer
 """
 
 from ._io import atomic_path, atomic_write
+from ._camera import CameraModel, read_camera_model, write_camera_model
 from ._config import (
     AccelerometerConfig,
     BeadsConfig,
@@ -64,6 +65,7 @@ __all__ = [
     "AccelerometerConfig",
     "BeadsConfig",
     "CameraConfig",
+    "CameraModel",
     "CellConfig",
     "Frame",
     "InputError",
@@ -91,6 +93,7 @@ __all__ = [
     "load_run",
     "measure_pulses",
     "package_version",
+    "read_camera_model",
     "read_run_config",
     "read_toml",
     "read_trace",
@@ -108,5 +111,6 @@ __all__ = [
     "VIDEO_SUFFIXES",
     "versions",
     "window_packing_fraction",
+    "write_camera_model",
     "write_run_config",
 ]

@@ -1,13 +1,26 @@
 """``run.toml``: what was done to the bed, validated field by field.
 
-A run folder's ``run.toml`` (DESIGN section 4) has six tables::
+A run folder's ``run.toml`` (DESIGN section 4) has these tables::
 
     [cell]           width_mm, height_mm, gap_mm
     [beads]          diameter_mm, count
     [pulse]          nu_hz, gamma, shape = "half-sine"
-    [camera]         px_per_mm                       (optional table and key)
+    [camera]         px_per_mm, model                (optional table and keys)
     [window]         margin_mm = 4                   (optional)
     [accelerometer]  units = "g" | "m/s2" | "V", sensitivity_mv_per_g (for "V")
+    [video]          settle_s, offset_s              (optional)
+    [roi]            rect or polygon, corners, corners_height_mm, corners_err_px
+                     (optional)
+
+``camera.model`` is the path of a camera model file (``tapbed calibrate``,
+`acquisition.read_camera_model`), relative to the run folder; several runs
+(a whole lab) may name one file. ``[roi]`` is in photo px (x = column, y =
+row, pixel (0, 0) centred at 0): ``rect = [x0, y0, x1, y1]`` or ``polygon =
+[[x, y], ...]``, the region of interest (nothing outside it is looked at);
+``corners = [[x, y] x 4]``, the cell's inner corners by hand (bottom-left,
+bottom-right, top-right, top-left as the photo shows them), the top ones
+``corners_height_mm`` above the floor, each placed to ``corners_err_px``
+(default 1 px); they take precedence over the faces found.
 
 Each table is a frozen dataclass validated on construction. `read_run_config`
 checks every field of a file before building them, so one bad file yields one
@@ -22,7 +35,8 @@ from pathlib import Path
 import tomli_w
 
 from ._io import atomic_path
-from ._toml import check_choice, check_integer, check_number, describe, read_toml, unknown_keys
+from ._toml import (check_choice, check_integer, check_number, check_points, check_text,
+                    describe, read_toml, unknown_keys)
 from .errors import InputError
 
 __all__ = [
@@ -31,6 +45,7 @@ __all__ = [
     "CameraConfig",
     "CellConfig",
     "PulseConfig",
+    "RoiConfig",
     "RunConfig",
     "WindowConfig",
     "read_run_config",
@@ -61,6 +76,8 @@ _SPEC = {
     },
     "camera": {
         "px_per_mm": (lambda v: check_number(v, "px/mm", 0, lo_open=True), False, None),
+        "model": (lambda v: check_text(v, "the path of a camera model file (tapbed calibrate), "
+                                          "relative to the run folder"), False, None),
     },
     "window": {
         "margin_mm": (lambda v: check_number(v, "mm", 0), False, 4.0),
@@ -73,7 +90,60 @@ _SPEC = {
         "settle_s": (lambda v: check_number(v, "s", 0), False, None),
         "offset_s": (lambda v: check_number(v, "s"), False, None),
     },
+    "roi": {
+        "rect": (lambda v: _check_rect(v), False, None),
+        "polygon": (lambda v: check_points(v, 3, what="a polygon [[x, y], ...] of >= 3 points "
+                                                      "in px"), False, None),
+        "corners": (lambda v: _check_corners(v), False, None),
+        "corners_height_mm": (lambda v: check_number(v, "mm", 0, lo_open=True), False, None),
+        "corners_err_px": (lambda v: check_number(v, "px", 0, lo_open=True), False, None),
+    },
 }
+
+
+def _cross_turns(points):
+    # z of the cross product at each vertex of the closed polygon `points`.
+    turns = []
+    for k in range(len(points)):
+        (ax, ay), (bx, by), (cx, cy) = (points[k], points[(k + 1) % len(points)],
+                                        points[(k + 2) % len(points)])
+        turns.append((bx - ax) * (cy - by) - (by - ay) * (cx - bx))
+    return turns
+
+
+def corners_problem(points):
+    """Why four corners are not the cell's, in the order asked, or None.
+
+    In the photo (y down), bottom-left -> bottom-right -> top-right ->
+    top-left turns the same way at every corner (each cross product < 0)
+    for a convex quadrilateral given in that order; any other order, or a
+    quadrilateral that is not convex, has a turn of the other sign.
+    """
+    if len(points) != 4:
+        return f"expected the cell's 4 inner corners, got {len(points)} point(s)"
+    if not all(t < 0 for t in _cross_turns(points)):
+        return ("expected a convex quadrilateral given bottom-left, bottom-right, top-right, "
+                "top-left as the photo shows them (x to the right, y down)")
+    return None
+
+
+def _check_corners(value):
+    points, problem = check_points(value, 4, 4, what="4 points [[x, y], ...] in px")
+    if problem:
+        return None, problem
+    problem = corners_problem(points)
+    return (None, problem) if problem else (points, None)
+
+
+def _check_rect(value):
+    want = "a rectangle [x0, y0, x1, y1] in px with x0 < x1 and y0 < y1"
+    if (not isinstance(value, list) or len(value) != 4
+            or any(check_number(v)[1] for v in value)):
+        return None, f"expected {want}, got {describe(value)}"
+    x0, y0, x1, y1 = (float(v) for v in value)
+    if not (x0 < x1 and y0 < y1):
+        return None, f"expected {want}, got [{x0:g}, {y0:g}, {x1:g}, {y1:g}]"
+    return [x0, y0, x1, y1], None
 _REQUIRED_TABLES = ("cell", "beads", "pulse")
 
 
@@ -124,6 +194,23 @@ def _cross_checks(t):
     if acc.get("units") == "V" and acc.get("sensitivity_mv_per_g") is None:
         problems.append(("accelerometer.sensitivity_mv_per_g",
                          'missing; expected a number > 0 mV/g when units = "V"'))
+    return problems + _roi_checks(t["roi"], height)
+
+
+def _roi_checks(roi, cell_height):
+    problems = []
+    if roi.get("rect") is not None and roi.get("polygon") is not None:
+        problems.append(("roi.polygon", "expected either roi.rect or roi.polygon, got both"))
+    corners, top = roi.get("corners"), roi.get("corners_height_mm")
+    if corners is not None and top is None:
+        problems.append(("roi.corners_height_mm", "missing; expected the height of the top "
+                                                  "corners above the floor, a number > 0 mm"))
+    if top is not None and corners is None:
+        problems.append(("roi.corners", "missing; expected the 4 inner corners that "
+                                        "roi.corners_height_mm refers to"))
+    if top is not None and cell_height is not None and top > cell_height:
+        problems.append(("roi.corners_height_mm", f"expected at most the cell's height "
+                                                  f"{cell_height:g} mm, got {top:g} mm"))
     return problems
 
 
@@ -176,9 +263,12 @@ class PulseConfig:
 
 @dataclass(frozen=True)
 class CameraConfig:
-    """The camera: ``px_per_mm`` (> 0) or None when imaging should measure the scale."""
+    """The camera: ``px_per_mm`` (> 0) or None when imaging should measure the scale;
+    ``model``, the path of a camera model file (`read_camera_model`) relative
+    to the run folder, or None."""
 
     px_per_mm: float | None = None
+    model: str | None = None
 
     def __post_init__(self):
         _validate("camera", self)
@@ -224,6 +314,30 @@ class VideoConfig:
 
 
 @dataclass(frozen=True)
+class RoiConfig:
+    """Where imaging looks in the photos, [px] (x = column, y = row).
+
+    ``rect`` ``[x0, y0, x1, y1]`` or ``polygon`` ``[[x, y], ...]`` (not
+    both): the region of interest. ``corners``: the cell's inner corners
+    (bottom-left, bottom-right, top-right, top-left), the top ones
+    ``corners_height_mm`` [mm] above the floor, each placed to
+    ``corners_err_px`` (None: 1 px). None where not given.
+    """
+
+    rect: list | None = None
+    polygon: list | None = None
+    corners: list | None = None
+    corners_height_mm: float | None = None
+    corners_err_px: float | None = None
+
+    def __post_init__(self):
+        _validate("roi", self)
+        problems = _roi_checks(_as_plain(self), None)
+        if problems:
+            raise InputError(None, *problems[0], more=problems[1:])
+
+
+@dataclass(frozen=True)
 class RunConfig:
     """A whole ``run.toml``: one pulse setting applied to one bed.
 
@@ -236,6 +350,7 @@ class RunConfig:
     window : WindowConfig, optional
     accelerometer : AccelerometerConfig, optional
     video : VideoConfig, optional
+    roi : RoiConfig, optional
     """
 
     cell: CellConfig
@@ -245,6 +360,7 @@ class RunConfig:
     window: WindowConfig = field(default_factory=WindowConfig)
     accelerometer: AccelerometerConfig = field(default_factory=AccelerometerConfig)
     video: VideoConfig = field(default_factory=VideoConfig)
+    roi: RoiConfig = field(default_factory=RoiConfig)
 
     def __post_init__(self):
         for name, kind in _TABLE_TYPES.items():
@@ -268,7 +384,7 @@ class RunConfig:
 
 _TABLE_TYPES = {"cell": CellConfig, "beads": BeadsConfig, "pulse": PulseConfig,
                 "camera": CameraConfig, "window": WindowConfig,
-                "accelerometer": AccelerometerConfig, "video": VideoConfig}
+                "accelerometer": AccelerometerConfig, "video": VideoConfig, "roi": RoiConfig}
 
 
 def _as_plain(table):

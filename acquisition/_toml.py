@@ -19,8 +19,8 @@ from pathlib import Path
 
 from .errors import InputError
 
-__all__ = ["check_choice", "check_integer", "check_number", "describe", "did_you_mean",
-           "read_toml", "require", "unknown_keys"]
+__all__ = ["check_choice", "check_integer", "check_number", "check_points", "check_text",
+           "describe", "did_you_mean", "read_toml", "require", "unknown_keys"]
 
 
 def read_toml(path, what="a TOML file"):
@@ -169,6 +169,33 @@ def check_choice(value, choices):
         return None, (f"expected one of {', '.join(repr(c) for c in choices)}, "
                       f"got {describe(value)}{tip}")
     return value, None
+
+
+def check_text(value, what="a string"):
+    """A non-empty string; see `check_number`."""
+    if not isinstance(value, str) or not value.strip():
+        return None, f"expected {what}, got {describe(value)}"
+    return value, None
+
+
+def check_points(value, least=1, most=None, what="a list of points [[x, y], ...]"):
+    """A list of ``least``..``most`` points ``[x, y]`` of finite numbers; see `check_number`.
+
+    Returns the points as a list of ``[float, float]``.
+    """
+    if not isinstance(value, list):
+        return None, f"expected {what}, got {describe(value)}"
+    points = []
+    for k, point in enumerate(value):
+        if (not isinstance(point, list) or len(point) != 2
+                or any(check_number(v)[1] for v in point)):
+            return None, f"expected {what}; point {k} is {describe(point)}" + (
+                f" {point!r}" if isinstance(point, list) else "")
+        points.append([float(point[0]), float(point[1])])
+    if len(points) < least or (most is not None and len(points) > most):
+        count = f"{least}" if most == least else f">= {least}"
+        return None, f"expected {what} ({count} points), got {len(points)}"
+    return points, None
 
 
 def require(checked, source, field):

@@ -29,8 +29,10 @@ columns are `acquisition.PHI_COLUMNS` and `acquisition.CENTROID_COLUMNS`):
     modification time, the settings it was made with, the digest of its
     centroid file). A record is valid only for what made it: a photo whose
     record matches the file, the run's current settings (run.toml's cell
-    width, bead diameter, window margin and camera scale, the tapbed version
-    and a digest of the imaging code) and its centroid file is done, and a second call skips it, so an
+    width, bead diameter, window margin, camera scale and model (the model
+    file's digest: a new calibration redoes the photos) and [roi], the
+    tapbed version and a digest of the imaging code) and its centroid file
+    is done, and a second call skips it, so an
     interrupted run loses nothing. Any other photo is done again, and the
     console says why (a changed setting is named). Gamma and nu are not part
     of the record: they are read from run.toml and the traces on every call.
@@ -42,7 +44,10 @@ columns are `acquisition.PHI_COLUMNS` and `acquisition.CENTROID_COLUMNS`):
     printed on the console).
 
 A run folder without photos (``images/`` missing or empty) is an error before
-any work. JSON files hold no NaN (JSON has none): a missing number is null.
+any work, and so is a camera model (``[camera] model``) that cannot be read or
+is for photos of another size, or a region of interest or corners
+(``[roi]``) outside the run's first photo. JSON files hold no NaN (JSON has
+none): a missing number is null.
 """
 
 import contextlib
@@ -75,6 +80,10 @@ __all__ = ["PHOTO_SETTINGS", "process_run", "process_runs"]
 # photo's result depends on, and so part of the key its record is valid for.
 PHOTO_SETTINGS = {"cell.width_mm": "cell_width_mm", "beads.diameter_mm": "bead_d_mm",
                   "window.margin_mm": "margin_mm", "camera.px_per_mm": "px_per_mm"}
+# run.toml keys that make a run's `imaging._setup.PhotoSetup`: part of the
+# key too (the camera model as its file's digest, beside its path).
+SETUP_SETTINGS = ("camera.model", "roi.rect", "roi.polygon", "roi.corners",
+                  "roi.corners_height_mm", "roi.corners_err_px")
 
 
 def _stamp(path):
@@ -105,13 +114,62 @@ def _code_digest():
     return acquisition.source_digest(files + [Path(acquisition.geometry.__file__)])
 
 
-def _photo_settings(config):
+def _photo_settings(config, camera_sha256=None):
     """What a photo's result depends on besides the photo: the key its record is valid for."""
     values = {}
-    for key in PHOTO_SETTINGS:
+    for key in (*PHOTO_SETTINGS, *SETUP_SETTINGS):
         table, name = key.split(".")
         values[key] = getattr(getattr(config, table), name)
-    return {"run.toml": values, "tapbed": acquisition.package_version(), "code": _code_digest()}
+    return {"run.toml": values, "camera_model_sha256": camera_sha256,
+            "tapbed": acquisition.package_version(), "code": _code_digest()}
+
+
+def _run_setup(run):
+    """A run's `PhotoSetup` (None when run.toml asks for none) and its camera file's digest.
+
+    The camera model is read and, with the region of interest and the
+    corners, checked against the run's first photo, so a model for another
+    camera or a region off the photo stops the run before any work.
+
+    Raises
+    ------
+    InputError
+        A camera model file that is missing or bad, or for photos of
+        another size; a region or corners outside the first photo.
+    """
+    from ._setup import PhotoSetup, check_inside
+
+    cam, roi = run.config.camera, run.config.roi
+    camera, sha = None, None
+    if cam.model is not None:
+        path = run.path / cam.model
+        camera = acquisition.read_camera_model(path)
+        sha = _digest(path.read_bytes())
+    polygon = roi.polygon
+    if roi.rect is not None:
+        x0, y0, x1, y1 = roi.rect
+        polygon = [[x0, y0], [x1, y0], [x1, y1], [x0, y1]]
+    if camera is None and polygon is None and roi.corners is None:
+        return None, None
+    setup = PhotoSetup(camera=camera, roi_px=polygon, corners_px=roi.corners,
+                       corners_height_mm=roi.corners_height_mm,
+                       corners_err_px=roi.corners_err_px or 1.0)
+    first = next(iter(run.images.values()), None)
+    try:
+        shape = None if first is None else imaging.load_photo(str(first))[0].shape
+    except imaging.PhotoError:
+        shape = None  # its own row will say why; the next photos are checked one by one
+    if shape is not None:
+        h, w = shape
+        if camera is not None:
+            camera.check_size(w, h, f"the run's photo {first}")
+        for name, points in (("rect" if roi.rect else "polygon", polygon),
+                             ("corners", roi.corners)):
+            problem = None if points is None else check_inside(points, w, h)
+            if problem:
+                raise InputError(run.path / "run.toml", f"roi.{name}",
+                                 f"{problem} ({first})")
+    return setup, sha
 
 
 def _changed(old, new):
@@ -122,6 +180,8 @@ def _changed(old, new):
         if old.get("tapbed") != new["tapbed"] else []
     if old.get("code") != new["code"]:
         diff.append("tapbed's imaging code changed")
+    if old.get("camera_model_sha256") != new["camera_model_sha256"]:
+        diff.append("the camera model file changed")
     before = old.get("run.toml") if isinstance(old.get("run.toml"), dict) else {}
     diff += [f"{key} {before.get(key)} -> {value}" for key, value in new["run.toml"].items()
              if before.get(key) != value]
@@ -194,9 +254,9 @@ def _process_one(task):
     """
     import imaging
 
-    image_path, settings, paths, want_overlay, source = task
-    config = imaging.ProcessConfig(**{PHOTO_SETTINGS[key]: value
-                                      for key, value in settings["run.toml"].items()})
+    image_path, settings, paths, want_overlay, source, setup = task
+    config = imaging.ProcessConfig(**{name: settings["run.toml"][key]
+                                      for key, name in PHOTO_SETTINGS.items()}, setup=setup)
     start = time.perf_counter()
     try:
         result = imaging.process_photo(image_path, config)
@@ -336,8 +396,9 @@ def process_runs(run_paths, output, *, workers=1, overlays=3, progress=True, onl
     Raises
     ------
     InputError
-        For a bad run folder or ``run.toml``, two runs with one name, or a
-        run without photos; before anything is written.
+        For a bad run folder or ``run.toml``, two runs with one name, a
+        run without photos, a bad camera model or ``[roi]`` (see
+        `_run_setup`); before anything is written.
     """
     start = time.perf_counter()
     out = Path(output)
@@ -352,13 +413,15 @@ def process_runs(run_paths, output, *, workers=1, overlays=3, progress=True, onl
             # load_run has said why (images/ missing or empty, unusable files).
             raise InputError(r.path, None, "a run folder with photos to process; "
                                            + "; ".join(r.problems))
+    setups = {r.name: _run_setup(r) for r in runs}
     out.mkdir(parents=True, exist_ok=True)
 
     rows, tasks = [], []
     for r in runs:
         for problem in r.problems if report_problems else ():
             print(f"{command}: {r.path}: {problem}", file=sys.stderr)
-        settings = _photo_settings(r.config)
+        setup, camera_sha256 = setups[r.name]
+        settings = _photo_settings(r.config, camera_sha256)
         pulses = _pulses(r)
         sample = (_overlay_taps(list(r.images), overlays) if overlay_taps is None
                   else set(overlay_taps.get(r.name, ())))
@@ -373,7 +436,7 @@ def process_runs(run_paths, output, *, workers=1, overlays=3, progress=True, onl
             rows.append((r.name, tap, image, pulses[tap], paths, settings))
             record, why = _check(paths, image, settings)
             if record is None:
-                tasks.append((str(image), settings, paths, tap in sample, _stamp(image)))
+                tasks.append((str(image), settings, paths, tap in sample, _stamp(image), setup))
                 if why is not None:
                     redo.setdefault(why, []).append(image.name)
         for why, images in redo.items():

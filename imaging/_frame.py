@@ -32,6 +32,7 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from ._beads import CANDIDATE_SIGMA, find_candidates
+from ._camera import distort_points, undistort_points
 from ._cell import find_cell
 from ._load import PhotoError
 
@@ -77,6 +78,9 @@ class CellFrame:
     diagnostics : dict
         Per face: clean samples used, rms of the edge points about the
         line, contrast; the fitted k1; JSON-ready.
+    camera : acquisition.CameraModel or None
+        The calibrated lens (`imaging._camera`): used instead of ``k1``
+        between the photo and the homography's undistorted px.
     """
 
     homography: np.ndarray
@@ -88,15 +92,21 @@ class CellFrame:
     scale_rel_err: float
     face_err_mm: dict
     diagnostics: dict = field(default_factory=dict)
+    camera: object = None
 
     def to_photo(self, x_mm, y_mm):
         """Cell mm -> photo px (distorted, as the photo shows it)."""
         u, v = _apply(self.homography, x_mm, y_mm)
+        if self.camera is not None:
+            return distort_points(self.camera, u, v)
         return distort(u, v, self.k1, self.centre_px, self.half_diagonal_px)
 
     def to_cell(self, x_px, y_px):
         """Photo px -> cell mm."""
-        u, v = undistort(x_px, y_px, self.k1, self.centre_px, self.half_diagonal_px)
+        if self.camera is not None:
+            u, v = undistort_points(self.camera, x_px, y_px)
+        else:
+            u, v = undistort(x_px, y_px, self.k1, self.centre_px, self.half_diagonal_px)
         return _apply(np.linalg.inv(self.homography), u, v)
 
 
@@ -433,7 +443,7 @@ def _bed_lines(grey, d_px):
     return x, y, polarity, d_nn, left, right, floor, width
 
 
-def find_frame(grey, cell_width_mm, bead_d_mm, d_px=None, k1=None, tolerance=0.06):
+def find_frame(grey, cell_width_mm, bead_d_mm, d_px=None, k1=None, tolerance=0.06, camera=None):
     """Find the cell's inner faces and the map photo -> cell.
 
     Parameters
@@ -451,6 +461,9 @@ def find_frame(grey, cell_width_mm, bead_d_mm, d_px=None, k1=None, tolerance=0.0
     tolerance : float
         Largest relative disagreement between the width found in bead
         diameters and ``cell_width_mm / bead_d_mm``.
+    camera : acquisition.CameraModel or None
+        A calibrated lens: the faces' points and the bed are undistorted
+        with it (``k1`` is then 0, not fitted).
 
     Returns
     -------
@@ -546,6 +559,14 @@ def find_frame(grey, cell_width_mm, bead_d_mm, d_px=None, k1=None, tolerance=0.0
         faces[name], contrast, blur_fit = got
         info[name] = {"points": int(len(faces[name])), "contrast": contrast,
                       "blur_px": blur_fit}
+    # A calibrated lens (imaging._camera) replaces the fitted k1: the faces'
+    # points and the bed are undistorted with it.
+    bed_u, bed_v = x, y
+    if camera is not None:
+        faces = {name: np.column_stack(undistort_points(camera, p[:, 0], p[:, 1]))
+                 for name, p in faces.items()}
+        bed_u, bed_v = undistort_points(camera, x, y)
+        k1 = 0.0
     if k1 is None:
         walls = [faces["left"], faces["right"]]
         k1 = _fit_k1(walls, centre, half)
@@ -565,7 +586,7 @@ def find_frame(grey, cell_width_mm, bead_d_mm, d_px=None, k1=None, tolerance=0.0
                           err_px=rms / math.sqrt(max(keep.sum(), 1)))
         if name != "floor" and abs(info[name]["contrast"]) < 1e-3:
             raise PhotoError(f"no cell found: the {name} wall's inner face shows no edge")
-    frame = _homography(lines, cell_width_mm, centre, x, y, k1, half)
+    frame = _homography(lines, cell_width_mm, centre, bed_u, bed_v, k1, half)
     # The walls' convergence: a keystone tilt of the cell (0 when square).
     cos = abs(float(np.dot(lines["left"][:2], lines["right"][:2])))
     info["walls_converge_deg"] = math.degrees(math.acos(min(1.0, cos)))
@@ -581,7 +602,7 @@ def find_frame(grey, cell_width_mm, bead_d_mm, d_px=None, k1=None, tolerance=0.0
     return CellFrame(homography=frame["h"], k1=float(k1), centre_px=centre,
                      half_diagonal_px=half, px_per_mm=s, blur_px=blur,
                      scale_rel_err=scale_rel, face_err_mm=face_err,
-                     diagnostics=diagnostics), (x, y, polarity)
+                     diagnostics=diagnostics, camera=camera), (x, y, polarity)
 
 
 def _homography(lines, width_mm, centre, x_bed, y_bed, k1, half):

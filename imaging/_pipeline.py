@@ -12,6 +12,7 @@ from ._beads import CANDIDATE_SIGMA, SYMMETRIC_BELOW, find_candidates, refine_ce
 from ._cell import CellEdges, find_cell, refine_edges
 from ._frame import find_frame, rectify
 from ._load import PhotoError, load_photo, to_grey
+from ._setup import PhotoSetup, frame_from_corners, prepare_photo
 from ._window import measurement_window, packing_fraction
 
 __all__ = ["PhotoResult", "ProcessConfig", "process_image", "process_photo"]
@@ -55,6 +56,9 @@ class ProcessConfig:
         (default 0.15 d: a wall found on the wall's outer face or a frame's
         edge lies a millimetre or more away; in a settled bed beads rest on
         the floor and lean on the walls). Half of it gives a warning.
+    setup : PhotoSetup or None
+        The rig's camera model, region of interest and hand-given corners
+        (`imaging._setup`); None: none of them.
     """
 
     cell_width_mm: float
@@ -66,8 +70,11 @@ class ProcessConfig:
     min_quality: float = 0.5
     centroid_err_d: float = 0.005
     touch_tolerance_d: float = 0.15
+    setup: PhotoSetup | None = None
 
     def __post_init__(self):
+        if self.setup is not None and not isinstance(self.setup, PhotoSetup):
+            raise ValueError(f"setup must be a PhotoSetup or None, got {self.setup!r}")
         for name in ("cell_width_mm", "bead_d_mm"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
@@ -371,10 +378,14 @@ def process_image(image, config):
         size that disagrees with the configuration, no room for the window.
     """
     clock = {"start": time.perf_counter()}
-    grey = to_grey(image)
+    grey = prepare_photo(to_grey(image), config.setup)
     try:
         # A photo cropped to a cell square to the camera: the walls and the
-        # floor are its outermost straight edges.
+        # floor are its outermost straight edges. A camera model and
+        # hand-given corners are for the cell's frame (the rig path) only.
+        if config.setup is not None and (config.setup.camera is not None
+                                         or config.setup.corners_px is not None):
+            raise PhotoError("not tried, a camera model or the cell's corners are given")
         found = _square_cell(grey, config, clock)
         path = "square"
     except PhotoError as err:
@@ -601,8 +612,14 @@ def _rig_cell(grey, config, clock):
     # The cell found from its beads (`_frame.find_frame`), the photo
     # resampled onto the cell's frame, the beads found there.
     d_guess = None if config.px_per_mm is None else config.px_per_mm * config.bead_d_mm
-    frame, (bx, by, _) = find_frame(grey, config.cell_width_mm, config.bead_d_mm,
-                                    d_px=d_guess, tolerance=config.bead_size_tolerance)
+    setup = config.setup or PhotoSetup()
+    if setup.corners_px is not None:
+        frame, (bx, by, _) = frame_from_corners(grey, setup, config.cell_width_mm,
+                                                config.bead_d_mm)
+    else:
+        frame, (bx, by, _) = find_frame(grey, config.cell_width_mm, config.bead_d_mm,
+                                        d_px=d_guess, tolerance=config.bead_size_tolerance,
+                                        camera=setup.camera)
     s = frame.px_per_mm
     d_px = s * config.bead_d_mm
     if d_px < 8:

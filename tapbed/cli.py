@@ -37,6 +37,9 @@ COMMANDS = {
               "follow a run folder while the rig writes it: phi.csv, steady state, forecast"),
     "crosscheck": ("tapbed.commands.crosscheck",
                    "the pymunk cross-check scenes, with a verdict each"),
+    "calibrate": ("tapbed.commands.calibrate",
+                  "a camera model from chessboard / circle-grid photos (OpenCV) for run.toml's "
+                  "[camera] model"),
 }
 """Every sub-command: name -> (module, the one-line help ``tapbed --help`` lists)."""
 

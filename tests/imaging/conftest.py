@@ -52,3 +52,17 @@ def photo(packing):
 @pytest.fixture
 def rng():
     return np.random.default_rng(12345)
+
+
+@pytest.fixture(scope="session")
+def chessboard():
+    """The chessboard-photo renderer of ``_chessboard.py`` (a known camera, no OpenCV
+    projection), as a module."""
+    import importlib.util
+    from pathlib import Path
+
+    spec = importlib.util.spec_from_file_location(
+        "tapbed_test_chessboard", Path(__file__).with_name("_chessboard.py"))
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module

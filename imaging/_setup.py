@@ -1,0 +1,193 @@
+"""What a lab tells imaging about its rig beyond the cell: lens, region of interest, corners.
+
+``PhotoSetup(camera=None, roi_px=None, corners_px=None, corners_height_mm=None,
+corners_err_px=1.0)`` is `ProcessConfig.setup`:
+
+- ``camera``: the calibrated lens (`acquisition.CameraModel`), applied to
+  points (`imaging._camera`); the photos must have the model's size.
+- ``roi_px``: a polygon (a rectangle is four vertices) in photo px outside
+  which nothing is looked at: `prepare_photo` fills the outside with the
+  region's median grey, so no bead, edge or clutter there is seen.
+- ``corners_px``: the cell's inner corners by hand (bottom-left,
+  bottom-right, top-right, top-left, photo px), the top ones
+  ``corners_height_mm`` above the floor: the homography comes from them
+  (`frame_from_corners`) instead of from the faces found.
+"""
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from acquisition import CameraModel, InputError
+from acquisition._config import corners_problem
+
+from ._camera import undistort_points
+from ._frame import CellFrame, find_bed
+from ._load import PhotoError
+
+__all__ = ["PhotoSetup", "check_inside", "frame_from_corners", "prepare_photo"]
+
+
+def _points(value, name):
+    pts = np.asarray(value, dtype=float)
+    if pts.ndim != 2 or pts.shape[1] != 2 or not np.isfinite(pts).all():
+        raise ValueError(f"{name} must be a sequence of (x, y) points in px, got {value!r}")
+    return tuple((float(x), float(y)) for x, y in pts)
+
+
+def check_inside(points, width, height):
+    """The first point outside a ``width`` x ``height`` px photo, as a message, or None."""
+    for x, y in points:
+        if not (-0.5 <= x <= width - 0.5 and -0.5 <= y <= height - 0.5):
+            return (f"expected points inside the {width} x {height} px photo (x in [-0.5, "
+                    f"{width - 0.5:g}], y in [-0.5, {height - 0.5:g}]), got ({x:g}, {y:g})")
+    return None
+
+
+@dataclass(frozen=True)
+class PhotoSetup:
+    """The lens, the region of interest and hand-given corners of a run's photos.
+
+    Attributes
+    ----------
+    camera : acquisition.CameraModel or None
+    roi_px : tuple of (x, y) or None, [px]
+        Polygon vertices (>= 3) in the photo; nothing outside is looked at.
+    corners_px : tuple of 4 (x, y) or None, [px]
+        The cell's inner corners: bottom-left, bottom-right, top-right,
+        top-left, as the photo shows them (before any lens correction).
+    corners_height_mm : float or None, [mm]
+        Height of the top corners above the floor (required with them).
+    corners_err_px : float, [px]
+        One-sigma placement error of each hand-given corner (default 1 px: a
+        corner clicked on a zoomed photo); enters phi_err.
+    """
+
+    camera: CameraModel | None = None
+    roi_px: tuple | None = None
+    corners_px: tuple | None = None
+    corners_height_mm: float | None = None
+    corners_err_px: float = 1.0
+
+    def __post_init__(self):
+        if self.camera is not None and not isinstance(self.camera, CameraModel):
+            raise TypeError(f"camera must be an acquisition.CameraModel, got "
+                            f"{type(self.camera).__name__}")
+        if self.roi_px is not None:
+            roi = _points(self.roi_px, "roi_px")
+            if len(roi) < 3 or cv2.contourArea(np.asarray(roi, dtype=np.float32)) == 0:
+                raise ValueError(f"roi_px must be a polygon of >= 3 points with an area, "
+                                 f"got {self.roi_px!r}")
+            object.__setattr__(self, "roi_px", roi)
+        if self.corners_px is not None:
+            corners = _points(self.corners_px, "corners_px")
+            problem = corners_problem(corners)
+            if problem:
+                raise ValueError(f"corners_px: {problem}")
+            if not (self.corners_height_mm is not None and self.corners_height_mm > 0):
+                raise ValueError("corners_height_mm must be > 0 mm with corners_px, got "
+                                 f"{self.corners_height_mm!r}")
+            object.__setattr__(self, "corners_px", corners)
+        if not (math.isfinite(self.corners_err_px) and self.corners_err_px > 0):
+            raise ValueError(f"corners_err_px must be > 0 px, got {self.corners_err_px!r}")
+
+
+def prepare_photo(grey, setup):
+    """Check a photo against the setup and mask it outside the region of interest.
+
+    Parameters
+    ----------
+    grey : (H, W) float32 ndarray
+    setup : PhotoSetup or None
+
+    Returns
+    -------
+    (H, W) float32 ndarray
+        ``grey`` itself, or a copy filled outside the region with the
+        region's median grey (a flat fill: no bead's ring, no edge beyond the
+        region's own border).
+
+    Raises
+    ------
+    PhotoError
+        The photo's size is not the camera model's, or the region or the
+        corners reach outside it.
+    """
+    if setup is None:
+        return grey
+    h, w = grey.shape
+    if setup.camera is not None:
+        try:
+            setup.camera.check_size(w, h, "the photo")
+        except InputError as err:
+            raise PhotoError(str(err)) from None
+    for name, pts in (("roi", setup.roi_px), ("corners", setup.corners_px)):
+        problem = None if pts is None else check_inside(pts, w, h)
+        if problem:
+            raise PhotoError(f"run.toml: roi.{name}: {problem}")
+    if setup.roi_px is None:
+        return grey
+    mask = np.zeros((h, w), dtype=np.uint8)
+    # fillPoly draws on integer pixel centres: 4 bits of subpixel shift
+    # place the vertices to 1/16 px.
+    shift = 4
+    poly = np.rint(np.asarray(setup.roi_px) * (1 << shift)).astype(np.int32)
+    cv2.fillPoly(mask, [poly], 1, lineType=cv2.LINE_8, shift=shift)
+    inside = mask.astype(bool)
+    if not inside.any():
+        raise PhotoError("run.toml: roi: the region covers no pixel of the photo")
+    out = grey.copy()
+    out[~inside] = np.float32(np.median(grey[inside]))
+    return out
+
+
+def frame_from_corners(grey, setup, cell_width_mm, bead_d_mm):
+    """The cell's frame from hand-given inner corners, and the bed's candidates.
+
+    Parameters
+    ----------
+    grey : (H, W) float32 ndarray
+    setup : PhotoSetup
+        With ``corners_px`` (and the camera, if any).
+    cell_width_mm, bead_d_mm : float, [mm]
+
+    Returns
+    -------
+    frame : CellFrame
+        The homography from the four corners (undistorted by the camera
+        model when there is one); uncertainties from ``corners_err_px``.
+    bed : tuple
+        The bed's candidate centres ``(x_px, y_px)`` and polarity
+        (`imaging._frame.find_bed` at the corners' scale).
+    """
+    h, w = grey.shape
+    corners = np.asarray(setup.corners_px)
+    if setup.camera is not None:
+        corners = np.column_stack(undistort_points(setup.camera, corners[:, 0], corners[:, 1]))
+    height = setup.corners_height_mm
+    cell = np.array([[0.0, 0.0], [cell_width_mm, 0.0], [cell_width_mm, height], [0.0, height]])
+    homography = cv2.getPerspectiveTransform(cell.astype(np.float32),
+                                             corners.astype(np.float32)).astype(float)
+    s = float(np.linalg.norm(corners[1] - corners[0]) / cell_width_mm)
+    x, y, _, polarity = find_bed(grey, s * bead_d_mm)
+    left, right = corners[3] - corners[0], corners[2] - corners[1]
+    cos = float(np.dot(left, right) / (np.linalg.norm(left) * np.linalg.norm(right)))
+    err = setup.corners_err_px
+    diagnostics = {"from": "corners given in run.toml",
+                   "corners_px": [list(c) for c in setup.corners_px],
+                   "faces": {"walls_converge_deg": math.degrees(math.acos(min(1.0, cos)))},
+                   "k1": 0.0, "k1_fitted": False, "bead_d_px": s * bead_d_mm,
+                   "bed_candidates": int(x.size)}
+    frame = CellFrame(
+        homography=homography, k1=0.0, centre_px=(0.5 * (w - 1), 0.5 * (h - 1)),
+        half_diagonal_px=0.5 * math.hypot(w, h), px_per_mm=s,
+        # The blur is not measured here: the detector's guard at the faces
+        # takes the larger of this and its own floor.
+        blur_px=max(0.8, 0.03 * s * bead_d_mm),
+        # Two corners err_px apart each place the width.
+        scale_rel_err=math.sqrt(2) * err / (s * cell_width_mm),
+        face_err_mm={name: err / s for name in ("left", "right", "floor")},
+        diagnostics=diagnostics, camera=setup.camera)
+    return frame, (x, y, polarity)
