@@ -87,7 +87,10 @@ def _edge(profile, absolute, lo, hi, half_width=EDGE_HALF_WIDTH, sign=0, pick="s
         inner = score[1:-1]
         peaks = np.nonzero((inner >= OUTER_FRACTION * score[k]) & (inner >= score[:-2])
                            & (inner >= score[2:]))[0] + 1
-        k = int(peaks[0] if pick == "first" else peaks[-1])
+        # The strongest at the profile's very end is no inner peak: it stays
+        # the edge when it is the only one.
+        if peaks.size:
+            k = int(peaks[0] if pick == "first" else peaks[-1])
     sign = np.sign(profile[k])
     a, b = max(0, k - half_width), min(profile.size, k + half_width + 1)
     w = np.clip(sign * profile[a:b], 0.0, None)

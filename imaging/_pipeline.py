@@ -2,7 +2,7 @@
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import cv2
 import numpy as np
@@ -378,7 +378,10 @@ def process_image(image, config):
         size that disagrees with the configuration, no room for the window.
     """
     clock = {"start": time.perf_counter()}
-    grey = prepare_photo(to_grey(image), config.setup)
+    grey, crop = prepare_photo(to_grey(image), config.setup)
+    if crop is not None:
+        # Cut to the region of interest (`imaging._setup`): measured there, in the photo's px.
+        return crop.uncrop(process_image(grey, replace(config, setup=crop.setup)))
     try:
         # A photo cropped to a cell square to the camera: the walls and the
         # floor are its outermost straight edges. A camera model and

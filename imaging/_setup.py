@@ -6,8 +6,11 @@ corners_err_px=1.0)`` is `ProcessConfig.setup`:
 - ``camera``: the calibrated lens (`acquisition.CameraModel`), applied to
   points (`imaging._camera`); the photos must have the model's size.
 - ``roi_px``: a polygon (a rectangle is four vertices) in photo px outside
-  which nothing is looked at: `prepare_photo` fills the outside with the
-  region's median grey, so no bead, edge or clutter there is seen.
+  which nothing is looked at: `prepare_photo` cuts the photo to the
+  region's bounding box and fills the rest outside it with the region's
+  median grey, so no bead, edge or clutter there is seen; results come back
+  in the photo's px (`Crop.uncrop`). Without a camera model the lens's bow
+  is then fitted about the region's centre.
 - ``corners_px``: the cell's inner corners by hand (bottom-left,
   bottom-right, top-right, top-left, photo px), the top ones
   ``corners_height_mm`` above the floor: the homography comes from them
@@ -15,7 +18,7 @@ corners_err_px=1.0)`` is `ProcessConfig.setup`:
 """
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import cv2
 import numpy as np
@@ -27,7 +30,7 @@ from ._camera import undistort_points
 from ._frame import CellFrame, find_bed
 from ._load import PhotoError
 
-__all__ = ["PhotoSetup", "check_inside", "frame_from_corners", "prepare_photo"]
+__all__ = ["Crop", "PhotoSetup", "check_inside", "frame_from_corners", "prepare_photo"]
 
 
 def _points(value, name):
@@ -94,8 +97,45 @@ class PhotoSetup:
             raise ValueError(f"corners_err_px must be > 0 px, got {self.corners_err_px!r}")
 
 
+@dataclass(frozen=True)
+class Crop:
+    """A photo cut to its region of interest: where the cut lies, and the setup for it.
+
+    Attributes
+    ----------
+    offset : tuple of 2 int, [px]
+        The cut's top-left pixel in the photo.
+    setup : PhotoSetup
+        The setup in the cut's px: no region, the camera's principal point
+        and the corners moved by ``-offset``.
+    """
+
+    offset: tuple
+    setup: PhotoSetup
+
+    def uncrop(self, result):
+        """A `PhotoResult` of the cut, in the photo's px."""
+        ox, oy = self.offset
+        diagnostics = dict(result.diagnostics, roi_offset_px=[ox, oy])
+        if "outline_px" in diagnostics:
+            diagnostics["outline_px"] = {name: [[x + ox, y + oy] for x, y in line]
+                                         for name, line in diagnostics["outline_px"].items()}
+        return replace(result, x_px=result.x_px + ox, y_px=result.y_px + oy,
+                       diagnostics=diagnostics)
+
+
+def _moved_camera(camera, ox, oy, size):
+    # The same lens seen through a cut: OpenCV's distortion acts on
+    # coordinates about the principal point, so moving that point is exact.
+    k = camera.camera_matrix.copy()
+    k[0, 2] -= ox
+    k[1, 2] -= oy
+    return CameraModel(camera_matrix=k, dist_coeffs=camera.dist_coeffs, image_size=size,
+                       rms_px=camera.rms_px, source=camera.source)
+
+
 def prepare_photo(grey, setup):
-    """Check a photo against the setup and mask it outside the region of interest.
+    """Check a photo against the setup; cut it to the region of interest and mask it.
 
     Parameters
     ----------
@@ -104,10 +144,14 @@ def prepare_photo(grey, setup):
 
     Returns
     -------
-    (H, W) float32 ndarray
-        ``grey`` itself, or a copy filled outside the region with the
-        region's median grey (a flat fill: no bead's ring, no edge beyond the
-        region's own border).
+    grey : float32 ndarray
+        ``grey`` itself when there is no region; else the region's bounding
+        box, filled outside the region with the region's median grey (a
+        flat fill: no bead's ring, no edge beyond the region's own border).
+        The detector then looks for the bed about the region's centre, not
+        the photo's.
+    crop : Crop or None
+        Where the cut lies (None: not cut).
 
     Raises
     ------
@@ -116,31 +160,41 @@ def prepare_photo(grey, setup):
         corners reach outside it.
     """
     if setup is None:
-        return grey
+        return grey, None
     h, w = grey.shape
     if setup.camera is not None:
         try:
             setup.camera.check_size(w, h, "the photo")
         except InputError as err:
             raise PhotoError(str(err)) from None
-    for name, pts in (("roi", setup.roi_px), ("corners", setup.corners_px)):
+    for name, pts in (("roi", setup.roi_px), ("roi.corners", setup.corners_px)):
         problem = None if pts is None else check_inside(pts, w, h)
         if problem:
-            raise PhotoError(f"run.toml: roi.{name}: {problem}")
+            raise PhotoError(f"run.toml: {name}: {problem}")
     if setup.roi_px is None:
-        return grey
-    mask = np.zeros((h, w), dtype=np.uint8)
+        return grey, None
+    poly = np.asarray(setup.roi_px)
+    x0, y0 = (max(0, int(math.floor(v))) for v in poly.min(axis=0))
+    x1, y1 = min(w - 1, int(math.ceil(poly[:, 0].max()))), min(h - 1,
+                                                               int(math.ceil(poly[:, 1].max())))
+    cut = grey[y0:y1 + 1, x0:x1 + 1]
+    mask = np.zeros(cut.shape, dtype=np.uint8)
     # fillPoly draws on integer pixel centres: 4 bits of subpixel shift
     # place the vertices to 1/16 px.
     shift = 4
-    poly = np.rint(np.asarray(setup.roi_px) * (1 << shift)).astype(np.int32)
-    cv2.fillPoly(mask, [poly], 1, lineType=cv2.LINE_8, shift=shift)
+    vertices = np.rint((poly - [x0, y0]) * (1 << shift)).astype(np.int32)
+    cv2.fillPoly(mask, [vertices], 1, lineType=cv2.LINE_8, shift=shift)
     inside = mask.astype(bool)
-    if not inside.any():
-        raise PhotoError("run.toml: roi: the region covers no pixel of the photo")
-    out = grey.copy()
-    out[~inside] = np.float32(np.median(grey[inside]))
-    return out
+    if inside.sum() < 100:
+        raise PhotoError("run.toml: roi: the region covers fewer than 100 pixels of the photo")
+    out = cut.copy()
+    out[~inside] = np.float32(np.median(cut[inside]))
+    corners = (None if setup.corners_px is None
+               else tuple((x - x0, y - y0) for x, y in setup.corners_px))
+    camera = (None if setup.camera is None
+              else _moved_camera(setup.camera, x0, y0, (cut.shape[1], cut.shape[0])))
+    moved = replace(setup, roi_px=None, corners_px=corners, camera=camera)
+    return out, Crop(offset=(x0, y0), setup=moved)
 
 
 def frame_from_corners(grey, setup, cell_width_mm, bead_d_mm):

@@ -38,8 +38,7 @@ COMMANDS = {
     "crosscheck": ("tapbed.commands.crosscheck",
                    "the pymunk cross-check scenes, with a verdict each"),
     "calibrate": ("tapbed.commands.calibrate",
-                  "a camera model from chessboard / circle-grid photos (OpenCV) for run.toml's "
-                  "[camera] model"),
+                  "a camera model from chessboard / circle-grid photos (OpenCV)"),
 }
 """Every sub-command: name -> (module, the one-line help ``tapbed --help`` lists)."""
 
