@@ -24,6 +24,14 @@ Detection
 scale_tolerance=0.01, bead_size_tolerance=0.06, min_quality=0.5,
 centroid_err_d=0.005, touch_tolerance_d=0.15)``
     The cell and the tolerances of the scale checks.
+``PhotoSetup(camera=None, roi_px=None, corners_px=None, corners_height_mm=None,
+corners_err_px=1.0)``, ``ProcessConfig(..., setup=PhotoSetup(...))``
+    A calibrated lens (`acquisition.CameraModel`, applied to points), a
+    region of interest and hand-given inner corners (`imaging._setup`);
+    ``tapbed process`` builds it from run.toml's ``[camera] model`` and ``[roi]``.
+``calibrate_camera(paths, board, pattern, square_mm) -> (CameraModel, report)``,
+``undistort_points(model, x, y)``, ``distort_points(model, u, v)``
+    OpenCV's calibration from board photos, and the model on points, [px].
 ``load_photo(path) -> (grey float32 in [0, 1], bit_depth)``
 ``draw_overlay(image, result, max_width=1600)`` / ``write_overlay(path, ...)``
     Centroids, window and cell edges over the photo.
@@ -66,16 +74,21 @@ px_per_mm=26.0, rotation_deg=0.0, keystone_deg=0.0, k1=0.0, jpeg_quality=None,
 
 from . import synthetic, synthetic_rig
 from ._batch import process_run, process_runs
+from ._camera import calibrate_camera, distort_points, undistort_points
 from ._load import PhotoError, load_photo, to_grey
 from ._overlay import draw_overlay, write_overlay
 from ._pipeline import PhotoResult, ProcessConfig, process_image, process_photo
+from ._setup import PhotoSetup
 from ._warm import warm_up
 from ._window import measurement_window, packing_fraction
 
 __all__ = [
     "PhotoError",
     "PhotoResult",
+    "PhotoSetup",
     "ProcessConfig",
+    "calibrate_camera",
+    "distort_points",
     "draw_overlay",
     "load_photo",
     "measurement_window",
@@ -87,6 +100,7 @@ __all__ = [
     "synthetic",
     "synthetic_rig",
     "to_grey",
+    "undistort_points",
     "warm_up",
     "write_overlay",
 ]

@@ -8,7 +8,7 @@ than remapping the photo and exact for points. The photo is resampled once,
 onto the cell's frame (`imaging._frame.rectify`), through the same model.
 
 ``undistort_points(model, x, y) -> (u, v)`` and ``distort_points(model, u, v)
--> (x, y)`` (px, pixel (0, 0) centred at 0); ``calibrate(paths, board,
+-> (x, y)`` (px, pixel (0, 0) centred at 0); ``calibrate_camera(paths, board,
 pattern, square_mm) -> (model, report)`` runs OpenCV's board finders and
 ``calibrateCamera`` (``tapbed calibrate``).
 """
@@ -23,7 +23,7 @@ from acquisition import CameraModel, InputError, versions
 
 from ._load import PhotoError, load_photo
 
-__all__ = ["BOARDS", "MIN_VIEWS", "calibrate", "distort_points", "find_board",
+__all__ = ["BOARDS", "MIN_VIEWS", "calibrate_camera", "distort_points", "find_board",
            "undistort_points"]
 
 BOARDS = ("chessboard", "circles")
@@ -150,7 +150,7 @@ def find_board(grey, board, pattern):
     return refined.reshape(-1, 2)
 
 
-def calibrate(paths, board, pattern, square_mm, *, fit_k3=False):
+def calibrate_camera(paths, board, pattern, square_mm, *, fit_k3=False):
     """A camera model from photos of a calibration board.
 
     Parameters

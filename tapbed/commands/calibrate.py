@@ -71,9 +71,10 @@ def run(args):
     if not photos:
         raise InputError(folder, None, f"no photos ({', '.join(IMAGE_SUFFIXES)} files)")
     from acquisition import write_camera_model
-    from imaging._camera import calibrate
+    from imaging import calibrate_camera
 
-    model, report = calibrate(photos, args.board, pattern, args.square_mm, fit_k3=args.fit_k3)
+    model, report = calibrate_camera(photos, args.board, pattern, args.square_mm,
+                                     fit_k3=args.fit_k3)
     for path, problem, rms in report:
         if problem is None:
             print(f"tapbed calibrate: {path.name}: board found, reprojection rms {rms:.3f} px")

@@ -14,10 +14,8 @@ import tomli_w
 
 import acquisition
 from acquisition import CameraModel, InputError, read_camera_model, write_camera_model
-from imaging import PhotoError, ProcessConfig, process_image, synthetic, synthetic_rig
-from imaging._camera import calibrate, distort_points, undistort_points
-from imaging._setup import PhotoSetup
-
+from imaging import (PhotoError, PhotoSetup, ProcessConfig, calibrate_camera, distort_points,
+                     process_image, synthetic, synthetic_rig, undistort_points)
 
 
 @pytest.fixture(scope="module")
@@ -45,7 +43,7 @@ def boards(tmp_path_factory, cb):
 
 @pytest.fixture(scope="module")
 def calibrated(boards, cb):
-    return calibrate(boards[1], "chessboard", cb.PATTERN, cb.SQUARE_MM)
+    return calibrate_camera(boards[1], "chessboard", cb.PATTERN, cb.SQUARE_MM)
 
 
 def test_calibration_recovers_the_camera(calibrated, cb):
