@@ -58,11 +58,13 @@ def board_corners(r, t):
     return board @ r.T + t
 
 
-def render_board(r, t, seed=0, noise=0.01):
-    """A photo of the board at pose (r, t), grey float in [0, 1], and its corners' truth.
+def render_board(r, t, seed=0, noise=0.01, board="chessboard"):
+    """A photo of the board at pose (r, t), grey float in [0, 1], and its points' truth.
 
     The board's inner corner (0, 0) is the board frame's origin; squares of
-    SQUARE_MM, a white border one square wide round them, grey beyond.
+    SQUARE_MM, a white border one square wide round them, grey beyond. With
+    ``board="circles"``: dark discs of 0.3 SQUARE_MM radius at the same
+    points (a symmetric circle grid) on the white board instead of squares.
     """
     w, h = SIZE
     sub = 3
@@ -80,7 +82,11 @@ def render_board(r, t, seed=0, noise=0.01):
     cols, rows = PATTERN
     on_squares = (bx > -1) & (bx < cols) & (by > -1) & (by < rows)
     on_board = (bx > -2) & (bx < cols + 1) & (by > -2) & (by < rows + 1)
-    dark = (np.floor(bx) + np.floor(by)) % 2 == 0
+    if board == "circles":
+        dark = np.hypot(bx - np.rint(bx), by - np.rint(by)) < 0.3
+        on_squares = (bx > -0.5) & (bx < cols - 0.5) & (by > -0.5) & (by < rows - 0.5)
+    else:
+        dark = (np.floor(bx) + np.floor(by)) % 2 == 0
     value = np.where(on_board, 0.9, 0.45)
     value = np.where(on_squares & dark, 0.08, value)
     grey = value.mean(axis=(2, 3))

@@ -28,13 +28,10 @@ def _true_model(cb):
                        image_size=cb.SIZE)
 
 
-@pytest.fixture(scope="module")
-def boards(tmp_path_factory, cb):
-    """A folder of the 12 board photos (PNG) and the list of their paths."""
-    folder = tmp_path_factory.mktemp("boards")
+def _render_boards(folder, cb, board):
     paths = []
     for k in range(len(cb.POSES)):
-        grey, _ = cb.render_board(*cb.pose(k), seed=k)
+        grey, _ = cb.render_board(*cb.pose(k), seed=k, board=board)
         path = folder / f"board_{k:02d}.png"
         cv2.imwrite(str(path), np.rint(grey * 255).astype(np.uint8))
         paths.append(path)
@@ -42,18 +39,34 @@ def boards(tmp_path_factory, cb):
 
 
 @pytest.fixture(scope="module")
+def boards(tmp_path_factory, cb):
+    """A folder of the 12 chessboard photos (PNG) and the list of their paths."""
+    return _render_boards(tmp_path_factory.mktemp("boards"), cb, "chessboard")
+
+
+@pytest.fixture(scope="module")
 def calibrated(boards, cb):
     return calibrate_camera(boards[1], "chessboard", cb.PATTERN, cb.SQUARE_MM)
 
 
-def test_calibration_recovers_the_camera(calibrated, cb):
-    model, report = calibrated
+@pytest.fixture(scope="module")
+def calibrated_circles(tmp_path_factory, cb):
+    _, paths = _render_boards(tmp_path_factory.mktemp("circles"), cb, "circles")
+    return calibrate_camera(paths, "circles", cb.PATTERN, cb.SQUARE_MM)
+
+
+@pytest.mark.parametrize("board", ["chessboard", "circles"])
+def test_calibration_recovers_the_camera(board, request, cb):
+    model, report = request.getfixturevalue(
+        "calibrated" if board == "chessboard" else "calibrated_circles")
     assert [problem for _, problem, _ in report] == [None] * len(cb.POSES)
+    assert model.calibration["board"] == board
     k, sd = model.camera_matrix, model.calibration["sd"]
-    # The corners are found to ~0.05-0.15 px rms (their subpixel fit on
-    # 8-bit, noisy, anti-aliased edges); OpenCV's covariance of the fit
-    # turns that scatter into each value's sd (~0.6 px for fx, ~0.9 px for
-    # cx here). The truth must lie within 4 sd (a chance miss ~1e-4 each),
+    # The corners are found to ~0.05-0.15 px rms, the circles' centres to
+    # ~0.02-0.07 px (their subpixel fits on 8-bit, noisy, anti-aliased
+    # edges); OpenCV's covariance of the fit turns that scatter into each
+    # value's sd (~0.6 px for fx from the chessboard, ~0.2 px from the
+    # circles). The truth must lie within 4 sd (a chance miss ~1e-4 each),
     # and the sd must be small enough for that to say something: fx to
     # 0.5%, the principal point to 2 px, k1 to a tenth of its size.
     for name, got, true in (("fx", k[0, 0], 420.0), ("fy", k[1, 1], 424.0),
