@@ -2,7 +2,8 @@
 
 `synth_run` does what a lab does with a real cell, with the DEM as the cell:
 it taps a simulated bed at the experiment's geometry and pulse, photographs
-it after every measured tap with `imaging.synthetic`, records an
+it after every measured tap with `imaging.synthetic` (or, with ``renderer =
+"rig"``, `imaging.synthetic_rig`: the whole rig in view), records an
 accelerometer trace per tap with `acquisition.synthetic_trace`, and writes
 the ``run.toml``. The result is a run folder (DESIGN section 4) that
 ``tapbed inspect`` and ``tapbed process`` read like any other, with the
@@ -100,6 +101,13 @@ _PHOTO, _TRACE, _JITTER = 1, 2, 3
 _PHI_GUESS = 0.80
 
 
+RENDERERS = ("plain", "rig")
+"""Photo renderers of `synth_run`: ``"plain"``, `imaging.synthetic.render` (the photo
+cropped to the cell's inner faces, square to the camera); ``"rig"``,
+`imaging.synthetic_rig.render_rig` (the whole rig in view: walls with their
+outer faces, frame, clamps, table, glare and specks; square to the camera)."""
+
+
 def _seed_int(seed, tap, stream):
     return int(np.random.SeedSequence([seed, tap, stream]).generate_state(1)[0])
 
@@ -145,6 +153,7 @@ def _trace_duration_s(nu_hz, pre_s, recoil_stretch):
 def synth_run(out_dir, *, gamma, nu_hz, taps, photos=None, seed=1, width_mm=12.0, count=180,
               diameter_mm=1.0, gap_mm=1.15, height_mm=None, margin_mm=4.0, px_per_mm=26.0,
               style="front", tangential="paper", jitter=0.0, noise=0.02, resume=False,
+              renderer="plain",
               progress=True):
     """Build a run folder from a DEM simulation of the experiment.
 
@@ -180,6 +189,9 @@ def synth_run(out_dir, *, gamma, nu_hz, taps, photos=None, seed=1, width_mm=12.0
         Camera scale [px/mm].
     style : {"front", "back", "ring"}
         Bead appearance (`imaging.synthetic.STYLES`).
+    renderer : {"plain", "rig"}
+        The photos' renderer (`RENDERERS`): cropped to the cell, or the whole
+        rig in view.
     tangential : {"paper", "truncated"}
         The DEM's tangential contact law (`sim.config.Material`).
     jitter : float
@@ -213,6 +225,7 @@ def synth_run(out_dir, *, gamma, nu_hz, taps, photos=None, seed=1, width_mm=12.0
                 None)
     require(check_integer(seed, lo=0), "--seed", None)
     require(check_choice(style, imaging.synthetic.STYLES), "--style", None)
+    require(check_choice(renderer, RENDERERS), "--renderer", None)
     require(check_choice(tangential, ("paper", "truncated")), "--tangential", None)
     require(check_number(jitter, lo=0, hi=0.2, what="a relative spread"), "--jitter", None)
     require(check_number(noise, lo=0, what="a fraction of Gamma"), "--noise", None)
@@ -242,6 +255,10 @@ def synth_run(out_dir, *, gamma, nu_hz, taps, photos=None, seed=1, width_mm=12.0
                 "height_mm": float(height_mm), "margin_mm": float(margin_mm),
                 "px_per_mm": float(px_per_mm), "style": style, "tangential": tangential,
                 "jitter": float(jitter), "noise": float(noise)}
+    if renderer != "plain":
+        # Absent for the plain renderer, as in the folders made before there
+        # was a choice, so those still resume.
+        settings["renderer"] = renderer
 
     out = Path(out_dir)
     truth = out / "truth"
@@ -365,11 +382,18 @@ def _render_tap(out, sim_dir, config, settings, tap, gamma):
     with np.load(sim_dir / "snapshots" / f"tap_{tap:06d}.npz") as snap:
         x, y, d = snap["x"], snap["y"], snap["d"]
     scale = config.beads.diameter_mm
-    image, truth = imaging.synthetic.render(
-        x * scale, y * scale, d * scale, config.cell.width_mm,
-        cell_height_mm=config.cell.height_mm, style=settings["style"],
-        px_per_mm=config.camera.px_per_mm, seed=_seed_int(settings["seed"], tap, _PHOTO),
-        margin_mm=config.window.margin_mm, nominal_d_mm=scale)
+    seed = _seed_int(settings["seed"], tap, _PHOTO)
+    if settings.get("renderer", "plain") == "rig":
+        image, truth = imaging.synthetic_rig.render_rig(
+            x * scale, y * scale, d * scale, cell_width_mm=config.cell.width_mm,
+            style=settings["style"], px_per_mm=config.camera.px_per_mm, seed=seed,
+            margin_mm=config.window.margin_mm, nominal_d_mm=scale, gap_mm=config.cell.gap_mm)
+    else:
+        image, truth = imaging.synthetic.render(
+            x * scale, y * scale, d * scale, config.cell.width_mm,
+            cell_height_mm=config.cell.height_mm, style=settings["style"],
+            px_per_mm=config.camera.px_per_mm, seed=seed,
+            margin_mm=config.window.margin_mm, nominal_d_mm=scale)
     truth["tap"] = tap
     nu_hz = config.pulse.nu_hz
     pre_s, recoil_stretch = 0.05, 2.0

@@ -11,7 +11,7 @@ import imaging
 from acquisition import InputError
 from sim import BlowUpError
 from tapbed._output import check_output_folder
-from tapbed.synth import synth_run
+from tapbed.synth import RENDERERS, synth_run
 
 __all__ = ["register", "run"]
 
@@ -55,6 +55,10 @@ def register(sub):
                    help="camera scale [px/mm] (default %(default)s)")
     p.add_argument("--style", choices=imaging.synthetic.STYLES, default="front",
                    help="bead appearance (default %(default)s)")
+    p.add_argument("--renderer", choices=RENDERERS, default="plain",
+                   help="photos cropped to the cell's inner faces (plain, default) or of the "
+                        "whole rig: walls with their outer faces, frame, clamps, table, glare "
+                        "(rig, imaging.synthetic_rig)")
     p.add_argument("--tangential", choices=("paper", "truncated"), default="paper",
                    help="DEM tangential law: the paper's Eq. 2 (default) or the "
                         "Cundall-Strack cap, which settles faster")
@@ -80,7 +84,8 @@ def run(args):
             count=args.count, diameter_mm=args.diameter_mm, gap_mm=args.gap_mm,
             height_mm=args.height_mm, margin_mm=args.margin_mm, px_per_mm=args.px_per_mm,
             style=args.style, tangential=args.tangential, jitter=args.jitter,
-            noise=args.noise, resume=args.resume, progress=not args.quiet)
+            noise=args.noise, resume=args.resume, progress=not args.quiet,
+            renderer=args.renderer)
     except BlowUpError as err:
         print(f"tapbed synth: the simulation blew up at {err}; its last good checkpoint is "
               f"kept in {args.out / 'truth' / 'sim'}")

@@ -153,3 +153,36 @@ def test_bad_options_are_input_errors(tmp_path, flag, value, message):
     with pytest.raises(InputError, match=message):
         args.func(args)
     assert not (tmp_path / "run").exists()
+
+
+@pytest.mark.slow
+def test_rig_renderer_photographs_the_whole_rig(tmp_path):
+    # A small run (180 beads, ~18 rows: the rig path needs a bed of some
+    # height to line the walls) photographed with the whole rig in view:
+    # walls with their outer faces, frame, clamps, table. The photos are
+    # wider than the cell, their truth is the rig renderer's, and processing
+    # them never gives a wrong phi marked ok (2e-3, the paper's resolution,
+    # as above); what it cannot measure surely is said. ~40 s (DEM 25 s).
+    folder = tmp_path / "rig"
+    small = [a if a != "90" else "180" for a in SMALL]
+    args = parse("synth", *small, "--renderer", "rig", "-o", str(folder))
+    assert args.func(args) == 0
+    assert acquisition.load_run(folder).problems == []
+    meta = json.loads((folder / "truth" / "synth.json").read_text())
+    assert meta["settings"]["renderer"] == "rig"
+    truth = json.loads((folder / "truth" / "photos" / "tap_000003.json").read_text())
+    assert truth["homography"] and truth["k1"] == 0.0 and truth["n_beads"] == 180
+    from imaging import load_photo
+
+    width_px = load_photo(acquisition.load_run(folder).images[3])[0].shape[1]
+    assert width_px > 1.5 * 10.0 * 26.0  # walls, frame and table beside the 10 mm cell
+    args = parse("process", str(folder), "-o", str(tmp_path / "out"), "--workers", "1",
+                 "--overlays", "0", "--quiet")
+    assert args.func(args) == 0
+    got = pd.read_csv(tmp_path / "out" / "phi.csv")
+    expected = pd.read_csv(folder / "truth" / "phi.csv").set_index("tap")
+    for row in got.itertuples():
+        if row.status == "ok":
+            assert abs(row.phi - expected.phi[row.tap]) < 2e-3, row
+        else:
+            assert isinstance(row.error, str) and row.error, row
