@@ -145,7 +145,10 @@ def test_rig_photo_through_the_lens_model_is_as_good_as_without_distortion():
     # photo's corners by 2%. Processed with the matching camera model, the
     # beads and phi come out at least as close to the renderer's truth as on
     # the same scene photographed without distortion; the walls' fitted k1
-    # is not used.
+    # is not used. (Under ring light, as here. A front-lit photo of this
+    # scene comes out 0.0052 d against 0.0030 d without distortion, the
+    # walls' fit noise; the walls' own k1 gives 0.0065 d:
+    # benchmarks/camera_model.py.)
     plain_image, plain_truth = _rig(0.0)
     plain = process_image(plain_image, ProcessConfig(cell_width_mm=CELL_MM, margin_mm=2.0))
     image, truth = _rig(-0.02)
