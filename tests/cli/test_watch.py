@@ -91,7 +91,12 @@ def test_watch_follows_a_rig_and_writes_what_process_writes(tmp_path):
 
         # Started again it resumes; a Ctrl-C stops it cleanly; a third one finishes.
         second = _watch(run, out)
-        while json.loads((out / "watch.json").read_text())["taps"] < len(table) + 2:
+        # Two taps more than the first saw, unless the rig has fewer left (a slow first
+        # watch under load leaves few); a watch that dies or stalls fails, never hangs.
+        wanted, deadline = min(len(table) + 2, len(taps)), time.monotonic() + 240
+        while json.loads((out / "watch.json").read_text())["taps"] < wanted:
+            assert second.poll() is None, second.communicate()[1]
+            assert time.monotonic() < deadline, "the resumed watch took no new tap in 240 s"
             time.sleep(0.1)
         second.send_signal(signal.SIGINT)
         stdout, stderr = second.communicate(timeout=60)
