@@ -22,7 +22,7 @@ Detection
     (`imaging._frame`), and is measured on the photo resampled onto that frame.
 ``ProcessConfig(cell_width_mm, bead_d_mm=1.0, margin_mm=4.0, px_per_mm=None,
 scale_tolerance=0.01, bead_size_tolerance=0.06, min_quality=0.5,
-centroid_err_d=0.005, touch_tolerance_d=0.15)``
+centroid_err_d=None, touch_tolerance_d=0.15)``
     The cell and the tolerances of the scale checks.
 ``load_photo(path) -> (grey float32 in [0, 1], bit_depth)``
 ``draw_overlay(image, result, max_width=1600)`` / ``write_overlay(path, ...)``

@@ -506,11 +506,12 @@ def _diamond(r):
     return (k[:, None] + k[None, :] <= r).astype(np.uint8)
 
 
-def _packed(t, informative=0.05):
+def _packed(t, informative=0.05, interior=None):
     # (value, d/dx, d/dy, use) per fine cell, gradients per px, interleaved
     # so that one bilinear lookup touches two cache lines. Pixels where
     # the template is flat (|grad| under `informative` of its largest) carry
-    # no position information and are skipped by the fit.
+    # no position information and are skipped by the fit; so are those
+    # within `interior` = (cy, cx, radius) [cells] when given.
     ty, tx = np.gradient(t)
     mag = np.hypot(tx, ty)
     use = mag >= informative * mag.max()
@@ -519,6 +520,10 @@ def _packed(t, informative=0.05):
     # border still counts, and keep the inside of the disc for the gain and
     # offset.
     use = cv2.dilate(use.astype(np.uint8), _diamond(OVERSAMPLE)) > 0
+    if interior is not None:
+        cy, cx, radius = interior
+        rows, cols = np.ogrid[:t.shape[0], :t.shape[1]]
+        use &= (rows - cy) ** 2 + (cols - cx) ** 2 >= radius ** 2
     return np.ascontiguousarray(
         np.stack([t, tx * OVERSAMPLE, ty * OVERSAMPLE, use.astype(float)], axis=-1))
 
@@ -741,7 +746,7 @@ def _circle(x, y):
 
 
 def refine_centres(grey, x, y, d_px, bounds, strength=None, min_quality=0.5, rounds=2,
-                   iters=(4, 2), symmetric_below=None, light=None):
+                   iters=(4, 2), symmetric_below=None, light=None, interior_r=None):
     """Refine candidate centres against the photo's own mean bead.
 
     Parameters
@@ -774,6 +779,11 @@ def refine_centres(grey, x, y, d_px, bounds, strength=None, min_quality=0.5, rou
         The light across the photo (``anchor["light"]`` of an earlier call,
         at any binning), divided out before the first round. When None, the
         first round maps it from the beads' gains for the rounds after it.
+    interior_r : float or None
+        The fit leaves out the bead's interior within this fraction of its
+        radius: only the silhouette places it (under back light the
+        interior shows the diffuser through the glass, its bright spot moved
+        by parallax with the bead's place in the field).
 
     Returns
     -------
@@ -822,8 +832,11 @@ def refine_centres(grey, x, y, d_px, bounds, strength=None, min_quality=0.5, rou
         # The fit reads the template about its anchored centre, so it carries
         # the centres onto it in the same pass.
         c = (t.shape[0] - 1) // 2
-        _fit_beads(grey, xa, ya, ga, oa, *spans, _packed(t), c + dy * OVERSAMPLE,
-                   c + dx * OVERSAMPLE, float(OVERSAMPLE),
+        interior = (None if interior_r is None else
+                    (c + dy * OVERSAMPLE, c + dx * OVERSAMPLE,
+                     interior_r * 0.5 * d_px * OVERSAMPLE))
+        _fit_beads(grey, xa, ya, ga, oa, *spans, _packed(t, interior=interior),
+                   c + dy * OVERSAMPLE, c + dx * OVERSAMPLE, float(OVERSAMPLE),
                    iters[min(round_, len(iters) - 1)], 0.1 * d_px, 1e-3, qa)
         x[alive], y[alive], gain[alive], offset[alive], quality[alive] = xa, ya, ga, oa, qa
         good = qa >= min_quality

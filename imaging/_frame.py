@@ -35,7 +35,8 @@ from ._beads import CANDIDATE_SIGMA, find_candidates
 from ._cell import find_cell
 from ._load import PhotoError
 
-__all__ = ["CellFrame", "bead_diameters_px", "find_bed", "find_frame", "rectify"]
+__all__ = ["CellFrame", "bead_diameters_px", "find_bed", "find_frame", "lattice_aspect",
+           "rectify"]
 
 # Bead diameters the autocorrelation searches, [px]: 8 px is the detector's
 # floor; 160 px is beyond any rig's bead (20-100 px per bead in practice).
@@ -76,7 +77,8 @@ class CellFrame:
         One-sigma uncertainty of each face's position, [mm].
     diagnostics : dict
         Per face: clean samples used, rms of the edge points about the
-        line, contrast; the fitted k1; JSON-ready.
+        line, contrast; the fitted k1 and its one-sigma uncertainty
+        ``k1_sigma``; JSON-ready.
     """
 
     homography: np.ndarray
@@ -332,23 +334,28 @@ def _sample_face(grey, line, t_lo, t_hi, inward, x_bed, y_bed, r_px, blur, step=
     centre = (wm * sg).sum() / wm.sum()
     blur_fit = math.sqrt(max((wm * (sg - centre) ** 2).sum() / wm.sum() - 1 / 12.0, 0.0))
     # Per point: its strongest edge of that sign in the search; the face is
-    # the line most of them lie along (offset linear along the prediction,
-    # fitted with trimming at 3 robust sigmas: a bead's edge seen in a gap,
-    # a glint, lie off it), and each point's centroid of its own signed
-    # gradient within the edge's width about that line.
+    # the curve most of them lie along (offset quadratic along the
+    # prediction: a lens bows a straight face by up to a few px, fitted with
+    # trimming at 3 robust sigmas: a bead's edge seen in a gap, a glint, lie
+    # off it), and each point's centroid of its own signed gradient within
+    # the edge's width about that curve, then about that centroid (a window
+    # off the edge cuts its profile on one side and pulls the centroid
+    # toward the window's centre: about a line, a barrel lens's bow came out
+    # 20% short).
     t_pts = (pts - p0[None, :]) @ e
     peak = sg[np.argmax(np.where(search[None, :], sign * g, -np.inf), axis=1)]
     keep = np.ones(peak.size, dtype=bool)
     for _ in range(4):
-        coef = np.polyfit(t_pts[keep], peak[keep], 1)
+        coef = np.polyfit(t_pts[keep], peak[keep], 2)
         res = peak - np.polyval(coef, t_pts)
         sigma = 1.4826 * float(np.median(np.abs(res[keep])))
         keep = np.abs(res) <= max(3.0 * sigma, 1.0)
-    at = np.polyval(coef, t_pts)
-    wp = np.clip(sign * g * (np.abs(sg[None, :] - at[:, None]) <= half), 0.0, None)
-    total = wp.sum(1)
+    off = np.polyval(coef, t_pts)
+    for _ in range(2):
+        wp = np.clip(sign * g * (np.abs(sg[None, :] - off[:, None]) <= half), 0.0, None)
+        total = wp.sum(1)
+        off = (wp * sg[None, :]).sum(1) / np.maximum(total, 1e-12)
     ok = keep & (total > 0.25 * np.median(total))
-    off = (wp * sg[None, :]).sum(1) / np.maximum(total, 1e-12)
     edge = pts[ok] + off[ok, None] * inward[None, :]
     contrast = float(sign * mean[win].sum())
     return edge, contrast, blur_fit
@@ -373,34 +380,43 @@ def _fit_line(x, y, iters=3):
     return n, c, rms, keep
 
 
-def _straightness(faces, k1, centre, half):
-    # Sum of squared residuals of the faces' points about their lines after
-    # undistorting with k1.
-    total = 0.0
-    for pts in faces:
-        u, v = undistort(pts[:, 0], pts[:, 1], k1, centre, half)
-        n, c, rms, keep = _fit_line(u, v, iters=2)
-        total += rms * rms * keep.sum()
-    return total
+# The edge points along a face are 1.5 px apart and their errors correlate
+# over the edge profile's width and the plate's texture: the least-squares
+# sigma of k1 from them as if independent is scaled up by this (on the rig
+# benchmark the fitted k1 lies within 1e-4 to 5e-4 of the truth, 1-3 such
+# sigmas).
+K1_SIGMA_INFLATION = 3.0
 
 
 def _fit_k1(faces, centre, half):
-    # Golden-section search of the radial distortion that makes the faces
-    # straightest (|k1| <= 0.1: any lens a rig uses).
-    lo, hi = -0.1, 0.1
-    ratio = (math.sqrt(5) - 1) / 2
-    a, b = hi - ratio * (hi - lo), lo + ratio * (hi - lo)
-    fa, fb = _straightness(faces, a, centre, half), _straightness(faces, b, centre, half)
-    while hi - lo > 2e-5:
-        if fa < fb:
-            hi, b, fb = b, a, fa
-            a = hi - ratio * (hi - lo)
-            fa = _straightness(faces, a, centre, half)
-        else:
-            lo, a, fa = a, b, fb
-            b = lo + ratio * (hi - lo)
-            fb = _straightness(faces, b, centre, half)
-    return 0.5 * (lo + hi)
+    # The radial distortion that makes the faces straightest (|k1| <= 0.1:
+    # any lens a rig uses), and its one-sigma uncertainty. Over fixed point
+    # sets the residuals about each face's line are nearly linear in k1 and
+    # their sum of squares a parabola: three sums give its minimum, about
+    # which the points are trimmed again and the parabola taken narrower.
+    # Returns (k1, sigma, sum of squares at k1, at 0).
+    def ssr(kept, k):
+        total = 0.0
+        for pts in kept:
+            u, v = undistort(pts[:, 0], pts[:, 1], k, centre, half)
+            total += _fit_line(u, v, iters=1)[2] ** 2 * len(pts)
+        return total
+
+    k1, sigma = 0.0, float("inf")
+    for span in (0.02, 0.004, 0.001):
+        kept = []
+        for pts in faces:
+            u, v = undistort(pts[:, 0], pts[:, 1], k1, centre, half)
+            kept.append(pts[_fit_line(u, v, iters=2)[3]])
+        lo, mid, hi = (ssr(kept, k1 + dk) for dk in (-span, 0.0, span))
+        curvature = (lo + hi - 2.0 * mid) / span ** 2
+        if not curvature > 0:
+            break
+        k1 = float(np.clip(k1 + 0.5 * span * (lo - hi) / (lo + hi - 2.0 * mid), -0.1, 0.1))
+        n = sum(len(pts) for pts in kept)
+        sigma = (K1_SIGMA_INFLATION * math.sqrt(2.0 * mid / max(n - 4, 1) / curvature)
+                 if n > 4 else float("inf"))
+    return k1, sigma, ssr(kept, k1), ssr(kept, 0.0)
 
 
 def _bed_lines(grey, d_px):
@@ -548,14 +564,15 @@ def find_frame(grey, cell_width_mm, bead_d_mm, d_px=None, k1=None, tolerance=0.0
                       "blur_px": blur_fit}
     if k1 is None:
         walls = [faces["left"], faces["right"]]
-        k1 = _fit_k1(walls, centre, half)
+        k1, k1_sigma, straight, bowed = _fit_k1(walls, centre, half)
         # Kept only when it straightens the walls clearly: the edge points'
         # scatter alone lets a fit wander by ~1e-3.
-        if _straightness(walls, k1, centre, half) > 0.8 * _straightness(walls, 0.0, centre, half):
+        if straight > 0.8 * bowed:
             k1 = 0.0
         k1_fitted = True
     else:
         k1_fitted = False
+        k1_sigma = 0.0
     lines = {}
     for name, pts in faces.items():
         u, v = undistort(pts[:, 0], pts[:, 1], k1, centre, half)
@@ -575,7 +592,7 @@ def find_frame(grey, cell_width_mm, bead_d_mm, d_px=None, k1=None, tolerance=0.0
     face_err = {name: info[name]["err_px"] / s for name in lines}
     scale_rel = math.hypot(face_err["left"], face_err["right"]) / cell_width_mm
     blur = float(np.median([info[name]["blur_px"] for name in ("left", "right")]))
-    diagnostics = {"faces": info, "k1": k1, "k1_fitted": k1_fitted,
+    diagnostics = {"faces": info, "k1": k1, "k1_fitted": k1_fitted, "k1_sigma": k1_sigma,
                    "bead_d_px": d_px, "bed_candidates": int(x.size),
                    "width_in_beads": width_beads}
     return CellFrame(homography=frame["h"], k1=float(k1), centre_px=centre,
@@ -606,6 +623,75 @@ def _homography(lines, width_mm, centre, x_bed, y_bed, k1, half):
     if _apply(np.linalg.inv(h), u, v)[1] < 0:
         h[:, 1] *= -1
     return {"h": h, "px_per_mm": float(np.linalg.norm(br - bl) / width_mm)}
+
+
+# Pairs of beads counted as touching in `lattice_aspect`, [d]: in projection
+# touching beads sit 0.99-1.01 d apart (their depths differ by up to 0.15 d
+# in a 1.15 d gap), and the centroids add ~0.005 d; 0.93-1.07 d takes in
+# the whole peak and few of the next neighbours beyond it.
+TOUCH_LO_D, TOUCH_HI_D = 0.93, 1.07
+# A packing's own contacts need not be isotropic in projection (beads resting
+# in the dips below them overlap their neighbours' projections more than
+# those side by side, a crystal's rows are not its diagonals): in their true
+# positions the contacts of settled packings (`imaging.synthetic.dense_packing`)
+# read a stretch of rms 3.1e-4 over ten of 900 beads (~1430 contacts each,
+# seeds 11-20) and 6.0e-4 over twelve of 260 (~420, seeds 1-12): the rms
+# times the square root of the contacts, FABRIC_STRETCH, is the floor of the
+# stretch's uncertainty.
+FABRIC_STRETCH = 0.012
+
+
+def lattice_aspect(x_mm, y_mm, d_mm):
+    """The stretch along y the beads' contacts show, and its uncertainty.
+
+    Beads are spheres: two that touch sit one diameter apart whatever the
+    direction of their contact. Where a map from the photo stretches the
+    cell along y by a relative ``a`` (a keystone tilt that three lines
+    cannot see), a contact at angle theta to the floor reads d (1 + a
+    sin^2 theta). The fit of that over the touching pairs gives ``a``.
+
+    Parameters
+    ----------
+    x_mm, y_mm : (N,) ndarray, [mm]
+        Bead centres in the cell's frame.
+    d_mm : float, [mm]
+
+    Returns
+    -------
+    a : float
+        Relative stretch along y (0 for a true map); multiply y by
+        1 / (1 + a) to undo it.
+    sigma : float
+        One-sigma uncertainty of ``a``: the contacts' scatter and the
+        packing's own anisotropy (`FABRIC_STRETCH` / sqrt(n)) in
+        quadrature.
+    n : int
+        Contacts used.
+    """
+    pts = np.column_stack([x_mm, y_mm])
+    pairs = cKDTree(pts).query_pairs(TOUCH_HI_D * d_mm, output_type="ndarray")
+    if len(pairs) < 20:
+        return 0.0, float("inf"), 0
+    dx = x_mm[pairs[:, 1]] - x_mm[pairs[:, 0]]
+    dy = y_mm[pairs[:, 1]] - y_mm[pairs[:, 0]]
+    dist = np.hypot(dx, dy)
+    near = dist > TOUCH_LO_D * d_mm
+    dist, sin2 = dist[near], (dy[near] / np.maximum(dist[near], 1e-12)) ** 2
+    design = np.column_stack([np.ones(dist.size), sin2])
+    keep = np.ones(dist.size, dtype=bool)
+    # Trimmed at 2.5 robust sigmas: the contacts' peak, not the tail of near
+    # neighbours that do not touch.
+    for _ in range(4):
+        if keep.sum() < 20:
+            return 0.0, float("inf"), int(keep.sum())
+        coef = np.linalg.lstsq(design[keep], dist[keep], rcond=None)[0]
+        res = dist - design @ coef
+        sigma = 1.4826 * float(np.median(np.abs(res[keep])))
+        keep = np.abs(res) < 2.5 * sigma
+    spread = float(np.std(sin2[keep]))
+    err = sigma / math.sqrt(keep.sum()) / max(spread, 1e-6) / coef[0]
+    fabric = FABRIC_STRETCH / math.sqrt(keep.sum())
+    return float(coef[1] / coef[0]), float(math.hypot(err, fabric)), int(keep.sum())
 
 
 def rectify(grey, frame, x_range_mm, y_range_mm, step=16):

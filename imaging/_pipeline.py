@@ -10,7 +10,7 @@ from scipy.spatial import cKDTree
 
 from ._beads import CANDIDATE_SIGMA, SYMMETRIC_BELOW, find_candidates, refine_centres, suppress_close
 from ._cell import CellEdges, find_cell, refine_edges
-from ._frame import find_frame, rectify
+from ._frame import find_frame, lattice_aspect, rectify
 from ._load import PhotoError, load_photo, to_grey
 from ._window import measurement_window, packing_fraction
 
@@ -46,9 +46,11 @@ class ProcessConfig:
     min_quality : float
         Smallest fraction of a bead's pixel variance the mean bead must
         explain for a candidate to count as a bead.
-    centroid_err_d : float, [d]
-        One-sigma centroid error assumed in ``phi_err`` (0.005 d: the rms the
-        detector keeps to on rendered rig photos of every look).
+    centroid_err_d : float or None, [d]
+        One-sigma centroid error assumed in ``phi_err``; None for the
+        detector's own on the path the photo takes (`SQUARE_CENTROID_ERR_D`
+        for a photo cropped to a cell square to the camera,
+        `RIG_CENTROID_ERR_D` for the whole rig in view).
     touch_tolerance_d : float, [d]
         The faces found must be touched by the beads: the bead nearest each
         wall and the floor must sit half a bead from it within this
@@ -64,7 +66,7 @@ class ProcessConfig:
     scale_tolerance: float = 0.01
     bead_size_tolerance: float = 0.06
     min_quality: float = 0.5
-    centroid_err_d: float = 0.005
+    centroid_err_d: float | None = None
     touch_tolerance_d: float = 0.15
 
     def __post_init__(self):
@@ -82,6 +84,8 @@ class ProcessConfig:
         if not 0 <= self.min_quality < 1:
             raise ValueError(f"min_quality must lie in [0, 1), got {self.min_quality!r}")
         for name in ("centroid_err_d", "touch_tolerance_d"):
+            if name == "centroid_err_d" and self.centroid_err_d is None:
+                continue
             if not (math.isfinite(getattr(self, name)) and getattr(self, name) > 0):
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)!r}")
 
@@ -241,14 +245,15 @@ def _hole_candidates(x, y, hx, hy, d_px, centre_bounds):
 HOLE_MIN_GAIN = 0.2
 
 
-def _last_round(grey, x, y, hx, hy, d_px, bounds, min_quality, light):
+def _last_round(grey, x, y, hx, hy, d_px, bounds, min_quality, light, interior_r=None):
     # The last round refines the beads found, with a mean bead stacked from
     # them alone and the light the first rounds mapped divided out, and
     # tries the hole candidates (hx, hy) beside them.
     n = x.size
     strength = np.r_[np.ones(n), np.zeros(hx.size)]
     ax, ay, aq, info = _refine(grey, np.r_[x, hx], np.r_[y, hy], strength, d_px, bounds,
-                               min_quality, MIN_FIT_PX, rounds=1, iters=(2,), light=light)
+                               min_quality, MIN_FIT_PX, rounds=1, iters=(2,), light=light,
+                               interior_r=interior_r)
     # A bead in a hole may be dim (lit from its depth in the gap, its own
     # albedo): it needs the sign of a bead and a contrast g of at least
     # HOLE_MIN_GAIN of the typical one, and to match half as well as a bead
@@ -294,8 +299,17 @@ def _touch_check(x_mm, y_mm, config, diagnostics):
     return warnings
 
 
+# The centroids' one-sigma error phi_err assumes when the configuration
+# gives none, [d]. Photos cropped to a square cell: 0.0005-0.0026 d rms on
+# the plain benchmark (every style and size), 0.0015-0.0027 d on the bundled
+# sample experiment. The whole rig in view: 0.001-0.005 d on the photos the
+# rig benchmark marks ok.
+SQUARE_CENTROID_ERR_D = 0.0025
+RIG_CENTROID_ERR_D = 0.004
+
+
 def phi_uncertainty(x_mm, y_mm, config, window, phi, scale_rel_err, face_err_mm,
-                    look_rel_err=0.0):
+                    look_rel_err=0.0, centroid_err_d=None):
     """One-sigma uncertainty of phi and its parts.
 
     Parameters
@@ -314,6 +328,9 @@ def phi_uncertainty(x_mm, y_mm, config, window, phi, scale_rel_err, face_err_mm,
     look_rel_err : float
         Relative change of lengths a centring bias of the bead look may
         bring where it varies across the bed (0 when not measured).
+    centroid_err_d : float or None, [d]
+        The centroids' one-sigma error; ``config.centroid_err_d`` when None
+        (and `RIG_CENTROID_ERR_D` when that is None too).
 
     Returns
     -------
@@ -335,7 +352,10 @@ def phi_uncertainty(x_mm, y_mm, config, window, phi, scale_rel_err, face_err_mm,
         cut = (off < 0.5 * d) & (other > lo) & (other < hi)
         chord[cut] += 2.0 * np.sqrt(0.25 * d * d - off[cut] ** 2)
     area = (xmax - xmin) * (ymax - ymin)
-    centroids = float(np.sqrt(np.sum(chord ** 2)) * config.centroid_err_d * d / area)
+    if centroid_err_d is None:
+        centroid_err_d = (RIG_CENTROID_ERR_D if config.centroid_err_d is None
+                          else config.centroid_err_d)
+    centroids = float(np.sqrt(np.sum(chord ** 2)) * centroid_err_d * d / area)
     # Scale: every length in mm scales, the beads' d = 1 mm does not.
     scale = 2.0 * phi * scale_rel_err
     # Window: shifted with its faces, over beads that stay.
@@ -405,8 +425,11 @@ def process_image(image, config):
     except ValueError as err:
         raise PhotoError(str(err)) from None
     phi = packing_fraction(x_mm, y_mm, config.bead_d_mm, window)
+    centroid_err_d = config.centroid_err_d
+    if centroid_err_d is None:
+        centroid_err_d = SQUARE_CENTROID_ERR_D if path == "square" else RIG_CENTROID_ERR_D
     phi_err, parts = phi_uncertainty(x_mm, y_mm, config, window, phi, scale_rel_err,
-                                     face_err_mm, look_rel_err)
+                                     face_err_mm, look_rel_err, centroid_err_d)
     diagnostics["phi_err_parts"] = parts
     diagnostics["outline_px"] = _outlines(to_photo, window, config.cell_width_mm,
                                           float(y_mm.max()) + config.bead_d_mm)
@@ -438,7 +461,7 @@ def _outlines(to_photo, window, width_mm, top_mm, n=24):
             for name, pts in (("window", box), ("faces", faces))}
 
 
-def _detect(grey, cell, d_px, config, clock, spacing_check=False):
+def _detect(grey, cell, d_px, config, clock, spacing_check=False, interior_r=None):
     # The beads inside `cell` (axis-aligned inner faces in this image):
     # candidates, the coarse rounds, the hole search, the last round.
     # Returns x, y, quality (px of `grey`) and diagnostics. With
@@ -466,7 +489,8 @@ def _detect(grey, cell, d_px, config, clock, spacing_check=False):
                 f"the bead-like spots) at the scale of a {config.cell_width_mm} mm cell, "
                 f"expected {config.bead_d_mm} mm: check cell.width_mm and beads.diameter_mm")
     x, y, quality, coarse = _refine(grey, x0, y0, strength, d_px, bounds, config.min_quality,
-                                    COARSE_FIT_PX, symmetric_below=4 * SYMMETRIC_BELOW)
+                                    COARSE_FIT_PX, symmetric_below=4 * SYMMETRIC_BELOW,
+                                    interior_r=interior_r)
 
     rejected = {}
     weak = quality < config.min_quality
@@ -486,7 +510,8 @@ def _detect(grey, cell, d_px, config, clock, spacing_check=False):
                          "the mean bead)")
     hx, hy = _hole_candidates(x, y, x_ring, y_ring, d_px, centre_bounds)
     x, y, quality, anchor, recovered = _last_round(grey, x, y, hx, hy, d_px, bounds,
-                                                   config.min_quality, coarse["light"])
+                                                   config.min_quality, coarse["light"],
+                                                   interior_r)
     clock["refine"] = time.perf_counter()
     diagnostics = {
         "image_shape": list(grey.shape),
@@ -587,21 +612,59 @@ def _lining(x_mm, y_mm, config):
     return out
 
 
-# Mean centring bias across, measured on the beads leaning on the walls,
-# above which a look is reported, [d]: 0.0002-0.005 d under front and ring
-# light on the rig benchmark, 0.011-0.019 d under back light whose spots move
-# with parallax (phi 1.4-2.7e-3 off).
+# Half the difference of the centring bias at the two walls (measured on
+# the beads leaning on them) above which a look is reported, [d]: under 0.003
+# d under front and ring light on the rig benchmark, 0.012-0.028 d under back
+# light whose spots move with parallax if the beads' interiors are fitted,
+# 0.002-0.005 d if they are left out.
 LOOK_BIAS_WARN_D = 0.008
+# Largest rms displacement of the beads that the uncertainty of a fitted
+# lens distortion may bring for the photo to be ok, [d] (the issue's
+# centroid goal).
+K1_WARN_D = 0.005
+# Part of a back-lit bead's radius left out of its fit, [radius]. A glass
+# bead before a diffuser is a ball lens: inside its dark silhouette it shows
+# the diffuser as a bright spot, which moves off centre with the bead's
+# angle from the camera's axis (parallax) and pulled the centres 0.01-0.03 d
+# toward the photo's middle. On the rig benchmark (back light, 26 and 48 px
+# per bead) leaving out 0.7-0.8 of the radius takes the rms from 0.010-0.032
+# d to 0.001-0.004 d; 0.9 leaves too few pixels to fit at 26 px per bead.
+BACK_LIT_INTERIOR_R = 0.7
 # Convergence of the walls above which a keystone is reported, [degree]: the
 # walls' directions are measured to ~0.002 degrees (300 edge points each).
 KEYSTONE_WARN_DEG = 0.03
+# A stretch along y the contacts show is taken as real past so many of its
+# sigmas when the walls do not converge (3: about 1e-3, what a 2.6-degree
+# tilt or a back light's parallax fitted on the beads' interiors gives).
+STRETCH_SIGNIFICANT = 3.0
+# Largest error of the heights, at the bed's top, that the contacts' fit of
+# a keystone's foreshortening may leave for the photo to be ok, [d]: the
+# stretch is good to ~3e-4 (the packing's own anisotropy), 0.009 d at the
+# top of a 30 mm bed, so a tilted camera is a warning unless the bed is
+# under ~16 mm high.
+STRETCH_WARN_D = 0.005
+
+
+def _k1_displacement(x, y, centre, half):
+    # Rms displacement of the points (x, y) [px] per unit of k1, less the
+    # shift and scale the walls and floor, placed through the same lens,
+    # take up.
+    dx, dy = np.asarray(x) - centre[0], np.asarray(y) - centre[1]
+    g = (dx * dx + dy * dy) / (half * half)
+    design = np.zeros((2 * dx.size, 3))
+    design[:dx.size, 0] = 1.0
+    design[dx.size:, 1] = 1.0
+    design[:, 2] = np.r_[dx, dy]
+    move = np.r_[dx * g, dy * g]
+    res = move - design @ np.linalg.lstsq(design, move, rcond=None)[0]
+    return float(np.sqrt(2.0 * np.mean(res ** 2)))
 
 
 def _rig_cell(grey, config, clock):
     # The cell found from its beads (`_frame.find_frame`), the photo
     # resampled onto the cell's frame, the beads found there.
     d_guess = None if config.px_per_mm is None else config.px_per_mm * config.bead_d_mm
-    frame, (bx, by, _) = find_frame(grey, config.cell_width_mm, config.bead_d_mm,
+    frame, (bx, by, bed_polarity) = find_frame(grey, config.cell_width_mm, config.bead_d_mm,
                                     d_px=d_guess, tolerance=config.bead_size_tolerance)
     s = frame.px_per_mm
     d_px = s * config.bead_d_mm
@@ -617,7 +680,11 @@ def _rig_cell(grey, config, clock):
     cell = CellEdges(left_px=guard * s, right_px=(guard + config.cell_width_mm) * s,
                      floor_px=top * s, blur_px=frame.blur_px, coherence=1.0)
     clock["cell"] = time.perf_counter()
-    xr, yr, quality, diagnostics = _detect(rect, cell, d_px, config, clock)
+    # Dark beads on a bright plate are back-lit glass: fitted on their
+    # silhouettes alone.
+    interior_r = BACK_LIT_INTERIOR_R if bed_polarity > 0 else None
+    xr, yr, quality, diagnostics = _detect(rect, cell, d_px, config, clock,
+                                           interior_r=interior_r)
     # A settled bead rests on others or on the floor: a match with no bead
     # within 1.5 d (a speck or a glare spot in the empty cell above the bed
     # of a rig photo) is none.
@@ -638,45 +705,101 @@ def _rig_cell(grey, config, clock):
                           1 if np.ptp(t) > 5 * config.bead_d_mm else 0)
         y_mm = y_mm - np.polyval(coef, x_mm)
         diagnostics["floor_from_beads_mm"] = [float(c) for c in coef]
-    # A look's centring bias across (a lamp to one side draws every bead's
-    # highlight and shadow the same way) from the beads leaning on the
-    # walls, whose faces the edges placed: their centres lie half a bead in.
+    # A look's centring bias across, from the beads leaning on the walls,
+    # whose faces the edges placed: a touching sphere's centre lies half a
+    # bead from the face at any depth. A lamp to one side draws every bead's
+    # highlight and shadow the same way: the same offset at both walls,
+    # corrected. A part that differs between the walls (a contraction of
+    # the centres, as a back light's spot moved by parallax would make were
+    # the beads' interiors not left out of their fit) is reported, not
+    # corrected: the beads leaning on a wall, a face beside them and not a
+    # bead, show it up to 3x what the bulk has (rig benchmark, back light).
+    r = 0.5 * config.bead_d_mm
     lining = _lining(x_mm, y_mm, config)
-    offsets = np.r_[lining["left wall"][1], -lining["right wall"][1]]
-    offsets = offsets - np.sign(offsets) * 0.5 * config.bead_d_mm
-    shift = float(np.median(offsets)) if offsets.size >= 3 else 0.0
+    offsets = {"left": lining["left wall"][1] - r, "right": r - lining["right wall"][1]}
+    bias, bias_err = {}, {}
+    for side, off in offsets.items():
+        if off.size >= 3:
+            bias[side] = float(np.median(off))
+            # The median's sd: 1.25 sd / sqrt(n), the sd from the MAD.
+            spread = 1.4826 * float(np.median(np.abs(off - bias[side])))
+            bias_err[side] = 1.25 * max(spread, 1e-4 * config.bead_d_mm) / math.sqrt(off.size)
+    shift = float(np.mean(list(bias.values()))) if bias else 0.0
     x_mm = x_mm - shift
+    span = config.cell_width_mm - config.bead_d_mm
+    slope = (bias["right"] - bias["left"]) / span if len(bias) == 2 else 0.0
+    # Uncorrected, a contraction changes widths by itself; one wall alone
+    # cannot tell it, its offset may be one by up to all of it.
+    look_rel_err = (math.hypot(abs(slope), math.hypot(*bias_err.values()) / span)
+                    if len(bias) == 2 else abs(shift) / config.cell_width_mm)
     diagnostics["bias_across_mm"] = shift
-    # Where the look's bias varies across the bed by about its mean (a back
-    # light's spot moving with parallax), lengths change by up to that over
-    # the bed's width and height.
+    diagnostics["bias_at_walls_mm"] = bias
+    diagnostics["look_contraction_x"] = -slope
+    diagnostics["look_rel_err"] = look_rel_err
+    # Along y a stretch the walls cannot see: a keystone tilt foreshortens
+    # the cell by 1 - cos(tilt) (it depends on the camera's distance, not
+    # in the three lines), and a back light's parallax contracts heights as
+    # it does widths. The beads' contacts, one diameter long in every
+    # direction, measure it against the widths the walls fixed.
+    converge = frame.diagnostics["faces"]["walls_converge_deg"]
+    stretch, stretch_err, contacts = lattice_aspect(x_mm, y_mm, config.bead_d_mm)
+    applied = (math.isfinite(stretch_err)
+               and (converge > KEYSTONE_WARN_DEG or abs(stretch) > STRETCH_SIGNIFICANT
+                    * stretch_err))
+    diagnostics["contacts_stretch_y"] = {"value": stretch, "sigma": stretch_err,
+                                         "contacts": contacts, "applied": bool(applied)}
+    to_photo = frame.to_photo
+    if applied:
+        y_mm = y_mm / (1.0 + stretch)
+
+        def to_photo(u, v):
+            return frame.to_photo(u, np.asarray(v) * (1.0 + stretch))
     height = float(np.percentile(y_mm, 99)) + 0.5 * config.bead_d_mm
-    diagnostics["look_rel_err"] = abs(shift) * math.hypot(1.0 / config.cell_width_mm,
-                                                           1.0 / max(height, config.bead_d_mm))
     diagnostics.update({"frame": frame.diagnostics, "blur_px": frame.blur_px,
                         "homography": frame.homography.tolist(), "k1": frame.k1,
                         "silhouette_d_mm": diagnostics["silhouette_d_px"] / s})
     _bead_size_check(x_mm, y_mm, config, diagnostics)
     warnings = _touch_check(x_mm, y_mm, config, diagnostics)
-    # What three lines cannot tell: a keystone's foreshortening along the
-    # cell (1 - cos(tilt): 6e-4 of the height at 2 degrees) and a lens's
-    # distortion beyond what the walls' bow gives.
-    converge = frame.diagnostics["faces"]["walls_converge_deg"]
-    if converge > KEYSTONE_WARN_DEG:
-        warnings.append(f"the walls converge by {converge:.2f} degrees (keystone): heights "
-                        "assume the cell's scale along equals its scale across at the photo's "
-                        "centre; a camera square to the cell removes this doubt")
-    if abs(shift) > LOOK_BIAS_WARN_D * config.bead_d_mm:
-        warnings.append(f"the beads leaning on the walls sit {shift / config.bead_d_mm:+.3f} d "
-                        "off half a bead from the faces: the bead look biases centroids (by "
-                        "this on average, corrected; where it varies across the photo, not)")
-    if frame.k1 != 0.0:
-        warnings.append(f"lens distortion k1 = {frame.k1:+.4f} fitted to the walls' bow; "
-                        "a camera calibration would make it exact")
+    if applied:
+        # The heights' error from the stretch's uncertainty, at the bed's top.
+        height_err = stretch_err * height
+        if height_err > STRETCH_WARN_D * config.bead_d_mm:
+            warnings.append(f"the beads' contacts fix the cell's scale along y (stretched "
+                            f"{stretch:+.1e}; walls converge {converge:.2f} degrees) only to "
+                            f"{height_err / config.bead_d_mm:.4f} d at the bed's top")
+        elif stretch > STRETCH_SIGNIFICANT * stretch_err:
+            # A tilt and a parallax only ever shorten heights: a stretch
+            # the other way is something the camera's model lacks.
+            warnings.append(f"the beads' contacts are {stretch:+.1e} longer along y than "
+                            "across (a keystone or a back light's parallax shortens them)")
+    # The look's correction across, good to its uncertainty at the walls.
+    # A bias the same at both walls (a lamp's) is corrected in full; one that
+    # varies across the cell is not.
+    varying_d = 0.5 * abs(slope) * span / config.bead_d_mm
+    if varying_d > LOOK_BIAS_WARN_D or (len(bias) < 2 and abs(shift) > LOOK_BIAS_WARN_D
+                                        * config.bead_d_mm):
+        warnings.append(f"the beads leaning on the walls sit {bias.get('left', 0.0):+.3f} and "
+                        f"{bias.get('right', 0.0):+.3f} mm off half a bead from the faces: the "
+                        f"bead look's bias varies across the cell (contraction {-slope:+.1e}), "
+                        "corrected only on average")
+    # A lens's distortion fitted to the walls' bow: doubtful where its
+    # uncertainty moves the beads by more than K1_WARN_D rms.
+    if frame.diagnostics["k1_fitted"]:
+        k1_move_d = (frame.diagnostics["k1_sigma"]
+                     * _k1_displacement(bx, by, frame.centre_px, frame.half_diagonal_px) / d_px)
+        diagnostics["k1_move_d"] = k1_move_d
+        if k1_move_d > K1_WARN_D:
+            warnings.append(f"lens distortion k1 = {frame.k1:+.4f} fitted to the walls' bow, "
+                            f"+-{frame.diagnostics['k1_sigma']:.4f}: the beads uncertain by "
+                            f"{k1_move_d:.4f} d rms; a camera calibration would make it exact")
     diagnostics["warnings"] = warnings
     face_err = max(frame.face_err_mm.values())
-    return (x_px, y_px, x_mm, y_mm, quality, s, diagnostics, frame.scale_rel_err, face_err,
-            frame.to_photo)
+    scale_rel_err = frame.scale_rel_err
+    if applied:
+        # The stretch's uncertainty is one of the scale's (along y).
+        scale_rel_err = math.hypot(scale_rel_err, min(stretch_err, 1.0))
+    return (x_px, y_px, x_mm, y_mm, quality, s, diagnostics, scale_rel_err, face_err,
+            to_photo)
 
 
 def process_photo(path, config):

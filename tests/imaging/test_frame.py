@@ -6,20 +6,20 @@ import numpy as np
 import pytest
 
 from imaging import PhotoError, ProcessConfig, process_image, synthetic, synthetic_rig
-from imaging._frame import distort, undistort
+from imaging._frame import FABRIC_STRETCH, distort, lattice_aspect, undistort
 
 CELL_MM = 12.0
 
 
 @functools.lru_cache(maxsize=None)
-def _rig_photo(style, rotation_deg, seed=3):
+def _rig_photo(style, rotation_deg, seed=3, **effects):
     # A 12 mm cell of 260 beads (~20 rows) at 24 px per bead, the whole
     # rig in view: walls with their outer faces, frame, clamps, table,
     # glare and specks.
     x, y, z = synthetic.dense_packing(260, CELL_MM, seed=seed)
     return synthetic_rig.render_rig(x, y, 1.0, z, cell_width_mm=CELL_MM, style=style,
                                     px_per_mm=24.0, rotation_deg=rotation_deg, seed=seed + 7,
-                                    margin_mm=2.0)
+                                    margin_mm=2.0, **effects)
 
 
 @pytest.mark.parametrize("style,rotation", [("ring", 3.0), ("front", -2.0)])
@@ -75,3 +75,65 @@ def test_faces_the_beads_do_not_touch_are_an_error(packing):
     image, _ = synthetic.render(x, y, 1.0, 10.0, z_mm=z, px_per_mm=26.0, seed=2)
     with pytest.raises(PhotoError, match="do not bound the bed|touch"):
         process_image(image, ProcessConfig(cell_width_mm=10.0, margin_mm=2.0))
+
+
+def test_barrel_distortion_fitted_to_the_walls_bow():
+    # k1 = -0.02 over the half-diagonal bows each wall by ~2 px in this
+    # photo. Fitted to the faces' edge points, it comes out within 1e-3
+    # (an edge window centred on a straight line instead of the bowed edge
+    # made it 15-20% short, 3-4e-3), and the beads within the issue's
+    # 0.005 d and 5e-4 in phi.
+    image, truth = _rig_photo("front", 0.0, seed=4, k1=-0.02)
+    result = process_image(image, ProcessConfig(cell_width_mm=CELL_MM, margin_mm=2.0))
+    assert result.diagnostics["frame"]["k1_fitted"]
+    assert abs(result.diagnostics["k1"] + 0.02) < 1e-3
+    assert result.status == "ok", result.error
+    score = synthetic_rig.score_rig(result.x_mm, result.y_mm, truth)
+    assert score["recall"] == 1.0 and score["precision"] == 1.0
+    assert score["rms_d"] < 0.005
+    assert abs(result.phi - truth["phi"]) < 5e-4
+
+
+def test_back_lit_beads_centred_on_their_silhouettes():
+    # Under back light each glass bead shows a bright spot that leans toward
+    # the camera's axis with the bead's place in the field; fitted with their
+    # interiors, the centres were pulled 0.01-0.03 d toward the middle of
+    # the photo (phi 1.4-2.7e-3 high on the rig benchmark). On the
+    # silhouettes alone they are within the issue's 0.005 d.
+    image, truth = _rig_photo("back", 0.0)
+    result = process_image(image, ProcessConfig(cell_width_mm=CELL_MM, margin_mm=2.0))
+    score = synthetic_rig.score_rig(result.x_mm, result.y_mm, truth)
+    assert score["recall"] == 1.0 and score["precision"] == 1.0
+    assert score["rms_d"] < 0.005
+    assert abs(result.phi - truth["phi"]) < 5e-4
+    # phi_err covers the error.
+    assert abs(result.phi - truth["phi"]) < 2.0 * result.phi_err
+
+
+def test_keystone_foreshortening_measured_by_contacts_and_reported():
+    # Tilted 2 degrees, the cell is foreshortened along y by 1 - cos(2 deg)
+    # = 6e-4, which the three lines cannot see; the contacts' stretch is
+    # applied, and with ~500 contacts in this small bed it is good only to
+    # ~4e-4 (0.008 d at the bed's top): a warning that says so, never ok.
+    image, truth = _rig_photo("ring", 0.0, keystone_deg=2.0)
+    result = process_image(image, ProcessConfig(cell_width_mm=CELL_MM, margin_mm=2.0))
+    stretch = result.diagnostics["contacts_stretch_y"]
+    assert stretch["applied"]
+    assert result.status == "warning" and "contacts fix the cell's scale" in result.error
+    score = synthetic_rig.score_rig(result.x_mm, result.y_mm, truth)
+    assert score["recall"] == 1.0 and score["precision"] == 1.0
+
+
+def test_lattice_aspect_reads_a_stretch_along_y():
+    # A settled packing's contacts, stretched along y by 2e-3 (a 3.6-degree
+    # tilt's foreshortening): the fit returns it within its sigma (whose
+    # floor is the packings' own anisotropy, FABRIC_STRETCH); unstretched,
+    # within the same of zero.
+    x, y, _ = synthetic.dense_packing(260, CELL_MM, seed=5)
+    plain, sigma, n = lattice_aspect(x, y, 1.0)
+    fabric = FABRIC_STRETCH / np.sqrt(n)
+    assert n > 300 and fabric <= sigma < 1.5 * fabric
+    # This packing's own stretch is -8.8e-4, 1.5 sigma.
+    assert abs(plain) < 2 * sigma
+    stretched, sigma, _ = lattice_aspect(x, y * 1.002, 1.0)
+    assert abs(stretched - 0.002 - plain) < 2e-4
