@@ -355,7 +355,7 @@ def rig_table(sizes, seed):
                       f"{fmt(h['precision'], '6.3f')} {fmt(h['rms_d'], '7.5f')} "
                       f"{fmt(h['phi_err'], '+8.1e')}  {message[:90]}", flush=True)
                 rows.append({"effect": name, "style": style, "px": px, "status": status,
-                             "ours": o})
+                             "ours": o, "s_per_mpix": seconds / (image.size / 1e6)})
     measured = [r for r in rows if r["status"] != "error"]
     print()
     print(f"{len(measured)} of {len(rows)} photos measured ("
@@ -370,6 +370,22 @@ def rig_table(sizes, seed):
         sig = np.array([r["ours"]["phi_sigma"] for r in measured])
         print(f"rms |phi - true phi| {np.sqrt(np.mean(err ** 2)):.1e} against rms phi_err "
               f"{np.sqrt(np.mean(sig ** 2)):.1e} over the measured photos")
+        for status in ("ok", "warning"):
+            part = [r for r in measured if r["status"] == status]
+            if part:
+                e = np.array([r["ours"]["phi_err"] for r in part])
+                g = np.array([r["ours"]["phi_sigma"] for r in part])
+                print(f"  {status}: rms |phi - true phi| {np.sqrt(np.mean(e ** 2)):.1e}, rms "
+                      f"phi_err {np.sqrt(np.mean(g ** 2)):.1e}")
+    # The plain path's speed in the same run: a photo of `imaging.synthetic`
+    # (cropped to the cell) of each size, the least of three runs.
+    config = ProcessConfig(cell_width_mm=CELL_MM)
+    for px in sizes:
+        image, _ = make_photo("front", px, 1.15, seed)
+        plain = min(cpu_seconds(process_image, image, config)[1] for _ in range(3))
+        rig = [r["s_per_mpix"] for r in rows if r["px"] == px and r["status"] != "error"]
+        print(f"{px:.0f} px per bead: plain path {plain / (image.size / 1e6):.3f} s/MPix, rig "
+              f"path median {np.median(rig):.3f} s/MPix ({np.median(rig) * image.size / 1e6 / plain:.1f}x)")
     return rows
 
 

@@ -18,6 +18,7 @@ from scipy import stats
 
 from imaging import (PhotoError, ProcessConfig, draw_overlay, packing_fraction, process_image,
                      process_photo, synthetic, write_overlay)
+from imaging._pipeline import SQUARE_CENTROID_ERR_D
 
 CONFIG = ProcessConfig(cell_width_mm=10.0, margin_mm=2.0)
 RMS_D = 0.005
@@ -247,3 +248,19 @@ def test_overlay(photo, tmp_path):
     assert cv2.imread(str(path)).shape[:2] == image.shape
     failed = process_photo(tmp_path / "missing.png", CONFIG)
     assert draw_overlay(image, failed).shape[:2] == image.shape
+
+
+def test_phi_err_centroid_term_per_path(photo):
+    # Unconfigured, phi_err assumes the centroid error of the path the photo
+    # took: a photo cropped to a square cell the plain path's
+    # SQUARE_CENTROID_ERR_D (its benchmark rms reaches 0.0026 d); one given
+    # explicitly replaces it, the term scaling with it.
+    image, _ = photo("front")
+    own = process_image(image, ProcessConfig(cell_width_mm=10.0, margin_mm=2.0))
+    assert own.diagnostics["geometry"] == "square"
+    given = process_image(image, ProcessConfig(cell_width_mm=10.0, margin_mm=2.0,
+                                               centroid_err_d=0.01))
+    ratio = given.diagnostics["phi_err_parts"]["centroids"] / own.diagnostics[
+        "phi_err_parts"]["centroids"]
+    assert ratio == pytest.approx(0.01 / SQUARE_CENTROID_ERR_D)
+    assert given.phi_err > own.phi_err
