@@ -20,6 +20,8 @@ packing and noise seed) of the same style and size.
 Run:  python benchmarks/imaging_accuracy.py            (~4 min on one core)
       python benchmarks/imaging_accuracy.py --quick    (26 and 48 px only)
       python benchmarks/imaging_accuracy.py --rig      (~15 min: the rig table)
+      python benchmarks/imaging_accuracy.py --rig --styles front --sizes 48 --effects all
+                                                       (rows of it)
 
 The rig table (`--rig`): photos of the paper's whole cell as a rig takes them,
 drawn by `imaging.synthetic_rig` (a second renderer, written apart from the
@@ -302,7 +304,7 @@ def rig_hough(image, truth, params):
     return hx[inside], hy[inside], x_mm[inside], y_mm[inside]
 
 
-def rig_table(sizes, seed):
+def rig_table(sizes, seed, styles=None, effects=None):
     # One row per style, size and effect: tapbed.imaging and HoughCircles
     # (tuned on a clean rig photo of another seed) scored in the cell's
     # frame; phi in the true window.
@@ -317,14 +319,14 @@ def rig_table(sizes, seed):
     print(head)
     print("-" * len(head))
     rows = []
-    for style in synthetic_rig.RIG_STYLES:
+    for style in styles or synthetic_rig.RIG_STYLES:
         for px in sizes:
             tune_image, tune_truth = make_rig_photo(style, px, {}, seed + 50)
             whole = dict(tune_truth, cell_left_px=-np.inf, cell_right_px=np.inf,
                          floor_px=np.inf)
             params = tune_hough(tune_image, whole)
-            for name, effects in RIG_EFFECTS.items():
-                image, truth = make_rig_photo(style, px, effects, seed)
+            for name in effects or RIG_EFFECTS:
+                image, truth = make_rig_photo(style, px, RIG_EFFECTS[name], seed)
                 start = time.process_time()
                 try:
                     result = process_image(image, config)
@@ -396,10 +398,16 @@ def main(argv=None):
     parser.add_argument("--no-memory", action="store_true", help="skip the 12 MPix memory run")
     parser.add_argument("--rig", action="store_true",
                         help="only the rig photos' table (imaging.synthetic_rig, 26 and 48 px)")
+    parser.add_argument("--styles", nargs="+", choices=synthetic_rig.RIG_STYLES,
+                        help="with --rig: only these lighting styles")
+    parser.add_argument("--effects", nargs="+", choices=list(RIG_EFFECTS),
+                        help="with --rig: only these effects")
+    parser.add_argument("--sizes", nargs="+", type=float, default=[26.0, 48.0],
+                        help="with --rig: px per bead (default 26 48)")
     args = parser.parse_args(argv)
     cv2.setNumThreads(1)
     if args.rig:
-        rig_table((26.0, 48.0), args.seed)
+        rig_table(tuple(args.sizes), args.seed, args.styles, args.effects)
         return
     sizes = (26.0, 48.0) if args.quick else (26.0, 48.0, 88.0)
     cases = [(style, px, 1.15) for px in sizes for style in synthetic.STYLES]

@@ -461,18 +461,21 @@ def _outlines(to_photo, window, width_mm, top_mm, n=24):
             for name, pts in (("window", box), ("faces", faces))}
 
 
-def _detect(grey, cell, d_px, config, clock, spacing_check=False, interior_r=None):
+def _detect(grey, cell, d_px, config, clock, spacing_check=False, interior_r=None,
+            polarity=None):
     # The beads inside `cell` (axis-aligned inner faces in this image):
     # candidates, the coarse rounds, the hole search, the last round.
     # Returns x, y, quality (px of `grey`) and diagnostics. With
     # `spacing_check`, candidates spaced unlike beads of d_px (a scale from
-    # edges that are not the inner faces) end it before the fit.
+    # edges that are not the inner faces) end it before the fit; with
+    # `polarity` (+1 dark beads, -1 bright) the candidates have that sign.
     # Pixels a blurred wall edge reaches belong to no bead.
     guard = 1.0 + 2.5 * cell.blur_px
     bounds = (cell.left_px + guard, cell.right_px - guard, 0.0, cell.floor_px - guard)
     centre_bounds = (cell.left_px + 0.3 * d_px, cell.right_px - 0.3 * d_px,
                      0.0, cell.floor_px - 0.3 * d_px)
-    x_ring, y_ring, strength, significance, polarity = find_candidates(grey, d_px, centre_bounds)
+    x_ring, y_ring, strength, significance, polarity = find_candidates(grey, d_px, centre_bounds,
+                                                                       polarity=polarity)
     clear = significance > CANDIDATE_SIGMA
     x0, y0, strength = x_ring[clear], y_ring[clear], strength[clear]
     clock["candidates"] = time.perf_counter()
@@ -683,8 +686,11 @@ def _rig_cell(grey, config, clock):
     # Dark beads on a bright plate are back-lit glass: fitted on their
     # silhouettes alone.
     interior_r = BACK_LIT_INTERIOR_R if bed_polarity > 0 else None
+    # The beads' polarity is the bed's, judged over the bed where it found
+    # the cell: within the cell alone a front lamp's shadows on the plate,
+    # dark spots a bead apart, may outvote the beads.
     xr, yr, quality, diagnostics = _detect(rect, cell, d_px, config, clock,
-                                           interior_r=interior_r)
+                                           interior_r=interior_r, polarity=bed_polarity)
     # A settled bead rests on others or on the floor: a match with no bead
     # within 1.5 d (a speck or a glare spot in the empty cell above the bed
     # of a rig photo) is none.
