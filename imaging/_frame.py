@@ -720,20 +720,18 @@ def rectify(grey, frame, x_range_mm, y_range_mm, step=16):
     gc = np.arange(0, nw + step, step, dtype=float)
     gr = np.arange(0, nh + step, step, dtype=float)
     mx, my = frame.to_photo(x0 + gc[None, :] / s, y1 - gr[:, None] / s + 0 * gc[None, :])
-    ar = _interp_matrix(nh, step, gr.size)
-    ac = _interp_matrix(nw, step, gc.size)
-    map_x = (ar @ mx @ ac.T).astype(np.float32)
-    map_y = (ar @ my @ ac.T).astype(np.float32)
+    map_x = _upsample(_upsample(mx, nw, step, axis=1), nh, step, axis=0).astype(np.float32)
+    map_y = _upsample(_upsample(my, nw, step, axis=1), nh, step, axis=0).astype(np.float32)
     return cv2.remap(grey, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
 
 
-def _interp_matrix(n, step, m):
-    # (n, m) matrix of linear interpolation from samples every `step` to
-    # every point 0 .. n - 1.
+def _upsample(a, n, step, axis):
+    # Linear interpolation along `axis` from samples every `step` to every
+    # point 0 .. n - 1 (two samples per point, not a dense matrix product:
+    # a 2 MPix map costs ~10 ms instead of ~50).
     i = np.arange(n)
     k = i // step
     t = (i % step) / step
-    a = np.zeros((n, m))
-    a[i, k] = 1 - t
-    a[i, k + 1] = t
-    return a
+    if axis == 0:
+        return a[k] * (1.0 - t)[:, None] + a[k + 1] * t[:, None]
+    return a[:, k] * (1.0 - t)[None, :] + a[:, k + 1] * t[None, :]
