@@ -41,24 +41,28 @@ status error (walls found on outer faces or the frame: "beads look 0.75 mm
 across", "no cell walls found", "no room for a window").
 
 Last rig run (`OMP_NUM_THREADS=1 python benchmarks/imaging_accuracy.py --rig`,
-seed 11, 2 shared cores under other jobs): 47 of 48 photos measured, none
+seed 11, 2 shared cores under other jobs): 48 of 48 photos measured, none
 marked ok with |phi - true phi| > 5e-4.
-  ok (20: front and ring light, clean rig, rotation 3 and -1.5, JPEG 60, sd 1%):
-    recall = precision = 1, rms 0.0006-0.0042 d, |phi err| <= 2.7e-4,
-    rms phi err 1.6e-4 against rms phi_err 2.0e-4.
-  warning (27): keystone 2 (walls converge 0.2 degrees: rms ~0.011 d, a
-    -0.010 d bias in y from the foreshortening 1 - cos(2 deg) three lines
-    cannot see, |phi err| 6-7e-4); barrel (k1 fitted 15-20% short of -0.02:
-    rms 0.007-0.011 d, |phi err| <= 1.1e-3); every back-light photo (the
-    spot's parallax biases centroids 0.01-0.02 d, rms 0.019-0.038 d,
-    phi 1.4-2.7e-3 high, reported by the bias of the beads leaning on the
-    walls); precision 0.999 in three; rms phi err 1.5e-3 against rms
-    phi_err 9.7e-4.
-  error (1): all effects, front light, 48 px: the right wall found half a
-    bead from the beads leaning on it.
-  CPU 0.06-0.58 s/MPix (most 0.1-0.5) under load; HoughCircles: rms
-    0.10 d front, 0.02-0.05 d elsewhere, recall 0.0-0.67 under back light at
-    26 px and ring light.
+  ok (36: every style; clean rig, rotation 3 and -1.5, barrel, JPEG 60, sd
+    1%): recall = precision = 1, rms 0.0006-0.0043 d, |phi err| <= 3.0e-4;
+    barrel k1 fitted -0.0200 to -0.0202 (the faces' edge points follow the
+    bow); back light fitted on the silhouettes (rms 0.0008-0.0043 d, |phi
+    err| <= 1.1e-4).
+  warning (12: keystone 2 and all effects, every style): the contacts'
+    stretch along y undoes the foreshortening 1 - cos(2 deg) = 6e-4
+    (fitted -5.8e-4 to -9.0e-4) but is good only to ~3e-4 (a packing's own
+    contacts are that anisotropic), 0.009 d at the bed's top: rms
+    0.0007-0.0054 d, |phi err| <= 1.8e-4; precision 0.999 in one.
+  phi error against phi_err: ok rms 1.3e-4 against 2.9e-4; warning 1.2e-4
+    against 6.2e-4 (one packing: its contacts happen to be near isotropic).
+  CPU under load: plain path 0.129 s/MPix at 26 px per bead and 0.038 at 48
+    in the same run; rig path median 0.361 (2.8x) and 0.191 (5.0x).
+  HoughCircles: rms 0.10 d front at 26 px, 0.02-0.05 d elsewhere, recall
+    0.58-0.67 under back light at 26 px and 0.00-0.18 under ring light.
+Before this (commit 3c93967, same seed): 47 measured, 20 ok, 27 warning
+(keystone rms ~0.011 d; barrel k1 15-20% short, rms 0.007-0.011 d; back
+light rms 0.019-0.038 d, phi 1.4-2.7e-3 high), 1 error (all effects, front,
+48 px); rms phi err 1.2e-3 against rms phi_err 7.5e-4.
 
 Last run (`OMP_NUM_THREADS=1 python benchmarks/imaging_accuracy.py`, seed 11, 2
 shared x86-64 cores, other jobs paused; timings are CPU seconds of one thread,
