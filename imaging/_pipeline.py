@@ -12,7 +12,7 @@ from ._beads import CANDIDATE_SIGMA, SYMMETRIC_BELOW, find_candidates, refine_ce
 from ._cell import CellEdges, find_cell, refine_edges
 from ._frame import find_frame, lattice_aspect, rectify
 from ._load import PhotoError, load_photo, to_grey
-from ._window import measurement_window, packing_fraction
+from ._window import SURFACE_COLUMN_D, measurement_window, packing_fraction
 
 __all__ = ["PhotoResult", "ProcessConfig", "process_image", "process_photo"]
 
@@ -336,8 +336,9 @@ def phi_uncertainty(x_mm, y_mm, config, window, phi, scale_rel_err, face_err_mm,
     -------
     phi_err : float
     parts : dict
-        ``centroids``, ``scale``, ``window``, ``look``: the terms added in
-        quadrature.
+        ``centroids``, ``scale``, ``window``, ``look``, ``surface`` (an
+        ambiguous free surface's change of the window's top): the terms
+        added in quadrature.
     """
     d = config.bead_d_mm
     xmin, xmax, ymin, ymax = window
@@ -365,8 +366,40 @@ def phi_uncertainty(x_mm, y_mm, config, window, phi, scale_rel_err, face_err_mm,
         shifted.append(packing_fraction(x_mm, y_mm, d, moved) - phi)
     place = float(np.hypot(*shifted))
     look = 2.0 * phi * look_rel_err
-    parts = {"centroids": centroids, "scale": scale, "window": place, "look": look}
-    return float(np.sqrt(centroids ** 2 + scale ** 2 + place ** 2 + look ** 2)), parts
+    surface = _surface_ambiguity(x_mm, y_mm, config, window, phi, centroid_err_d * d)
+    parts = {"centroids": centroids, "scale": scale, "window": place, "look": look,
+             "surface": surface}
+    return float(np.sqrt(centroids ** 2 + scale ** 2 + place ** 2 + look ** 2
+                         + surface ** 2)), parts
+
+
+# Change of phi with an ambiguous free surface above which a photo is a
+# warning (the issue's accuracy of phi).
+SURFACE_WARN_PHI = 5e-4
+# Centroid sigmas a bead may be off across a free-surface column's edge and
+# still be taken as lying on either side of it.
+SURFACE_SHIFT_SIGMA = 3.0
+
+
+def _surface_ambiguity(x_mm, y_mm, config, window, phi, sigma_mm):
+    # The window's top is the lowest of the columns' highest beads: a bead
+    # within a few centroid errors of a column's edge may belong to either
+    # column, and the top may jump by a bead's height with it (0.3 mm,
+    # phi by 2.7e-3, on one photo of the sample experiment). The largest
+    # change of phi in the window the centroids give moved by
+    # +-SURFACE_SHIFT_SIGMA sigma across; 0 when the surface is clear.
+    change = 0.0
+    for dx in (-SURFACE_SHIFT_SIGMA * sigma_mm, SURFACE_SHIFT_SIGMA * sigma_mm):
+        try:
+            other = measurement_window(x_mm + dx, y_mm, config.bead_d_mm, config.cell_width_mm,
+                                       config.margin_mm)
+        except ValueError:
+            continue
+        if other[3] != window[3]:
+            moved = (window[0], window[1], window[2], other[3])
+            change = max(change, abs(packing_fraction(x_mm, y_mm, config.bead_d_mm, moved)
+                                     - phi))
+    return change
 
 
 def process_image(image, config):
@@ -431,6 +464,10 @@ def process_image(image, config):
     phi_err, parts = phi_uncertainty(x_mm, y_mm, config, window, phi, scale_rel_err,
                                      face_err_mm, look_rel_err, centroid_err_d)
     diagnostics["phi_err_parts"] = parts
+    if parts["surface"] > SURFACE_WARN_PHI:
+        warnings.append(f"the bed's free surface is ambiguous: a bead at the edge of a "
+                        f"{SURFACE_COLUMN_D:g} d column moves the window's top and phi by "
+                        f"{parts['surface']:.1e}")
     diagnostics["outline_px"] = _outlines(to_photo, window, config.cell_width_mm,
                                           float(y_mm.max()) + config.bead_d_mm)
     clock["end"] = time.perf_counter()

@@ -16,9 +16,9 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from imaging import (PhotoError, ProcessConfig, draw_overlay, packing_fraction, process_image,
-                     process_photo, synthetic, write_overlay)
-from imaging._pipeline import SQUARE_CENTROID_ERR_D
+from imaging import (PhotoError, ProcessConfig, draw_overlay, measurement_window, packing_fraction,
+                     process_image, process_photo, synthetic, write_overlay)
+from imaging._pipeline import SQUARE_CENTROID_ERR_D, phi_uncertainty
 
 CONFIG = ProcessConfig(cell_width_mm=10.0, margin_mm=2.0)
 RMS_D = 0.005
@@ -264,3 +264,27 @@ def test_phi_err_centroid_term_per_path(photo):
         "phi_err_parts"]["centroids"]
     assert ratio == pytest.approx(0.01 / SQUARE_CENTROID_ERR_D)
     assert given.phi_err > own.phi_err
+
+
+def test_an_ambiguous_free_surface_enters_phi_err():
+    # The window's top is the lowest of the 2 d columns' highest beads. A
+    # bed whose column 4-6 mm has lost its top row but for one bead just
+    # inside its edge: a centroid error moves that bead to the next column
+    # and the top down a row, so phi_err carries the change (and none when
+    # the bead sits mid-column).
+    rows = 12
+    x = np.tile(np.arange(12) + 0.5, rows)
+    y = np.repeat(0.5 + 0.9 * np.arange(rows), 12)
+    top = y == y.max()
+    lost = top & (x > 4.0) & (x < 6.0)
+    config = ProcessConfig(cell_width_mm=12.0, margin_mm=2.0)
+    parts = {}
+    for at in (4.001, 5.0):
+        bx, by = np.r_[x[~lost], at], np.r_[y[~lost], y.max()]
+        window = measurement_window(bx, by, 1.0, 12.0, 2.0)
+        phi = packing_fraction(bx, by, 1.0, window)
+        parts[at] = phi_uncertainty(bx, by, config, window, phi, 0.0, 0.0, 0.0, 0.0025)[1]
+    assert parts[5.0]["surface"] == 0.0
+    # The top drops a row, 0.9 mm of a window ~8 mm tall: phi by 8e-4 here,
+    # above the warning's 5e-4.
+    assert parts[4.001]["surface"] > 5e-4

@@ -40,9 +40,10 @@ def test_rig_photo_measured_in_the_cell_frame(style, rotation):
     assert score["recall"] == 1.0 and score["precision"] == 1.0
     assert score["rms_d"] < 0.005
     assert abs(result.phi - truth["phi"]) < 5e-4
-    # phi_err is the sum in quadrature of its parts, each > 0.
+    # phi_err is the sum in quadrature of its parts, each > 0 but that of
+    # an ambiguous free surface (0 where the surface is clear).
     parts = result.diagnostics["phi_err_parts"]
-    assert all(v > 0 for v in parts.values())
+    assert all(v > 0 for k, v in parts.items() if k != "surface") and parts["surface"] >= 0
     assert result.phi_err == pytest.approx(np.sqrt(sum(v * v for v in parts.values())))
     # The centroids in px are the same beads as those in mm.
     back = synthetic_rig.photo_to_cell(truth, result.x_px, result.y_px)
