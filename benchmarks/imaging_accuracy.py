@@ -55,8 +55,11 @@ marked ok with |phi - true phi| > 5e-4.
     0.0007-0.0054 d, |phi err| <= 1.8e-4; precision 0.999 in one.
   phi error against phi_err: ok rms 1.3e-4 against 2.9e-4; warning 1.2e-4
     against 6.2e-4 (one packing: its contacts happen to be near isotropic).
-  CPU under load: plain path 0.129 s/MPix at 26 px per bead and 0.038 at 48
-    in the same run; rig path median 0.361 (2.8x) and 0.191 (5.0x).
+  CPU under load: plain path 0.108-0.129 s/MPix at 26 px per bead and
+    0.036-0.038 at 48 in the same run (two runs); rig path median 0.36-0.45
+    (2.8-4.2x) and 0.19 (5.0-5.2x): finding the cell (the bed's candidates
+    over the whole photo, twice when the first size tried is off, the lines,
+    k1, the resampling) costs about as much as the beads.
   HoughCircles: rms 0.10 d front at 26 px, 0.02-0.05 d elsewhere, recall
     0.58-0.67 under back light at 26 px and 0.00-0.18 under ring light.
 Before this (commit 3c93967, same seed): 47 measured, 20 ok, 27 warning
