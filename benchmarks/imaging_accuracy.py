@@ -393,8 +393,9 @@ def rig_table(sizes, seed, styles=None, effects=None):
         image, _ = make_photo("front", px, 1.15, seed)
         plain = min(cpu_seconds(process_image, image, config)[1] for _ in range(3))
         rig = [r["s_per_mpix"] for r in rows if r["px"] == px and r["status"] != "error"]
-        print(f"{px:.0f} px per bead: plain path {plain / (image.size / 1e6):.3f} s/MPix, rig "
-              f"path median {np.median(rig):.3f} s/MPix ({np.median(rig) * image.size / 1e6 / plain:.1f}x)")
+        plain_rate = plain / (image.size / 1e6)
+        print(f"{px:.0f} px per bead: plain path {plain_rate:.3f} s/MPix, rig path median "
+              f"{np.median(rig):.3f} s/MPix ({np.median(rig) / plain_rate:.1f}x)")
     return rows
 
 
