@@ -20,6 +20,8 @@ packing and noise seed) of the same style and size.
 Run:  python benchmarks/imaging_accuracy.py            (~4 min on one core)
       python benchmarks/imaging_accuracy.py --quick    (26 and 48 px only)
       python benchmarks/imaging_accuracy.py --rig      (~15 min: the rig table)
+      python benchmarks/imaging_accuracy.py --rig --styles front --sizes 48 --effects all
+                                                       (rows of it)
 
 The rig table (`--rig`): photos of the paper's whole cell as a rig takes them,
 drawn by `imaging.synthetic_rig` (a second renderer, written apart from the
@@ -39,24 +41,31 @@ status error (walls found on outer faces or the frame: "beads look 0.75 mm
 across", "no cell walls found", "no room for a window").
 
 Last rig run (`OMP_NUM_THREADS=1 python benchmarks/imaging_accuracy.py --rig`,
-seed 11, 2 shared cores under other jobs): 47 of 48 photos measured, none
+seed 11, 2 shared cores under other jobs): 48 of 48 photos measured, none
 marked ok with |phi - true phi| > 5e-4.
-  ok (20: front and ring light, clean rig, rotation 3 and -1.5, JPEG 60, sd 1%):
-    recall = precision = 1, rms 0.0006-0.0042 d, |phi err| <= 2.7e-4,
-    rms phi err 1.6e-4 against rms phi_err 2.0e-4.
-  warning (27): keystone 2 (walls converge 0.2 degrees: rms ~0.011 d, a
-    -0.010 d bias in y from the foreshortening 1 - cos(2 deg) three lines
-    cannot see, |phi err| 6-7e-4); barrel (k1 fitted 15-20% short of -0.02:
-    rms 0.007-0.011 d, |phi err| <= 1.1e-3); every back-light photo (the
-    spot's parallax biases centroids 0.01-0.02 d, rms 0.019-0.038 d,
-    phi 1.4-2.7e-3 high, reported by the bias of the beads leaning on the
-    walls); precision 0.999 in three; rms phi err 1.5e-3 against rms
-    phi_err 9.7e-4.
-  error (1): all effects, front light, 48 px: the right wall found half a
-    bead from the beads leaning on it.
-  CPU 0.06-0.58 s/MPix (most 0.1-0.5) under load; HoughCircles: rms
-    0.10 d front, 0.02-0.05 d elsewhere, recall 0.0-0.67 under back light at
-    26 px and ring light.
+  ok (36: every style; clean rig, rotation 3 and -1.5, barrel, JPEG 60, sd
+    1%): recall = precision = 1, rms 0.0006-0.0043 d, |phi err| <= 3.0e-4;
+    barrel k1 fitted -0.0200 to -0.0202 (the faces' edge points follow the
+    bow); back light fitted on the silhouettes (rms 0.0008-0.0043 d, |phi
+    err| <= 1.1e-4).
+  warning (12: keystone 2 and all effects, every style): the contacts'
+    stretch along y undoes the foreshortening 1 - cos(2 deg) = 6e-4
+    (fitted -5.8e-4 to -9.0e-4) but is good only to ~3e-4 (a packing's own
+    contacts are that anisotropic), 0.009 d at the bed's top: rms
+    0.0007-0.0054 d, |phi err| <= 1.8e-4; precision 0.999 in one.
+  phi error against phi_err: ok rms 1.3e-4 against 2.9e-4; warning 1.2e-4
+    against 6.2e-4 (one packing: its contacts happen to be near isotropic).
+  CPU under load: plain path 0.108-0.129 s/MPix at 26 px per bead and
+    0.036-0.038 at 48 in the same run (two runs); rig path median 0.36-0.45
+    (2.8-4.2x) and 0.19 (5.0-5.2x): finding the cell (the bed's candidates
+    over the whole photo, twice when the first size tried is off, the lines,
+    k1, the resampling) costs about as much as the beads.
+  HoughCircles: rms 0.10 d front at 26 px, 0.02-0.05 d elsewhere, recall
+    0.58-0.67 under back light at 26 px and 0.00-0.18 under ring light.
+Before this (commit 3c93967, same seed): 47 measured, 20 ok, 27 warning
+(keystone rms ~0.011 d; barrel k1 15-20% short, rms 0.007-0.011 d; back
+light rms 0.019-0.038 d, phi 1.4-2.7e-3 high), 1 error (all effects, front,
+48 px); rms phi err 1.2e-3 against rms phi_err 7.5e-4.
 
 Last run (`OMP_NUM_THREADS=1 python benchmarks/imaging_accuracy.py`, seed 11, 2
 shared x86-64 cores, other jobs paused; timings are CPU seconds of one thread,
@@ -302,7 +311,7 @@ def rig_hough(image, truth, params):
     return hx[inside], hy[inside], x_mm[inside], y_mm[inside]
 
 
-def rig_table(sizes, seed):
+def rig_table(sizes, seed, styles=None, effects=None):
     # One row per style, size and effect: tapbed.imaging and HoughCircles
     # (tuned on a clean rig photo of another seed) scored in the cell's
     # frame; phi in the true window.
@@ -317,14 +326,14 @@ def rig_table(sizes, seed):
     print(head)
     print("-" * len(head))
     rows = []
-    for style in synthetic_rig.RIG_STYLES:
+    for style in styles or synthetic_rig.RIG_STYLES:
         for px in sizes:
             tune_image, tune_truth = make_rig_photo(style, px, {}, seed + 50)
             whole = dict(tune_truth, cell_left_px=-np.inf, cell_right_px=np.inf,
                          floor_px=np.inf)
             params = tune_hough(tune_image, whole)
-            for name, effects in RIG_EFFECTS.items():
-                image, truth = make_rig_photo(style, px, effects, seed)
+            for name in effects or RIG_EFFECTS:
+                image, truth = make_rig_photo(style, px, RIG_EFFECTS[name], seed)
                 start = time.process_time()
                 try:
                     result = process_image(image, config)
@@ -355,7 +364,7 @@ def rig_table(sizes, seed):
                       f"{fmt(h['precision'], '6.3f')} {fmt(h['rms_d'], '7.5f')} "
                       f"{fmt(h['phi_err'], '+8.1e')}  {message[:90]}", flush=True)
                 rows.append({"effect": name, "style": style, "px": px, "status": status,
-                             "ours": o})
+                             "ours": o, "s_per_mpix": seconds / (image.size / 1e6)})
     measured = [r for r in rows if r["status"] != "error"]
     print()
     print(f"{len(measured)} of {len(rows)} photos measured ("
@@ -370,6 +379,23 @@ def rig_table(sizes, seed):
         sig = np.array([r["ours"]["phi_sigma"] for r in measured])
         print(f"rms |phi - true phi| {np.sqrt(np.mean(err ** 2)):.1e} against rms phi_err "
               f"{np.sqrt(np.mean(sig ** 2)):.1e} over the measured photos")
+        for status in ("ok", "warning"):
+            part = [r for r in measured if r["status"] == status]
+            if part:
+                e = np.array([r["ours"]["phi_err"] for r in part])
+                g = np.array([r["ours"]["phi_sigma"] for r in part])
+                print(f"  {status}: rms |phi - true phi| {np.sqrt(np.mean(e ** 2)):.1e}, rms "
+                      f"phi_err {np.sqrt(np.mean(g ** 2)):.1e}")
+    # The plain path's speed in the same run: a photo of `imaging.synthetic`
+    # (cropped to the cell) of each size, the least of three runs.
+    config = ProcessConfig(cell_width_mm=CELL_MM)
+    for px in sizes:
+        image, _ = make_photo("front", px, 1.15, seed)
+        plain = min(cpu_seconds(process_image, image, config)[1] for _ in range(3))
+        rig = [r["s_per_mpix"] for r in rows if r["px"] == px and r["status"] != "error"]
+        plain_rate = plain / (image.size / 1e6)
+        print(f"{px:.0f} px per bead: plain path {plain_rate:.3f} s/MPix, rig path median "
+              f"{np.median(rig):.3f} s/MPix ({np.median(rig) / plain_rate:.1f}x)")
     return rows
 
 
@@ -380,10 +406,16 @@ def main(argv=None):
     parser.add_argument("--no-memory", action="store_true", help="skip the 12 MPix memory run")
     parser.add_argument("--rig", action="store_true",
                         help="only the rig photos' table (imaging.synthetic_rig, 26 and 48 px)")
+    parser.add_argument("--styles", nargs="+", choices=synthetic_rig.RIG_STYLES,
+                        help="with --rig: only these lighting styles")
+    parser.add_argument("--effects", nargs="+", choices=list(RIG_EFFECTS),
+                        help="with --rig: only these effects")
+    parser.add_argument("--sizes", nargs="+", type=float, default=[26.0, 48.0],
+                        help="with --rig: px per bead (default 26 48)")
     args = parser.parse_args(argv)
     cv2.setNumThreads(1)
     if args.rig:
-        rig_table((26.0, 48.0), args.seed)
+        rig_table(tuple(args.sizes), args.seed, args.styles, args.effects)
         return
     sizes = (26.0, 48.0) if args.quick else (26.0, 48.0, 88.0)
     cases = [(style, px, 1.15) for px in sizes for style in synthetic.STYLES]
