@@ -2,6 +2,7 @@
 criterion picks.
 
     python benchmarks/equilibrium_criterion.py capped [--tangential paper] [--probe 1.0]
+    python benchmarks/equilibrium_criterion.py bias OUT.csv --config sim.toml
     python benchmarks/equilibrium_criterion.py run OUT --config sim.toml --rule ke
     python benchmarks/equilibrium_criterion.py table RUN [RUN ...] [--skip 10]
 
@@ -13,6 +14,8 @@ there:
 
 - ``default``: tapbed's (the contact network unchanged for ``hold_time``, from the
   kernel's own per-step counter, and every disk slower than ``speed_tol``);
+- ``tight``: the default with ``--tight-hold`` and ``--tight-tol`` (1 sqrt(d/g) and
+  1e-4 sqrt(g d), the tightened setting of issue 16's measurement);
 - ``ke``: LAMMPS-style, the kinetic energy per disk (translation and rotation) below
   ``--ke-tol`` (1e-8 m g d);
 - ``caged``: the default with rattlers left out: disks with fewer than
@@ -27,6 +30,11 @@ At the cap it prints the disks still faster than ``speed_tol`` (speed, contacts,
 height, whether anything lies above them), how the bed as a whole moves (centre of
 mass, median speed), then integrates ``--probe`` sqrt(d/g) more one step at a time and
 prints every contact that opens or closes.
+
+``bias`` taps a bed and traces every tap until all four criteria have held (or the
+cap), and writes ``bias.csv``: per tap and criterion the time it held and phi, Tr Sigma
+and z there, so that the criteria are compared on the same trajectories; the next tap
+starts from where the last one ended.
 
 ``run`` taps a bed as ``tapbed simulate`` does but ends each tap by a prototype
 criterion (``ke`` or ``caged``), and writes ``taps.csv`` (tapbed's columns) and
@@ -56,7 +64,7 @@ from acquisition import TAPS_COLUMNS, atomic_write, package_version  # noqa: E40
 from sim import SimConfig, State, deposit, load_config, measure, run_tap  # noqa: E402
 from sim.tap import integrate  # noqa: E402
 
-RULES = ("default", "ke", "caged")
+RULES = ("default", "tight", "ke", "caged")
 EXTRA = ("steps",)
 
 
@@ -125,8 +133,10 @@ class Tracker:
     the first sample where the rule held, or absent.
     """
 
-    def __init__(self, cfg, t_pulse, ke_tol, min_contacts, max_rattlers, rattler_speed):
+    def __init__(self, cfg, t_pulse, ke_tol, min_contacts, max_rattlers, rattler_speed,
+                 tight=(1.0, 1e-4)):
         self.cfg, self.t_pulse = cfg, t_pulse
+        self.tight_hold, self.tight_tol = tight
         self.ke_tol, self.min_contacts, self.max_rattlers = ke_tol, min_contacts, max_rattlers
         self.rattler_speed = rattler_speed
         self.hold = cfg.equilibrium.hold_time
@@ -158,6 +168,7 @@ class Tracker:
         after = t > self.t_pulse
         holds = {
             "default": after and held >= self.hold and speed.max() < self.tol,
+            "tight": after and held >= self.tight_hold and speed.max() < self.tight_tol,
             "ke": after and ke < self.ke_tol,
             "caged": (after and t - self.caged_since >= self.hold
                       and np.mean(~inside) <= self.max_rattlers
@@ -176,7 +187,8 @@ class Tracker:
 
 
 def trace_tap(state, cfg, gamma, nu, sample_steps=100, stop_rule=None, ke_tol=1e-8,
-              min_contacts=2, max_rattlers=0.1, rattler_speed=1e-2, on_sample=None):
+              min_contacts=2, max_rattlers=0.1, rattler_speed=1e-2, tight=(1.0, 1e-4),
+              on_sample=None):
     """One tap of ``state`` (in place), the trajectory of `sim.run_tap`, sampled.
 
     Integration runs in calls of ``sample_steps`` with the equilibrium check
@@ -186,7 +198,8 @@ def trace_tap(state, cfg, gamma, nu, sample_steps=100, stop_rule=None, ke_tol=1e
     Parameters
     ----------
     stop_rule : str, optional
-        End the tap when this rule (`RULES`) first holds; None runs to the cap.
+        End the tap when this rule (`RULES`) first holds, ``"all"`` when every rule
+        has; None runs to the cap.
     on_sample : callable, optional
         Called with each sample's dict.
 
@@ -202,7 +215,7 @@ def trace_tap(state, cfg, gamma, nu, sample_steps=100, stop_rule=None, ke_tol=1e
     t_pulse = 0.5 / nu if amp > 0 else 0.0
     max_steps = int(math.ceil((t_pulse + cfg.equilibrium.max_settle_time) / dt))
     state.clock[0] = 0
-    tracker = Tracker(cfg, t_pulse, ke_tol, min_contacts, max_rattlers, rattler_speed)
+    tracker = Tracker(cfg, t_pulse, ke_tol, min_contacts, max_rattlers, rattler_speed, tight)
     done = 0
     while done < max_steps:
         _, steps = integrate(state, cfg, amp, nu, min(sample_steps, max_steps - done), -1)
@@ -210,7 +223,8 @@ def trace_tap(state, cfg, gamma, nu, sample_steps=100, stop_rule=None, ke_tol=1e
         figures = tracker.sample(state, done * dt)
         if on_sample is not None:
             on_sample(figures)
-        if stop_rule is not None and stop_rule in tracker.fired:
+        if stop_rule in tracker.fired or (stop_rule == "all"
+                                          and len(tracker.fired) == len(RULES)):
             break
     return tracker, done
 
@@ -270,7 +284,8 @@ def capped(args):
     tracker, steps = trace_tap(state, cfg, gamma, nu, args.sample,
                                ke_tol=args.ke_tol, min_contacts=args.min_contacts,
                                max_rattlers=args.max_rattlers,
-                               rattler_speed=args.rattler_speed, on_sample=show)
+                               rattler_speed=args.rattler_speed,
+                               tight=(args.tight_hold, args.tight_tol), on_sample=show)
     print(f"{steps} steps in {time.perf_counter() - started:.0f} s; samples where the "
           f"network had changed since the previous one: {tracker.changed_samples}")
     print(f"\n{'rule':<8} {'fires at':>9} {'phi':>8} {'Tr Sigma':>9} {'z':>6}")
@@ -315,6 +330,45 @@ def capped(args):
         print(f"disks involved: {sorted(involved)}")
 
 
+def bias(args):
+    cfg = load_config(args.config) if args.config else SimConfig()
+    out = Path(args.out)
+    state, result = deposit(cfg)
+    segments, gammas, nus = cfg.protocol.schedule()
+    print(f"seed {cfg.seed}, {cfg.system.n_particles} disks, {cfg.material.tangential} law, "
+          f"cap {cfg.equilibrium.max_settle_time:g}; deposit settled={result.settled}", flush=True)
+    rows = []
+    for k in range(cfg.protocol.n_taps):
+        tracker, steps = trace_tap(state, cfg, float(gammas[k]), float(nus[k]), args.sample,
+                                   stop_rule="all", ke_tol=args.ke_tol,
+                                   min_contacts=args.min_contacts, max_rattlers=args.max_rattlers,
+                                   rattler_speed=args.rattler_speed,
+                                   tight=(args.tight_hold, args.tight_tol))
+        end = measure(state, cfg)
+        row = {"tap": k + 1, "steps": steps, "phi_end": end["phi"],
+               "TrSigma_end": end["Sigma_xx"] + end["Sigma_yy"]}
+        for rule in RULES:
+            t, m = tracker.fired.get(rule, (math.nan, None))
+            row[f"t_{rule}"] = t
+            row[f"phi_{rule}"] = m["phi"] if m else math.nan
+            row[f"TrSigma_{rule}"] = m["Sigma_xx"] + m["Sigma_yy"] if m else math.nan
+            row[f"z_{rule}"] = m["z"] if m else math.nan
+        rows.append(row)
+        atomic_write(out, pd.DataFrame(rows).to_csv(index=False, lineterminator="\n"))
+        print(" ".join(f"{rule} {row[f't_{rule}']:6.2f} {row[f'phi_{rule}']:.4f}" for rule in RULES)
+              + f" | end {row['phi_end']:.4f}", flush=True)
+    frame = pd.DataFrame(rows)
+    print("\ncriterion: taps where it held before the cap; phi and Tr Sigma minus the default's "
+          "on the same tap (mean, max |.|)")
+    for rule in RULES[1:]:
+        both = frame[[f"phi_{rule}", "phi_default"]].dropna()
+        dphi = both[f"phi_{rule}"] - both["phi_default"]
+        dtr = (frame[f"TrSigma_{rule}"] - frame["TrSigma_default"]).dropna()
+        print(f"{rule:<8} {len(both):3d}/{len(frame)}  dphi {dphi.mean():+.5f} "
+              f"(max {dphi.abs().max():.5f})  dTrSigma {dtr.mean():+.1f} "
+              f"(max {dtr.abs().max():.1f})")
+
+
 def _meta_path(out):
     return Path(out) / "run.json"
 
@@ -326,7 +380,7 @@ def run(args):
     ckpt = out / "checkpoint.npz"
     extra = {"rule": args.rule, "ke_tol": args.ke_tol, "min_contacts": args.min_contacts,
              "max_rattlers": args.max_rattlers, "rattler_speed": args.rattler_speed,
-             "sample_steps": args.sample}
+             "tight": [args.tight_hold, args.tight_tol], "sample_steps": args.sample}
     meta = {"config": cfg.to_dict(), "seed": cfg.seed, "version": package_version(),
             "criterion": extra, "steps_total": 0, "wall_seconds": 0.0, "taps_done": 0,
             "n_taps": cfg.protocol.n_taps, "status": "running"}
@@ -348,7 +402,8 @@ def run(args):
                                    stop_rule=args.rule, ke_tol=args.ke_tol,
                                    min_contacts=args.min_contacts,
                                    max_rattlers=args.max_rattlers,
-                                   rattler_speed=args.rattler_speed)
+                                   rattler_speed=args.rattler_speed,
+                                   tight=(args.tight_hold, args.tight_tol))
         settled = args.rule in tracker.fired
         settle_time = tracker.fired[args.rule][0] if settled else cfg.equilibrium.max_settle_time
         row = {"tap": k + 1, "segment": int(segments[k]), "gamma": float(gammas[k]),
@@ -414,6 +469,8 @@ def main(argv=None):
                         help="largest share of rattlers the caged rule ignores")
     common.add_argument("--rattler-speed", type=float, default=1e-2,
                         help="a rattler faster than this [sqrt(g d)] blocks the caged rule")
+    common.add_argument("--tight-hold", type=float, default=1.0, help="[sqrt(d/g)]")
+    common.add_argument("--tight-tol", type=float, default=1e-4, help="[sqrt(g d)]")
     p = sub.add_parser("capped", parents=[common], help="trace the capped tap")
     p.add_argument("--tangential", default="paper", choices=("paper", "truncated"))
     p.add_argument("--config", help="trace a tap of this config's run instead (TOML)")
@@ -431,6 +488,10 @@ def main(argv=None):
     p.add_argument("--config", help="tapbed simulate config (TOML)")
     p.add_argument("--rule", default="ke", choices=RULES)
     p.set_defaults(func=run)
+    p = sub.add_parser("bias", parents=[common], help="every criterion on the same taps")
+    p.add_argument("out", help="CSV to write")
+    p.add_argument("--config", help="tapbed simulate config (TOML)")
+    p.set_defaults(func=bias)
     p = sub.add_parser("table", help="the criterion table of run folders")
     p.add_argument("runs", nargs="+")
     p.add_argument("--skip", type=int, default=10, help="taps left out as the transient")
