@@ -3,6 +3,7 @@ criterion picks.
 
     python benchmarks/equilibrium_criterion.py capped [--tangential paper] [--probe 1.0]
     python benchmarks/equilibrium_criterion.py bias OUT.csv --config sim.toml
+    python benchmarks/equilibrium_criterion.py bias-table OUT.csv
     python benchmarks/equilibrium_criterion.py run OUT --config sim.toml --rule ke
     python benchmarks/equilibrium_criterion.py table RUN [RUN ...] [--skip 10]
 
@@ -39,7 +40,8 @@ starts from where the last one ended.
 ``run`` taps a bed as ``tapbed simulate`` does but ends each tap by a prototype
 criterion (``ke`` or ``caged``), and writes ``taps.csv`` (tapbed's columns) and
 ``run.json``, resumable per tap. ``table`` summarises run folders (``tapbed simulate``,
-``run`` or ``benchmarks/lammps_peer.py``): phi and Tr Sigma after ``--skip`` taps
+``run`` or ``benchmarks/lammps_peer.py``, whose rule is shown as ``LAMMPS``, hold 0 and
+the rms speed of its KE threshold as tol): phi and Tr Sigma after ``--skip`` taps
 (mean and standard error of the mean, taps taken as independent), settle time, capped
 taps, steps and seconds per tap.
 
@@ -256,7 +258,13 @@ def capped(args):
               f"tangential law {cfg.material.tangential}")
         state, result = deposit(cfg)
         for k in range(args.tap - 1):
-            run_tap(state, cfg, float(gammas[k]), float(nus[k]))
+            if args.replay == "bias":
+                trace_tap(state, cfg, float(gammas[k]), float(nus[k]), args.sample,
+                          stop_rule="all", ke_tol=args.ke_tol, min_contacts=args.min_contacts,
+                          max_rattlers=args.max_rattlers, rattler_speed=args.rattler_speed,
+                          tight=(args.tight_hold, args.tight_tol))
+            else:
+                run_tap(state, cfg, float(gammas[k]), float(nus[k]))
     else:
         cfg = SimConfig().replace(material={"tangential": args.tangential})
         gamma, nu = args.gamma, args.nu
@@ -357,9 +365,24 @@ def bias(args):
         atomic_write(out, pd.DataFrame(rows).to_csv(index=False, lineterminator="\n"))
         print(" ".join(f"{rule} {row[f't_{rule}']:6.2f} {row[f'phi_{rule}']:.4f}" for rule in RULES)
               + f" | end {row['phi_end']:.4f}", flush=True)
-    frame = pd.DataFrame(rows)
-    print("\ncriterion: taps where it held before the cap; phi and Tr Sigma minus the default's "
-          "on the same tap (mean, max |.|)")
+    bias_summary(pd.DataFrame(rows))
+
+
+def bias_summary(frame):
+    """Print, per criterion, how often it held before the cap and how far its phi and
+    Tr Sigma are from where the tap ended and from the default's, on the same taps."""
+    print(f"{len(frame)} taps; the default held before the cap in "
+          f"{int(frame['phi_default'].notna().sum())}")
+    print("criterion: taps where it held before the cap; its phi and Tr Sigma minus those at "
+          "the end of the tap (all criteria held, or the cap), mean and max |.|; median time")
+    for rule in RULES:
+        held = frame[frame[f"phi_{rule}"].notna()]
+        dphi = held[f"phi_{rule}"] - held["phi_end"]
+        dtr = held[f"TrSigma_{rule}"] - held["TrSigma_end"]
+        print(f"{rule:<8} {len(held):3d}/{len(frame)}  dphi {dphi.mean():+.5f} "
+              f"(max {dphi.abs().max():.5f})  dTrSigma {dtr.mean():+.1f} "
+              f"(max {dtr.abs().max():.1f})  t {held[f't_{rule}'].median():.2f}")
+    print("on the taps where the default held: minus the default's")
     for rule in RULES[1:]:
         both = frame[[f"phi_{rule}", "phi_default"]].dropna()
         dphi = both[f"phi_{rule}"] - both["phi_default"]
@@ -434,6 +457,9 @@ def summarise(folder, skip):
     n = len(late)
     sem = (lambda v: float(v.std(ddof=1) / math.sqrt(n)) if n > 1 else math.nan)
     crit = meta.get("criterion", {}).get("rule", "default")
+    if meta.get("engine") == "LAMMPS":
+        crit = "LAMMPS"
+        eq = {"hold_time": 0.0, "speed_tol": math.sqrt(2.0 * meta["lammps"]["ke_tol"])}
     steps = taps["steps"] if "steps" in taps else pd.Series(np.nan, index=taps.index)
     return {"run": folder.name, "rule": crit, "hold": eq["hold_time"], "tol": eq["speed_tol"],
             "taps": len(taps), "n": n, "phi": float(late["phi"].mean()), "phi_sem": sem(late["phi"]),
@@ -475,6 +501,8 @@ def main(argv=None):
     p.add_argument("--tangential", default="paper", choices=("paper", "truncated"))
     p.add_argument("--config", help="trace a tap of this config's run instead (TOML)")
     p.add_argument("--tap", type=int, default=1, help="which tap of --config's run")
+    p.add_argument("--replay", default="simulate", choices=("simulate", "bias"),
+                   help="the taps before --tap as tapbed simulate runs them, or as bias does")
     p.add_argument("--gamma", type=float, default=4.9)
     p.add_argument("--nu", type=float, default=0.5)
     p.add_argument("--probe", type=float, default=1.0, help="step-by-step probe [sqrt(d/g)]")
@@ -492,6 +520,9 @@ def main(argv=None):
     p.add_argument("out", help="CSV to write")
     p.add_argument("--config", help="tapbed simulate config (TOML)")
     p.set_defaults(func=bias)
+    p = sub.add_parser("bias-table", help="summarise a bias CSV (also while it grows)")
+    p.add_argument("csv")
+    p.set_defaults(func=lambda args: bias_summary(pd.read_csv(args.csv)))
     p = sub.add_parser("table", help="the criterion table of run folders")
     p.add_argument("runs", nargs="+")
     p.add_argument("--skip", type=int, default=10, help="taps left out as the transient")
