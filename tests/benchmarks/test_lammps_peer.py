@@ -18,10 +18,7 @@ pytest.importorskip("lammps")
 @pytest.fixture(scope="module")
 def peer():
     module = load_script("lammps_peer")
-    lammps = module.load_lammps()
-    if lammps is None:
-        pytest.skip("the lammps module is there but could not be loaded with its MPI library")
-    return module, lammps
+    return module, module.load_lammps()
 
 
 def _small(taps=2, **equilibrium):
