@@ -25,14 +25,17 @@ there:
   sample is missed), as long as they are at most ``--max-rattlers`` of the bed (a bed
   in flight is all rattlers) and none is faster than ``--rattler-speed`` (a disk
   still falling onto the bed has no contact either; a rattler rolling in its cage, with
-  nothing to slow it down but a collision, is slower).
+  nothing to slow it down but a collision, is slower);
+- ``rattler``: the default's contact-network hold (every contact, the kernel's counter)
+  with the rattlers left out of the speed test only, as long as they are slower than
+  ``--rattler-speed``: the kernel change the ``caged`` measurements suggest.
 
 At the cap it prints the disks still faster than ``speed_tol`` (speed, contacts,
 height, whether anything lies above them), how the bed as a whole moves (centre of
 mass, median speed), then integrates ``--probe`` sqrt(d/g) more one step at a time and
 prints every contact that opens or closes.
 
-``bias`` taps a bed and traces every tap until all four criteria have held (or the
+``bias`` taps a bed and traces every tap until every criterion has held (or the
 cap), and writes ``bias.csv``: per tap and criterion the time it held and phi, Tr Sigma
 and z there, so that the criteria are compared on the same trajectories; the next tap
 starts from where the last one ended.
@@ -66,7 +69,7 @@ from acquisition import TAPS_COLUMNS, atomic_write, package_version  # noqa: E40
 from sim import SimConfig, State, deposit, load_config, measure, run_tap  # noqa: E402
 from sim.tap import integrate  # noqa: E402
 
-RULES = ("default", "tight", "ke", "caged")
+RULES = ("default", "tight", "ke", "caged", "rattler")
 EXTRA = ("steps",)
 
 
@@ -172,6 +175,8 @@ class Tracker:
             "default": after and held >= self.hold and speed.max() < self.tol,
             "tight": after and held >= self.tight_hold and speed.max() < self.tight_tol,
             "ke": after and ke < self.ke_tol,
+            "rattler": (after and held >= self.hold and speed[inside].max(initial=0.0) < self.tol
+                        and speed.max() < self.rattler_speed),
             "caged": (after and t - self.caged_since >= self.hold
                       and np.mean(~inside) <= self.max_rattlers
                       and speed[inside].max() < self.tol
@@ -375,7 +380,8 @@ def bias_summary(frame):
           f"{int(frame['phi_default'].notna().sum())}")
     print("criterion: taps where it held before the cap; its phi and Tr Sigma minus those at "
           "the end of the tap (all criteria held, or the cap), mean and max |.|; median time")
-    for rule in RULES:
+    rules = [rule for rule in RULES if f"phi_{rule}" in frame]
+    for rule in rules:
         held = frame[frame[f"phi_{rule}"].notna()]
         dphi = held[f"phi_{rule}"] - held["phi_end"]
         dtr = held[f"TrSigma_{rule}"] - held["TrSigma_end"]
@@ -383,7 +389,7 @@ def bias_summary(frame):
               f"(max {dphi.abs().max():.5f})  dTrSigma {dtr.mean():+.1f} "
               f"(max {dtr.abs().max():.1f})  t {held[f't_{rule}'].median():.2f}")
     print("on the taps where the default held: minus the default's")
-    for rule in RULES[1:]:
+    for rule in rules[1:]:
         both = frame[[f"phi_{rule}", "phi_default"]].dropna()
         dphi = both[f"phi_{rule}"] - both["phi_default"]
         dtr = (frame[f"TrSigma_{rule}"] - frame["TrSigma_default"]).dropna()
