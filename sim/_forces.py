@@ -28,8 +28,7 @@ ALL_WALLS = FLOOR | LEFT | RIGHT
 @njit(cache=True, inline="always", error_model="numpy")
 def _wall(k, i, xi, v_n, v_t, nx, ny, half_d, c, law, dt):
     # One wall contact of disk i; returns the force on i and whether a contact formed.
-    f_n, f_t, z = contact_force(xi, v_n, v_t, c.wall_zeta[i, k], dt, law.k_n, law.gamma_n,
-                                law.k_s, law.gamma_s, law.mu, law.truncated)
+    f_n, f_t, z = contact_force(xi, v_n, v_t, c.wall_zeta[i, k], dt, law)
     c.wall_zeta[i, k] = z
     formed = c.wall_touch[i, k] == 0
     if formed:
@@ -82,7 +81,6 @@ def compute_forces(p, c, law, box, step, y_floor, v_box, record):
                                                             c.wall_zeta, c.wall_touch)
     width, walls = box.width, box.walls
     dt, max_overlap = step.dt, step.max_overlap
-    k_n, gamma_n, k_s, gamma_s, mu, truncated = law
     n = x.shape[0]
     changed = False
     for i in range(n):
@@ -151,8 +149,7 @@ def compute_forces(p, c, law, box, step, y_floor, v_box, record):
                 dvy = vyi - vy[j]
                 v_n = dvx * nx + dvy * ny
                 v_t = dvx * ny - dvy * nx + 0.5 * (di * wi + d[j] * w[j])
-                f_n, f_t, z = contact_force(xi, v_n, v_t, nb_zeta[i, k], dt,
-                                            k_n, gamma_n, k_s, gamma_s, mu, truncated)
+                f_n, f_t, z = contact_force(xi, v_n, v_t, nb_zeta[i, k], dt, law)
                 nb_zeta[i, k] = z
                 if nb_touch[i, k] == 0:
                     nb_touch[i, k] = 1

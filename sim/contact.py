@@ -32,7 +32,7 @@ TANGENTIAL_MODELS = {"paper": 0, "truncated": 1}
 
 
 @njit(cache=True, inline="always")
-def contact_force(xi, v_n, v_t, zeta, dt, k_n, gamma_n, k_s, gamma_s, mu, truncated):
+def contact_force(xi, v_n, v_t, zeta, dt, law):
     """Normal and tangential force of one contact, and its updated shear history.
 
     Parameters
@@ -50,14 +50,11 @@ def contact_force(xi, v_n, v_t, zeta, dt, k_n, gamma_n, k_s, gamma_s, mu, trunca
     dt : float
         Time step over which ``v_t`` acts, [sqrt(d/g)]; 0 evaluates the force
         without advancing the history.
-    k_n, k_s : float
-        Normal and tangential stiffness, [m g / d].
-    gamma_n, gamma_s : float
-        Normal and tangential damping, [m sqrt(g/d)].
-    mu : float
-        Friction coefficient.
-    truncated : int
-        0 for the paper's Eq. 2, 1 for the Cundall-Strack rule.
+    law : sim._bundles.Law
+        The constants: normal and tangential stiffness ``k_n, k_s`` [m g / d],
+        normal and tangential damping ``gamma_n, gamma_s`` [m sqrt(g/d)],
+        friction coefficient ``mu``, and ``truncated``, 0 for the paper's
+        Eq. 2, 1 for the Cundall-Strack rule.
 
     Returns
     -------
@@ -68,6 +65,7 @@ def contact_force(xi, v_n, v_t, zeta, dt, k_n, gamma_n, k_s, gamma_s, mu, trunca
     zeta : float
         Updated shear displacement, [d].
     """
+    k_n, gamma_n, k_s, gamma_s, mu, truncated = law
     f_n = k_n * xi - gamma_n * v_n
     zeta = zeta + v_t * dt
     f_s = -k_s * zeta - gamma_s * v_t
@@ -79,7 +77,8 @@ def contact_force(xi, v_n, v_t, zeta, dt, k_n, gamma_n, k_s, gamma_s, mu, trunca
         else:
             f_t = f_s
     else:
-        # sign(zeta) without a branch: its sign is a coin toss from contact to contact.
-        sign = int(zeta > 0.0) - int(zeta < 0.0)
+        # sign(zeta) without a branch, its sign being a coin toss from contact to contact;
+        # selects of 1.0 and 0.0 give the same float as converting -1, 0, 1, and cost less.
+        sign = (1.0 if zeta > 0.0 else 0.0) - (1.0 if zeta < 0.0 else 0.0)
         f_t = -min(f_max, abs(f_s)) * sign
     return f_n, f_t, zeta

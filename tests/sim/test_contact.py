@@ -2,6 +2,7 @@
 
 import pytest
 
+from sim._bundles import Law
 from sim.contact import TANGENTIAL_MODELS, contact_force
 
 K_N, GAMMA_N, K_S, GAMMA_S, MU = 1.0e5, 300.0, 1.0e5 * 2 / 7, 200.0, 0.5
@@ -9,7 +10,7 @@ PAPER, TRUNC = TANGENTIAL_MODELS["paper"], TANGENTIAL_MODELS["truncated"]
 
 
 def law(xi, v_n, v_t, zeta, dt=1e-4, model=PAPER):
-    return contact_force(xi, v_n, v_t, zeta, dt, K_N, GAMMA_N, K_S, GAMMA_S, MU, model)
+    return contact_force(xi, v_n, v_t, zeta, dt, Law(K_N, GAMMA_N, K_S, GAMMA_S, MU, model))
 
 
 def test_normal_force_is_spring_plus_dashpot_and_not_clipped():
