@@ -7,13 +7,25 @@ one tap at Gamma 4.9 and one at Gamma 61.5 (nu 0.5) from the settled bed, and a
 whole ``simulate`` run as ``run.json`` counts it; then 2048 and 8192 disks in
 proportionally wider boxes. Numba compilation is done before any timing.
 
+Beside the settled bed runs a plain numba loop on a copy of it, the ceiling of
+this machine for the scene: velocity Verlet with linear spring-dashpot normal
+forces, a viscous tangential force capped by friction with no shear history
+(without any friction the bed slumps at once and the loop would time a loose
+bed), the floor and side walls as bare normal springs, two passes over the
+disks and one over the list a step, and tapbed's rebuild every 500 steps. Its
+line gives its pair contacts per disk beside the settled bed's.
+
 Where the ``lammps`` wheel is installed (``pip install "lammps[mpi]==2025.7.22.4.0"``),
 LAMMPS runs the same settled 512-disk bed beside tapbed, in the same process and
 in turns: ``pair_style gran/hooke/history`` and ``fix wall/gran hooke/history``
 with the paper's constants (LAMMPS multiplies damping by the effective mass, so
 600 and 400 between disks, 300 and 200 at walls), ``set density/disc`` so that
 m = 1, ``fix nve/sphere disc`` (I = m d^2 / 8), the same skin, and tapbed on the
-truncated law LAMMPS uses; it prints both rates and their ratio.
+truncated law LAMMPS uses; it prints both rates and their ratio. The summary
+then states the whole-run figure against the target of 35 M particle-steps/s,
+which was set where LAMMPS ran this bed at 9.1 M/s: as a machine-independent
+ratio, 35 / 9.1 = 3.85 times LAMMPS, and that ratio times LAMMPS's rate here is
+the target on this machine.
 """
 
 import argparse
@@ -28,15 +40,111 @@ import time
 os.environ.setdefault("NUMBA_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
+from numba import njit  # noqa: E402
 
 from acquisition import Protocol  # noqa: E402
 from sim import SimConfig, System, deposit, run_tap, simulate  # noqa: E402
+from sim.state import State  # noqa: E402
 from sim.tap import integrate  # noqa: E402
 
 
+# The issue's target and the LAMMPS rate on the settled 512-disk bed where it was set,
+# [M particle-steps/s]: a machine-independent target is their ratio.
+TARGET, LAMMPS_THERE = 35.0, 9.1
+
+
 def row(label, n, steps, seconds, extra=""):
+    """Print one scene's figures; returns its rate [M particle-steps/s]."""
     rate = n * steps / seconds / 1e6
     print(f"{label:<34} {n:>6} {steps:>10} {seconds:>9.2f} {rate:>10.1f}  {extra}")
+    return rate
+
+
+@njit(cache=True, error_model="numpy")
+def plain_loop(p, nb_j, nb_n, width, k_n, gamma_n, gamma_s, mu, dt, steps):
+    """Velocity Verlet of the disks ``p`` (`sim._bundles.Particles`, in place) with gravity
+    -y, on a fixed neighbour list, under linear spring-dashpot normal forces and a viscous
+    tangential force ``-gamma_s v_t`` capped at ``mu |F_n|`` (no shear history), between
+    pairs only; the floor and side walls push back normally. Units of `sim`."""
+    x, y, vx, vy, w, fx, fy, tq, d, inv_m, inv_i = (p.x, p.y, p.vx, p.vy, p.w, p.fx, p.fy,
+                                                    p.tq, p.d, p.inv_m, p.inv_i)
+    n = x.shape[0]
+    half = 0.5 * dt
+    for _ in range(steps):
+        for i in range(n):
+            vx[i] += half * fx[i] * inv_m[i]
+            vy[i] += half * fy[i] * inv_m[i]
+            w[i] += half * tq[i] * inv_i[i]
+            x[i] += dt * vx[i]
+            y[i] += dt * vy[i]
+        for i in range(n):
+            r = 0.5 * d[i]
+            fxi = 0.0
+            fyi = -1.0 / inv_m[i]
+            if y[i] < r:
+                fyi += k_n * (r - y[i]) - gamma_n * vy[i]
+            if x[i] < r:
+                fxi += k_n * (r - x[i]) - gamma_n * vx[i]
+            if width - x[i] < r:
+                fxi -= k_n * (r - (width - x[i])) + gamma_n * vx[i]
+            fx[i] = fxi
+            fy[i] = fyi
+            tq[i] = 0.0
+        for i in range(n):
+            for k in range(nb_n[i]):
+                j = nb_j[i, k]
+                dx = x[i] - x[j]
+                dy = y[i] - y[j]
+                r2 = dx * dx + dy * dy
+                dij = 0.5 * (d[i] + d[j])
+                if r2 < dij * dij:
+                    dist = np.sqrt(r2)
+                    nx = dx / dist
+                    ny = dy / dist
+                    dvx = vx[i] - vx[j]
+                    dvy = vy[i] - vy[j]
+                    f_n = k_n * (dij - dist) - gamma_n * (dvx * nx + dvy * ny)
+                    v_t = dvx * ny - dvy * nx + 0.5 * (d[i] * w[i] + d[j] * w[j])
+                    f_t = min(max(-gamma_s * v_t, -mu * abs(f_n)), mu * abs(f_n))
+                    ffx = f_n * nx + f_t * ny
+                    ffy = f_n * ny - f_t * nx
+                    fx[i] += ffx
+                    fy[i] += ffy
+                    fx[j] -= ffx
+                    fy[j] -= ffy
+                    tq[i] += 0.5 * d[i] * f_t
+                    tq[j] += 0.5 * d[j] * f_t
+        for i in range(n):
+            vx[i] += half * fx[i] * inv_m[i]
+            vy[i] += half * fy[i] * inv_m[i]
+            w[i] += half * tq[i] * inv_i[i]
+
+
+def pair_contacts(state, x, y):
+    """Disk-disk contacts per disk at centres ``x, y`` among the pairs of ``state``'s list."""
+    valid = np.arange(state.nb_j.shape[1])[None, :] < state.nb_n[:, None]
+    i, k = np.nonzero(valid)
+    j = state.nb_j[i, k]
+    dij = 0.5 * (state.d[i] + state.d[j])
+    return np.count_nonzero((x[i] - x[j]) ** 2 + (y[i] - y[j]) ** 2 < dij ** 2) / state.n
+
+
+def beside_plain(state, cfg, steps, chunk=500):
+    """The plain loop on a copy of the settled bed ``state``, ``steps`` steps with the
+    neighbour list rebuilt (by tapbed) every ``chunk`` steps, as the bed creeps without the
+    shear history; returns its rate [M particle-steps/s]."""
+    bed = State({name: value.copy() for name, value in state.arrays().items()})
+    m, width, skin = cfg.material, float(cfg.system.width), float(cfg.integration.skin)
+    law = (float(m.k_n), float(m.gamma_n), float(m.gamma_s), float(m.mu), float(cfg.integration.dt))
+    plain_loop(State({name: value.copy() for name, value in state.arrays().items()}).particles(),
+               bed.nb_j, bed.nb_n, width, *law, 1)  # compiles (or loads) the loop
+    t = time.perf_counter()
+    for done in range(0, steps, chunk):
+        plain_loop(bed.particles(), bed.nb_j, bed.nb_n, width, *law, min(chunk, steps - done))
+        bed.rebuild(width, skin)
+    seconds = time.perf_counter() - t
+    return row("settled bed, plain numba loop", state.n, steps, seconds,
+               f"{pair_contacts(bed, bed.x, bed.y):.2f} pair contacts/disk at the end")
 
 
 def load_lammps():
@@ -87,7 +195,8 @@ def lammps_bed(lammps, state, cfg, folder):
 
 
 def beside_lammps(lammps, steps):
-    """tapbed and LAMMPS in turns on one settled 512-disk bed (truncated law)."""
+    """tapbed and LAMMPS in turns on one settled 512-disk bed (truncated law); returns
+    LAMMPS's rate [M particle-steps/s] and tapbed's as a multiple of it."""
     cfg = SimConfig().replace(material={"tangential": "truncated"})
     state, _ = deposit(cfg)
     with tempfile.TemporaryDirectory() as tmp:
@@ -101,9 +210,11 @@ def beside_lammps(lammps, steps):
             integrate(state, cfg, 0.0, 1.0, steps // 2, -1)
             spent["tapbed"] += time.perf_counter() - t
         lmp.close()
-    for name, seconds in spent.items():
-        row(f"settled bed, {name} (truncated)", 512, steps, seconds)
-    print(f"tapbed / LAMMPS: {spent['LAMMPS'] / spent['tapbed']:.2f} x on the same bed, in turns")
+    rates = {name: row(f"settled bed, {name} (truncated)", 512, steps, seconds)
+             for name, seconds in spent.items()}
+    ratio = rates["tapbed"] / rates["LAMMPS"]
+    print(f"tapbed / LAMMPS: {ratio:.2f} x on the same bed, in turns")
+    return rates["LAMMPS"], ratio
 
 
 def main():
@@ -131,7 +242,9 @@ def main():
     steps = 20000
     t = time.perf_counter()
     integrate(state, cfg, 0.0, 1.0, steps, -1)
-    row("settled bed at rest", 512, steps, time.perf_counter() - t)
+    row("settled bed at rest", 512, steps, time.perf_counter() - t,
+        f"{pair_contacts(state, state.x, state.y):.2f} pair contacts/disk")
+    plain = beside_plain(state, cfg, steps)
 
     for gamma in (4.9, 61.5):
         t = time.perf_counter()
@@ -144,8 +257,8 @@ def main():
                                         .to_list()}, output={"snapshots": "none"})
         simulate(run_cfg, tmp, progress=False)
         meta = json.loads(open(os.path.join(tmp, "run.json")).read())
-        row(f"whole run: deposit + {args.taps} taps", 512, meta["steps_total"],
-            meta["wall_seconds"], "(run.json)")
+        whole = row(f"whole run: deposit + {args.taps} taps", 512, meta["steps_total"],
+                    meta["wall_seconds"], "(run.json)")
 
     if not args.skip_large:
         for n in (2048, 8192):
@@ -162,7 +275,16 @@ def main():
         print("LAMMPS: not compared (pip install \"lammps[mpi]==2025.7.22.4.0\" to add it)"
               if args.lammps_steps > 0 else "LAMMPS: skipped")
     else:
-        beside_lammps(lammps, args.lammps_steps)
+        lammps_rate, ratio = beside_lammps(lammps, args.lammps_steps)
+
+    print(f"\nwhole run {whole:.1f} M/s, {whole / plain:.2f} of the plain loop's {plain:.1f} "
+          f"on the settled bed")
+    if lammps is not None:
+        goal = TARGET / LAMMPS_THERE
+        print(f"settled bed, truncated law: tapbed {ratio:.2f} x LAMMPS ({lammps_rate:.1f} M/s here)")
+        print(f"whole run: {whole / lammps_rate:.2f} x LAMMPS; target {TARGET:g} M/s where LAMMPS "
+              f"ran {LAMMPS_THERE:g}, i.e. {goal:.2f} x LAMMPS = {goal * lammps_rate:.1f} M/s here: "
+              f"{whole / (goal * lammps_rate):.0%} of it")
 
 
 if __name__ == "__main__":
