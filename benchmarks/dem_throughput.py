@@ -12,8 +12,9 @@ this machine for the scene: velocity Verlet with linear spring-dashpot normal
 forces, a viscous tangential force capped by friction with no shear history
 (without any friction the bed slumps at once and the loop would time a loose
 bed), the floor and side walls as bare normal springs, two passes over the
-disks and one over the list a step, and tapbed's rebuild every 500 steps. Its
-line gives its pair contacts per disk beside the settled bed's.
+disks and one over the list a step, and tapbed's rebuild every 500 steps. The
+two run in turns, 500 steps at a time, and each line gives its pair contacts per
+disk at the end.
 
 Where the ``lammps`` wheel is installed (``pip install "lammps[mpi]==2025.7.22.4.0"``),
 LAMMPS runs the same settled 512-disk bed beside tapbed, in the same process and
@@ -130,21 +131,28 @@ def pair_contacts(state, x, y):
 
 
 def beside_plain(state, cfg, steps, chunk=500):
-    """The plain loop on a copy of the settled bed ``state``, ``steps`` steps with the
-    neighbour list rebuilt (by tapbed) every ``chunk`` steps, as the bed creeps without the
-    shear history; returns its rate [M particle-steps/s]."""
+    """tapbed on the settled bed ``state`` and the plain loop on a copy of it, in turns,
+    ``steps`` steps each, the copy's neighbour list rebuilt (by tapbed) every ``chunk``
+    steps, as the bed creeps without the shear history; returns the plain loop's rate
+    [M particle-steps/s]."""
     bed = State({name: value.copy() for name, value in state.arrays().items()})
     m, width, skin = cfg.material, float(cfg.system.width), float(cfg.integration.skin)
     law = (float(m.k_n), float(m.gamma_n), float(m.gamma_s), float(m.mu), float(cfg.integration.dt))
     plain_loop(State({name: value.copy() for name, value in state.arrays().items()}).particles(),
                bed.nb_j, bed.nb_n, width, *law, 1)  # compiles (or loads) the loop
-    t = time.perf_counter()
+    spent = {"tapbed": 0.0, "plain": 0.0}
     for done in range(0, steps, chunk):
+        t = time.perf_counter()
+        integrate(state, cfg, 0.0, 1.0, min(chunk, steps - done), -1)
+        spent["tapbed"] += time.perf_counter() - t
+        t = time.perf_counter()
         plain_loop(bed.particles(), bed.nb_j, bed.nb_n, width, *law, min(chunk, steps - done))
         bed.rebuild(width, skin)
-    seconds = time.perf_counter() - t
-    return row("settled bed, plain numba loop", state.n, steps, seconds,
-               f"{pair_contacts(bed, bed.x, bed.y):.2f} pair contacts/disk at the end")
+        spent["plain"] += time.perf_counter() - t
+    row("settled bed at rest", state.n, steps, spent["tapbed"],
+        f"{pair_contacts(state, state.x, state.y):.2f} pair contacts/disk at the end")
+    return row("settled bed, plain numba loop", state.n, steps, spent["plain"],
+               f"{pair_contacts(bed, bed.x, bed.y):.2f} pair contacts/disk at the end; in turns")
 
 
 def load_lammps():
@@ -240,10 +248,6 @@ def main():
         f"settled={result.settled} after {result.settle_time:.1f} sqrt(d/g)")
 
     steps = 20000
-    t = time.perf_counter()
-    integrate(state, cfg, 0.0, 1.0, steps, -1)
-    row("settled bed at rest", 512, steps, time.perf_counter() - t,
-        f"{pair_contacts(state, state.x, state.y):.2f} pair contacts/disk")
     plain = beside_plain(state, cfg, steps)
 
     for gamma in (4.9, 61.5):
