@@ -7,7 +7,7 @@ from pathlib import Path
 
 from acquisition import InputError
 
-__all__ = ["check_output_folder"]
+__all__ = ["check_output_file", "check_output_folder"]
 
 
 def check_output_folder(path, flag="-o"):
@@ -52,3 +52,44 @@ def check_output_folder(path, flag="-o"):
         reason = err.strerror or errno.errorcode.get(err.errno, str(err))
         raise InputError(path, flag, f"cannot be written here ({reason}); expected a folder "
                                      "this user may write into") from None
+
+
+def check_output_file(path, flag="-o"):
+    """Refuse, in one line, an output path that cannot be a file to write.
+
+    The file's folder must exist and take a new file (a temporary one is
+    made there and removed again); the path itself must not be a folder. An
+    existing file is fine: it is replaced, atomically, once the work is done.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The output file asked for.
+    flag : str
+        The option it came from, named in the error.
+
+    Raises
+    ------
+    acquisition.InputError
+        The path is a folder, its folder is missing or a file, or the system
+        refuses a file there.
+    """
+    path = Path(path)
+    parent = path.parent
+    try:
+        if path.is_dir():
+            raise InputError(path, flag, "is a folder; expected a file to write")
+        existing = next(p for p in (parent, *parent.parents) if p.exists() or p == Path(p.anchor))
+        if not existing.is_dir():
+            raise InputError(path, flag, f"lies under the file {existing}; expected a file in "
+                                         "an existing folder")
+        if existing != parent:
+            raise InputError(path, flag, f"its folder {parent} does not exist; expected a "
+                                         "file in an existing folder")
+        fd, probe = tempfile.mkstemp(dir=parent, prefix=".tapbed-probe-")
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as err:
+        reason = err.strerror or errno.errorcode.get(err.errno, str(err))
+        raise InputError(path, flag, f"cannot be written here ({reason}); expected a file "
+                                     "this user may write") from None

@@ -23,6 +23,7 @@ import sys
 from pathlib import Path
 
 from acquisition import IMAGE_SUFFIXES, InputError
+from tapbed._output import check_output_file
 
 __all__ = ["register", "run"]
 
@@ -59,13 +60,12 @@ def register(sub):
 
 def run(args):
     """Run ``tapbed calibrate`` from parsed arguments; returns the exit status (0)."""
+    out = Path(args.output)
+    check_output_file(out)
     folder = Path(args.photos)
     if not folder.is_dir():
         raise InputError(folder, None, "expected a folder of calibration board photos")
     pattern = _pattern(args.pattern)
-    out = Path(args.output)
-    if not out.parent.is_dir():
-        raise InputError(out, None, "expected a file in an existing folder")
     photos = sorted(p for p in folder.iterdir()
                     if p.is_file() and p.suffix.lower() in IMAGE_SUFFIXES)
     if not photos:

@@ -43,8 +43,14 @@ COMMAND_LINES = {
 }
 
 
+# Commands whose -o is a file, not a folder.
+FILE_COMMAND_LINES = {
+    "calibrate": ["calibrate", "RUN", "--pattern", "9x6", "--square-mm", "5", "-o", "OUT"],
+}
+
+
 def test_every_command_is_in_the_table():
-    assert set(COMMAND_LINES) == set(COMMANDS)
+    assert set(COMMAND_LINES) | set(FILE_COMMAND_LINES) == set(COMMANDS)
 
 
 @pytest.fixture
@@ -96,6 +102,33 @@ def test_bad_output_path_is_refused_first(command, make_out, inputs, tmp_path, c
     if (tmp_path / "taken.txt").exists():
         assert (tmp_path / "taken.txt").read_text() == "keep me\n"
     assert not os.path.exists("/sys/tapbed-hostile-test")
+
+
+def a_folder(tmp_path):
+    (tmp_path / "taken").mkdir()
+    return tmp_path / "taken", "is a folder"
+
+
+def a_file_under_a_file(tmp_path):
+    (tmp_path / "taken.txt").write_text("keep me\n")
+    return tmp_path / "taken.txt" / "camera.toml", "lies under the file"
+
+
+def a_file_in_no_folder(tmp_path):
+    return tmp_path / "nowhere" / "camera.toml", "does not exist"
+
+
+@pytest.mark.parametrize("make_out", [a_folder, a_file_under_a_file, a_file_in_no_folder,
+                                      a_place_the_system_refuses])
+@pytest.mark.parametrize("command", list(FILE_COMMAND_LINES))
+def test_bad_output_file_is_refused_first(command, make_out, inputs, tmp_path, capsys):
+    out, words = make_out(tmp_path)
+    before = sorted(p.name for p in tmp_path.iterdir())
+    argv = [{**inputs, "OUT": str(out)}.get(w, w) for w in FILE_COMMAND_LINES[command]]
+    status, err = run_tapbed(argv, capsys)
+    assert status == 2 and len(err) == 1, err
+    assert err[0].startswith(f"tapbed {command}: error: {out}: -o: ") and words in err[0], err
+    assert sorted(p.name for p in tmp_path.iterdir()) == before
 
 
 # Configs that cannot be read as TOML, each with the words the line must hold.
