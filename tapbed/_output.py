@@ -49,9 +49,7 @@ def check_output_folder(path, flag="-o"):
             made.mkdir()
             made.rmdir()
     except OSError as err:
-        reason = err.strerror or errno.errorcode.get(err.errno, str(err))
-        raise InputError(path, flag, f"cannot be written here ({reason}); expected a folder "
-                                     "this user may write into") from None
+        raise _refused(path, flag, err, "a folder this user may write into") from None
 
 
 def check_output_file(path, flag="-o"):
@@ -90,6 +88,10 @@ def check_output_file(path, flag="-o"):
         os.close(fd)
         os.unlink(probe)
     except OSError as err:
-        reason = err.strerror or errno.errorcode.get(err.errno, str(err))
-        raise InputError(path, flag, f"cannot be written here ({reason}); expected a file "
-                                     "this user may write") from None
+        raise _refused(path, flag, err, "a file this user may write") from None
+
+
+def _refused(path, flag, err, expected):
+    # The system's refusal of a probe, as the one line the commands print.
+    reason = err.strerror or errno.errorcode.get(err.errno, str(err))
+    return InputError(path, flag, f"cannot be written here ({reason}); expected {expected}")

@@ -88,17 +88,24 @@ def a_place_the_system_refuses(tmp_path):
     return "/sys/tapbed-hostile-test", "cannot be written here"
 
 
+def refused_output(line, make_out, inputs, tmp_path, capsys):
+    """Run ``line`` with the bad output ``make_out`` makes: (out, words, stderr lines), once
+    it has exited 2 with one line and left the folder as it was."""
+    out, words = make_out(tmp_path)
+    before = sorted(p.name for p in tmp_path.iterdir())
+    argv = [{**inputs, "OUT": str(out)}.get(word, word) for word in line]
+    status, err = run_tapbed(argv, capsys)
+    assert status == 2 and len(err) == 1, err
+    assert sorted(p.name for p in tmp_path.iterdir()) == before
+    return out, words, err
+
+
 @pytest.mark.parametrize("make_out", [an_existing_file, a_path_under_a_file,
                                       a_place_the_system_refuses])
 @pytest.mark.parametrize("command", list(COMMAND_LINES))
 def test_bad_output_path_is_refused_first(command, make_out, inputs, tmp_path, capsys):
-    out, words = make_out(tmp_path)
-    before = sorted(p.name for p in tmp_path.iterdir())
-    argv = [{**inputs, "OUT": str(out)}.get(word, word) for word in COMMAND_LINES[command]]
-    status, err = run_tapbed(argv, capsys)
-    assert status == 2 and len(err) == 1, err
+    out, words, err = refused_output(COMMAND_LINES[command], make_out, inputs, tmp_path, capsys)
     assert err[0].startswith(f"tapbed {command}: error: {out}: -o: {words}"), err
-    assert sorted(p.name for p in tmp_path.iterdir()) == before
     if (tmp_path / "taken.txt").exists():
         assert (tmp_path / "taken.txt").read_text() == "keep me\n"
     assert not os.path.exists("/sys/tapbed-hostile-test")
@@ -122,13 +129,9 @@ def a_file_in_no_folder(tmp_path):
                                       a_place_the_system_refuses])
 @pytest.mark.parametrize("command", list(FILE_COMMAND_LINES))
 def test_bad_output_file_is_refused_first(command, make_out, inputs, tmp_path, capsys):
-    out, words = make_out(tmp_path)
-    before = sorted(p.name for p in tmp_path.iterdir())
-    argv = [{**inputs, "OUT": str(out)}.get(w, w) for w in FILE_COMMAND_LINES[command]]
-    status, err = run_tapbed(argv, capsys)
-    assert status == 2 and len(err) == 1, err
+    out, words, err = refused_output(FILE_COMMAND_LINES[command], make_out, inputs, tmp_path,
+                                     capsys)
     assert err[0].startswith(f"tapbed {command}: error: {out}: -o: ") and words in err[0], err
-    assert sorted(p.name for p in tmp_path.iterdir()) == before
 
 
 # Configs that cannot be read as TOML, each with the words the line must hold.
