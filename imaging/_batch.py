@@ -451,12 +451,13 @@ def process_runs(run_paths, output, *, workers=1, overlays=3, progress=True, onl
         # Set in this process before the workers fork, so they start with it:
         # a fork that resizes thread pools which have run can hang.
         with _single_threaded():
+            if tasks:
+                imaging.warm_up()
             if workers == 1 or len(tasks) <= 1:
                 for task in tasks:
                     fresh[task[2]["record"]] = _process_one(task)
                     bar.update()
             else:
-                imaging.warm_up()
                 _pool_map(tasks, min(workers, len(tasks)), fresh, bar)
     finally:
         bar.close()

@@ -31,7 +31,7 @@ from acquisition import (TAPS_COLUMNS, InputError, Protocol, atomic_path, atomic
 from .config import SimConfig, config_diff
 from .measure import contact_forces, measure
 from .state import State
-from .tap import deposit, run_tap
+from .tap import deposit, run_tap, warm_up
 
 __all__ = ["TAPS_COLUMNS", "saved_meta", "simulate"]
 
@@ -183,6 +183,7 @@ def simulate(cfg, out_dir, resume=False, progress=True):
     bar = tqdm(total=n_taps, initial=len(rows), unit="tap", disable=not progress,
                desc=out.name or "simulate", dynamic_ncols=True)
     dt = cfg.integration.dt
+    warm_up()  # outside the run's wall time; a Ctrl-C while kernels load is held
     started = time.perf_counter()
     wall_before = meta["wall_seconds"]
 

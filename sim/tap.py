@@ -9,6 +9,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from acquisition._interrupt import sigint_deferred
+
 from . import _bundles
 from ._forces import ALL_WALLS, FLOOR, LEFT, RIGHT
 from ._verlet import NOT_FINITE, OVERFLOW, OVERLAP, RUNNING, SETTLED, advance
@@ -190,11 +192,13 @@ def warm_up():
     A driver calls this before it starts worker processes: numba's cache is not
     safe against several processes compiling the same function into it at once
     (numba issue 4807, a crash of the worker), while loading a finished cache is.
+    A Ctrl-C during the loading is held until it ends (`sigint_deferred`).
     """
     from .config import SimConfig, System
     from .measure import measure
     cfg = SimConfig(system=System(n_particles=8, width=4.0)).replace(
         equilibrium={"max_settle_time": 0.2})
-    state, _ = deposit(cfg)
-    run_tap(state, cfg, 2.0, 1.0)
-    measure(state, cfg)
+    with sigint_deferred():
+        state, _ = deposit(cfg)
+        run_tap(state, cfg, 2.0, 1.0)
+        measure(state, cfg)
