@@ -13,22 +13,24 @@ traces it: every ``--sample`` steps after the pulse it evaluates three criteria 
 same trajectory and prints when each would have ended the tap, with phi and Tr Sigma
 there:
 
-- ``default``: tapbed's (the contact network unchanged for ``hold_time``, from the
-  kernel's own per-step counter, and every disk slower than ``speed_tol``);
-- ``tight``: the default with ``--tight-hold`` and ``--tight-tol`` (1 sqrt(d/g) and
+- ``plain``: tapbed's rule before the rattler rule, ``rattler_contacts = 0`` (the
+  contact network unchanged for ``hold_time``, from the kernel's own per-step counter,
+  and every disk slower than ``speed_tol``);
+- ``tight``: the plain rule with ``--tight-hold`` and ``--tight-tol`` (1 sqrt(d/g) and
   1e-4 sqrt(g d), the tightened setting of issue 16's measurement);
 - ``ke``: LAMMPS-style, the kinetic energy per disk (translation and rotation) below
   ``--ke-tol`` (1e-8 m g d);
-- ``caged``: the default with rattlers left out: disks with fewer than
+- ``caged``: the plain rule with rattlers left out: disks with fewer than
   ``--min-contacts`` contacts (walls count) are ignored, both their speed and their
   contacts (that network is compared between samples, so a flicker shorter than a
   sample is missed), as long as they are at most ``--max-rattlers`` of the bed (a bed
   in flight is all rattlers) and none is faster than ``--rattler-speed`` (a disk
   still falling onto the bed has no contact either; a rattler rolling in its cage, with
   nothing to slow it down but a collision, is slower);
-- ``rattler``: the default's contact-network hold (every contact, the kernel's counter)
-  with the rattlers left out of the speed test only, as long as they are slower than
-  ``--rattler-speed``: the kernel change the ``caged`` measurements suggest.
+- ``rattler``: the plain rule's contact-network hold (every contact, the kernel's
+  counter) with the rattlers left out of the speed test only, as long as they are slower
+  than ``--rattler-speed``: the kernel change the ``caged`` measurements suggested, now
+  tapbed's default (`sim.config.Equilibrium`).
 
 At the cap it prints the disks still faster than ``speed_tol`` (speed, contacts,
 height, whether anything lies above them), how the bed as a whole moves (centre of
@@ -67,9 +69,10 @@ import pandas as pd  # noqa: E402
 
 from acquisition import TAPS_COLUMNS, atomic_write, package_version  # noqa: E402
 from sim import SimConfig, State, deposit, load_config, measure, run_tap  # noqa: E402
+from sim.config import as_recorded  # noqa: E402
 from sim.tap import integrate  # noqa: E402
 
-RULES = ("default", "tight", "ke", "caged", "rattler")
+RULES = ("plain", "tight", "ke", "caged", "rattler")
 EXTRA = ("steps",)
 
 
@@ -172,7 +175,7 @@ class Tracker:
         held = state.clock[1] * self.cfg.integration.dt
         after = t > self.t_pulse
         holds = {
-            "default": after and held >= self.hold and speed.max() < self.tol,
+            "plain": after and held >= self.hold and speed.max() < self.tol,
             "tight": after and held >= self.tight_hold and speed.max() < self.tight_tol,
             "ke": after and ke < self.ke_tol,
             "rattler": (after and held >= self.hold and speed[inside].max(initial=0.0) < self.tol
@@ -375,9 +378,9 @@ def bias(args):
 
 def bias_summary(frame):
     """Print, per criterion, how often it held before the cap and how far its phi and
-    Tr Sigma are from where the tap ended and from the default's, on the same taps."""
-    print(f"{len(frame)} taps; the default held before the cap in "
-          f"{int(frame['phi_default'].notna().sum())}")
+    Tr Sigma are from where the tap ended and from the plain rule's, on the same taps."""
+    print(f"{len(frame)} taps; the plain rule held before the cap in "
+          f"{int(frame['phi_plain'].notna().sum())}")
     print("criterion: taps where it held before the cap; its phi and Tr Sigma minus those at "
           "the end of the tap (all criteria held, or the cap), mean and max |.|; median time")
     rules = [rule for rule in RULES if f"phi_{rule}" in frame]
@@ -388,11 +391,11 @@ def bias_summary(frame):
         print(f"{rule:<8} {len(held):3d}/{len(frame)}  dphi {dphi.mean():+.5f} "
               f"(max {dphi.abs().max():.5f})  dTrSigma {dtr.mean():+.1f} "
               f"(max {dtr.abs().max():.1f})  t {held[f't_{rule}'].median():.2f}")
-    print("on the taps where the default held: minus the default's")
+    print("on the taps where the plain rule held: minus the plain rule's")
     for rule in rules[1:]:
-        both = frame[[f"phi_{rule}", "phi_default"]].dropna()
-        dphi = both[f"phi_{rule}"] - both["phi_default"]
-        dtr = (frame[f"TrSigma_{rule}"] - frame["TrSigma_default"]).dropna()
+        both = frame[[f"phi_{rule}", "phi_plain"]].dropna()
+        dphi = both[f"phi_{rule}"] - both["phi_plain"]
+        dtr = (frame[f"TrSigma_{rule}"] - frame["TrSigma_plain"]).dropna()
         print(f"{rule:<8} {len(both):3d}/{len(frame)}  dphi {dphi.mean():+.5f} "
               f"(max {dphi.abs().max():.5f})  dTrSigma {dtr.mean():+.1f} "
               f"(max {dtr.abs().max():.1f})")
@@ -457,12 +460,13 @@ def summarise(folder, skip):
     folder = Path(folder)
     taps = pd.read_csv(folder / "taps.csv")
     meta = json.loads((folder / "run.json").read_text())
-    eq = meta["config"]["equilibrium"]
     late = taps[(taps["tap"] > skip) & taps["settled"].astype(bool)]
     tr = late["Sigma_xx"] + late["Sigma_yy"]
     n = len(late)
     sem = (lambda v: float(v.std(ddof=1) / math.sqrt(n)) if n > 1 else math.nan)
-    crit = meta.get("criterion", {}).get("rule", "default")
+    eq = as_recorded(meta["config"])["equilibrium"]
+    rule = "rattler" if eq.get("rattler_contacts", 0) > 0 else "plain"
+    crit = meta.get("criterion", {}).get("rule", rule)
     if meta.get("engine") == "LAMMPS":
         crit = "LAMMPS"
         eq = {"hold_time": 0.0, "speed_tol": math.sqrt(2.0 * meta["lammps"]["ke_tol"])}

@@ -52,11 +52,13 @@ Box = namedtuple("Box", ["width", "walls", "gx", "gy", "amp", "nu"])
 the pulse of the current tap, amplitude [d] (0 for none) and frequency [sqrt(g/d)]."""
 
 Stepping = namedtuple("Stepping", ["dt", "skin", "max_overlap", "hold_steps", "speed_tol",
-                                   "sort"])
+                                   "rattler_contacts", "rattler_speed", "sort"])
 """Integration and equilibrium: time step [sqrt(d/g)], neighbour-list skin [d], the
 overlap (fraction of ``d_ij``) that counts as blown up, the steps the contact network
 must hold (negative: never stop at equilibrium), the speed below which every disk
-must be [sqrt(g d)], and whether rebuilds renumber the disks in cell order."""
+must be [sqrt(g d)], except those with fewer than ``rattler_contacts`` contacts,
+which must be below ``rattler_speed`` [sqrt(g d)], and whether rebuilds renumber the
+disks in cell order."""
 
 Record = namedtuple("Record", ["pair_fx", "pair_fy", "wall_fx", "wall_fy"])
 """Where a force evaluation writes each contact's force on i, [m g]: ``pair_*`` of the
@@ -79,11 +81,13 @@ def box(width, walls, gravity, amp=0.0, nu=1.0):
 
 def stepping(integration, equilibrium=None, hold_steps=-1, sort=False):
     """The `Stepping` of a `sim.config.Integration` (and `Equilibrium`, whose speed
-    tolerance counts only when ``hold_steps >= 0``)."""
-    speed_tol = equilibrium.speed_tol if equilibrium is not None else 0.0
+    tolerances count only when ``hold_steps >= 0``)."""
+    e = equilibrium
+    speed_tol, rattlers, rattler_speed = ((0.0, 0, 0.0) if e is None else
+                                          (e.speed_tol, e.rattler_contacts, e.rattler_speed))
     return Stepping(float(integration.dt), float(integration.skin),
                     float(integration.max_overlap), int(hold_steps), float(speed_tol),
-                    bool(sort))
+                    int(rattlers), float(rattler_speed), bool(sort))
 
 
 def record(n, cap):

@@ -24,6 +24,7 @@ from acquisition._parent import watch_parent
 
 from ._sweep_config import SweepConfig, growth_diff, load_sweep, sweep_from_dict
 from ._sweep_task import read_run_json, run_task
+from .config import as_recorded
 from .tap import warm_up
 
 try:
@@ -104,7 +105,7 @@ def _previous(out, config):
         return {}
     try:
         old = json.loads(path.read_text())
-        old_config = old["config"]
+        old_config = {**old["config"], "base": as_recorded(old["config"]["base"])}
     except (json.JSONDecodeError, KeyError, TypeError):
         raise InputError(path, None, "not a sweep.json written by tapbed sweep; choose "
                                      "another output folder") from None
@@ -149,7 +150,7 @@ class _Ledger:
         for task in tasks:
             meta = read_run_json(out / task.name)
             done = (meta.get("status") == "finished"
-                    and meta.get("config") == configs[task.name])
+                    and as_recorded(meta.get("config")) == configs[task.name])
             self.state[task.name] = {
                 "status": "finished" if done else "pending",
                 "error": None if done else errors.get(task.name),

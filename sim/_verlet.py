@@ -10,11 +10,14 @@ the kinks of the trajectory.
 
 Mechanical equilibrium ends a call: once the pulse is over, the contact
 network (which disk-disk and disk-wall contacts exist) has not changed for
-``hold_steps`` steps and every disk's speed is below ``speed_tol``.
+``hold_steps`` steps and every disk's speed is below ``speed_tol``, or, for a
+rattler (fewer than ``rattler_contacts`` contacts), below ``rattler_speed``
+(see `sim.config.Equilibrium`).
 """
 
 import math
 
+import numpy as np
 from numba import njit
 
 from ._forces import compute_forces
@@ -145,4 +148,30 @@ def advance(p, c, law, box, step, clock, max_steps):
                 fastest = max(fastest, vx[i] * vx[i] + vy[i] * vy[i])
             if fastest < speed_tol * speed_tol:
                 return SETTLED, done + 1, -1
+            if (step.rattler_contacts > 0 and fastest < step.rattler_speed ** 2
+                    and _only_rattlers_move(p, c, speed_tol, step.rattler_contacts)):
+                return SETTLED, done + 1, -1
     return RUNNING, max_steps, -1
+
+
+@njit(cache=True, error_model="numpy")
+def _only_rattlers_move(p, c, speed_tol, rattler_contacts):
+    """Whether every disk of at least ``rattler_contacts`` contacts is below ``speed_tol``.
+
+    Called only when some disk is faster, so the contact count (the list
+    holds each pair once) costs nothing on the taps the plain rule ends.
+    """
+    n = p.x.shape[0]
+    contacts = np.zeros(n, np.int64)
+    for i in range(n):
+        for k in range(c.nb_n[i]):
+            if c.nb_touch[i, k]:
+                contacts[i] += 1
+                contacts[c.nb_j[i, k]] += 1
+        for wall in range(3):
+            contacts[i] += c.wall_touch[i, wall]
+    tol2 = speed_tol * speed_tol
+    for i in range(n):
+        if contacts[i] >= rattler_contacts and p.vx[i] ** 2 + p.vy[i] ** 2 >= tol2:
+            return False
+    return True

@@ -26,7 +26,8 @@ from .contact import TANGENTIAL_MODELS
 from ._neighbours import max_neighbours
 
 __all__ = ["Deposition", "Equilibrium", "Integration", "Material", "Output", "SimConfig",
-           "System", "config_diff", "footprint", "from_dict", "load_config", "stable_dt"]
+           "System", "as_recorded", "config_diff", "footprint", "from_dict", "load_config",
+           "stable_dt"]
 
 
 def _need(field_, checked):
@@ -173,11 +174,49 @@ class Equilibrium:
         settled then is recorded ``settled = False``. 200 sqrt(d/g) is five
         times the flight of the strongest pulse of the paper (Gamma 61.5 at
         nu 0.5 lifts the bed ~ 200 d: ~ 40 sqrt(d/g) up and down).
+    rattler_contacts : int
+        Disks with fewer contacts than this (walls included) are rattlers:
+        they are held to ``rattler_speed`` instead of ``speed_tol``; the
+        contact network must hold all the same. 0 holds every disk to
+        ``speed_tol``.
+    rattler_speed : float
+        The speed every rattler must be below, [sqrt(g d)] (at least
+        ``speed_tol``).
+
+    Notes
+    -----
+    Why the rattler rule is the default (2 contacts, 1e-2 sqrt(g d)). With
+    the truncated law at Gamma 4.9 the taps that reached the cap under the
+    plain rule (every disk below 1e-3) had a bed at rest for 30 sqrt(d/g)
+    but one disk on the floor, under an arch, its one contact the floor,
+    rolling without slipping at 1.7e-3 sqrt(g d): the contact law has no
+    rolling resistance, so nothing stops it. Traced tap by tap (seed 21, 20
+    taps, ``benchmarks/equilibrium_criterion.py bias``) and compared with the
+    state at the tap's end:
+
+    ==============  =====  =============  =================  ========
+    criterion       held   max abs(dphi)  dTr Sigma [m g d]  median t
+    ==============  =====  =============  =================  ========
+    plain (1e-3)    14/20  0.00000        +0.4               19.2
+    hold 1, 1e-4    9/20   0.00000        0.0                18.4
+    KE/disk < 1e-8  17/20  0.00000        -0.3               18.3
+    rattler rule    20/20  0.00001        -0.4               15.9
+    ==============  =====  =============  =================  ========
+
+    (Tr Sigma is 12500-21800 m g d: the differences are below 0.1%.)
+    Wherever a criterion holds, phi has stopped moving to 1e-5; tightening
+    changes only when the next tap starts. The rattler rule is the cheapest
+    that holds on every tap. A threshold on the kinetic energy per disk is
+    not used: one rolling disk blocks it at 128 disks and passes at 512.
+    ``rattler_contacts = 0`` is the plain rule of runs made before the
+    rattler rule existed (their ``run.json`` has no such field).
     """
 
     hold_time: float = 0.1
     speed_tol: float = 1.0e-3
     max_settle_time: float = 200.0
+    rattler_contacts: int = 2
+    rattler_speed: float = 1.0e-2
 
     def __post_init__(self):
         _need("equilibrium.hold_time", check_number(self.hold_time, "[sqrt(d/g)]", lo=0,
@@ -187,6 +226,11 @@ class Equilibrium:
         _need("equilibrium.max_settle_time", check_number(
             self.max_settle_time, "[sqrt(d/g)] (longer than hold_time)", lo=self.hold_time,
             lo_open=True, what="a time"))
+        _need("equilibrium.rattler_contacts", check_integer(
+            self.rattler_contacts, lo=0, what="a number of contacts"))
+        _need("equilibrium.rattler_speed", check_number(
+            self.rattler_speed, "[sqrt(g d)] (at least speed_tol)", lo=self.speed_tol,
+            what="a speed"))
 
 
 @dataclass(frozen=True)
@@ -420,6 +464,37 @@ def load_config(path, overrides=None):
     """
     data = read_toml(path, "a simulation config (TOML, DESIGN section 8)")
     return from_dict(_merge(data, overrides or {}), source=path)
+
+
+LEGACY_FIELDS = {"equilibrium": {"rattler_contacts": 0, "rattler_speed": 1.0e-2}}
+"""Fields added to the config after runs were recorded without them, with the value
+that gives the behaviour those runs had (the plain equilibrium rule)."""
+
+
+def as_recorded(config):
+    """A config dict from a run's or a sweep's record, completed with `LEGACY_FIELDS`.
+
+    A run recorded before a field existed was made with the behaviour the
+    field's legacy value gives, not with today's default: so it resumes, and
+    is compared, as what it was.
+
+    Parameters
+    ----------
+    config : dict or object
+        ``SimConfig.to_dict()`` as a ``run.json`` holds it; anything else is
+        returned as it is (the caller reports it).
+
+    Returns
+    -------
+    dict or object
+    """
+    if not isinstance(config, dict):
+        return config
+    out = dict(config)
+    for section, fields in LEGACY_FIELDS.items():
+        if isinstance(out.get(section), dict):
+            out[section] = {**fields, **out[section]}
+    return out
 
 
 def config_diff(old, new, prefix=""):

@@ -28,7 +28,7 @@ from tqdm.auto import tqdm
 from acquisition import (TAPS_COLUMNS, InputError, Protocol, atomic_path, atomic_write,
                          package_version)
 
-from .config import SimConfig, config_diff
+from .config import SimConfig, as_recorded, config_diff
 from .measure import contact_forces, measure
 from .state import State
 from .tap import deposit, run_tap, warm_up
@@ -65,6 +65,7 @@ def _check_continuation(run_json, saved, config):
     finished run is given more taps.
     """
     config = json.loads(json.dumps(config))
+    saved = as_recorded(saved)
     if saved == config:
         return
     if isinstance(saved, dict) and "protocol" in saved:

@@ -203,7 +203,9 @@ def incline(mu=0.5, rolling_deg=20.0, sliding_deg=65.0, tangential=("paper", "tr
 # At rest the contact oscillations (decay rate gamma_n / 2m = 150 sqrt(g/d)) are long
 # gone after the hold time; what is left is slow motion below speed_tol, whose inertia is
 # at most m speed_tol / hold_time per disk: the force balance holds to that fraction.
-_EQ = Equilibrium()
+# The resting scenes hold every disk to speed_tol: the top disk of a column has one
+# contact, and the rattler rule would leave it ten times that.
+_EQ = Equilibrium(rattler_contacts=0)
 BALANCE_TOL = _EQ.speed_tol / _EQ.hold_time
 PYMUNK_REST_DT = 1e-3
 """pymunk's step for the resting scenes, [sqrt(d/g)] (impulses need no contact time)."""
@@ -296,7 +298,7 @@ def column(n=8, width=2.2, gap=0.05, duration=10.0):
     # Contact j (j = 0 the floor) carries the n - j disks above it.
     soft_top = n - 0.5 - float(np.sum(np.arange(n, 0, -1))) / k_n
     rigid_top = n - 0.5
-    cfg = SimConfig(system=System(n_particles=n, width=width))
+    cfg = SimConfig(system=System(n_particles=n, width=width), equilibrium=_EQ)
     s, m, settled = _dem_rest(cfg, x, y, duration)
     pos_pm, pm = _pymunk_rest(cfg.material, width, x, y, duration)
     checks = [
@@ -334,7 +336,7 @@ def pile(n=24, width=4.39, seed=1, mu=0.5, tangential=("paper", "truncated"), du
     x = 0.5 * (width - (cols - 1) * 1.5) + (k % cols) * 1.5 + rng.uniform(-0.2, 0.2, n)
     y = 1.5 + (k // cols) * 1.5 + rng.uniform(-0.2, 0.2, n)
     checks, traces = [], {"width": width}
-    base = SimConfig(system=System(n_particles=n, width=width))
+    base = SimConfig(system=System(n_particles=n, width=width), equilibrium=_EQ)
     for mu_k, laws in ((0.0, ("paper",)), (mu, tangential)):
         pos_pm, pm = _pymunk_rest(base.replace(material={"mu": mu_k}).material, width, x, y,
                                   duration)
@@ -463,7 +465,7 @@ def silo(n=120, width=5.5, polydispersity=0.15, mu=0.5, slide=0.2, nu=0.05, seed
     for mu_k in (0.0, mu):
         cfg = SimConfig(system=System(n_particles=n + nf, width=width,
                                       polydispersity=polydispersity),
-                        material=Material(mu=mu_k))
+                        material=Material(mu=mu_k), equilibrium=_EQ)
         s = dem_state(cfg, x0, y0, d=d0, fixed=nf)
         dem_run(s, cfg, fill_time, walls=walls, settle=True)
         dem_run(s, cfg, slide_time, walls=walls, box=(slide, nu))

@@ -3,12 +3,13 @@
 Every replica is a whole `sim` run (its own seed, deposition and protocol) of
 the same bed and contact law. The device steps all of them together, a thread
 per disk, and each replica walks its own protocol by itself: pulse, flight and
-settling, the equilibrium criterion of `sim._verlet` (the contact network
-held ``hold_time``, every disk slower than ``speed_tol``, checked every 16
-steps), the end of the tap, the next tap. No replica waits for another, and
-the host only reads the ended taps back in batches, measures them with
-`sim.measure` (the same function as the numba core's) and writes the same run
-folders as `sim.simulate` (`sim.replicas.runs`).
+settling, the equilibrium criterion of `sim._verlet` (the contact network held
+``hold_time``, every disk slower than ``speed_tol`` and every rattler than
+``rattler_speed``, checked every 16 steps), the end of the tap, the next tap.
+No replica waits for another, and the host only reads the ended taps back in
+batches, measures them with `sim.measure` (the same function as the numba
+core's) and writes the same run folders as `sim.simulate`
+(`sim.replicas.runs`).
 
 The physics is `sim.contact`'s law (the paper's Eq. 2 by default, or
 "truncated") with `sim._forces`'s walls (disks of infinite radius) and

@@ -226,6 +226,8 @@ class Replicas:
         bed.dt, bed.skin, bed.max_overlap = f64(it.dt), f64(it.skin), f64(it.max_overlap)
         bed.trigger = f64((0.5 * it.skin) ** 2)
         bed.tol2 = f64(eq.speed_tol * eq.speed_tol)
+        bed.rattler_contacts = int(eq.rattler_contacts)
+        bed.rattler2 = f64(eq.rattler_speed * eq.rattler_speed)
         bed.hold_steps = wp.int64(self.hold)
         per_disk, per_bed = bed.total, self.slots
         return [wp.launch(kernel, dim, [bed], device=self.device, record_cmd=True)

@@ -174,6 +174,8 @@ class Bed:
     trigger: f64
     max_overlap: f64
     tol2: f64
+    rattler_contacts: i32
+    rattler2: f64
     hold_steps: i64
 
 
@@ -424,6 +426,19 @@ def forces(b: Bed):
     b.tq[p] = stq
 
 
+@wp.func
+def contact_count(b: Bed, p: i32):
+    """Disk p's contacts, walls included (its row lists every neighbour)."""
+    count = i32(0)
+    for k in range(b.nb_n[p]):
+        if b.nb_touch[k * b.total + p] != 0:
+            count = count + 1
+    for k in range(3):
+        if b.wall_touch[p * 3 + k] != 0:
+            count = count + 1
+    return count
+
+
 @wp.kernel
 def kick(b: Bed):
     p = wp.tid()
@@ -431,8 +446,13 @@ def kick(b: Bed):
     if b.phase[r] != RUN or b.err[r] != 0:
         return
     half_kick(b, p)
-    if b.vx[p] * b.vx[p] + b.vy[p] * b.vy[p] >= b.tol2:
-        b.fast[r] = 1
+    v2 = b.vx[p] * b.vx[p] + b.vy[p] * b.vy[p]
+    # As `sim._verlet`: a rattler (fewer than rattler_contacts contacts) need only be
+    # slower than the rattler speed.
+    if v2 >= b.tol2:
+        if (b.rattler_contacts == 0 or v2 >= b.rattler2
+                or contact_count(b, p) >= b.rattler_contacts):
+            b.fast[r] = 1
 
 
 @wp.func

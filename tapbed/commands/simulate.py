@@ -13,7 +13,7 @@ from pathlib import Path
 
 from acquisition import InputError, Protocol
 from sim import BlowUpError, SimConfig, load_config, simulate
-from sim.config import footprint, from_dict
+from sim.config import as_recorded, footprint, from_dict
 from sim.run import saved_meta
 from tapbed._output import check_output_folder
 from tapbed._resources import refuse_beyond_memory
@@ -125,7 +125,7 @@ def _base(args):
                                                    "checkpoint.npz); leave out --resume to "
                                                    "start one here")
         if args.config is None:
-            return from_dict(saved.get("config", {}), source=args.out / "run.json")
+            return from_dict(as_recorded(saved.get("config", {})), source=args.out / "run.json")
     return load_config(args.config) if args.config else SimConfig()
 
 

@@ -68,7 +68,7 @@ def test_traced_tap_follows_the_trajectory_of_run_tap(criterion):
     assert not result.settled and steps == result.steps
     for name in ("x", "y", "vx", "vy", "w"):
         np.testing.assert_array_equal(getattr(twin, name), getattr(state, name))
-    assert "default" not in tracker.fired
+    assert "plain" not in tracker.fired
 
 
 def test_table_row_of_a_run_folder(criterion, tmp_path):
@@ -90,4 +90,6 @@ def test_table_row_of_a_run_folder(criterion, tmp_path):
     assert abs(r["phi"] - (0.83 + 0.84 + 0.86) / 3) < 1e-12
     assert abs(r["phi_sem"] - np.std([0.83, 0.84, 0.86], ddof=1) / np.sqrt(3)) < 1e-12
     assert abs(r["TrSigma"] - (100 + 130 / 3)) < 1e-9
-    assert r["settle"] == 3.5 and r["s_per_tap"] == 2.0 and r["rule"] == "default"
+    assert r["settle"] == 3.5 and r["s_per_tap"] == 2.0
+    # A run.json without rattler_contacts was made before the rattler rule: the plain one.
+    assert r["rule"] == "plain"

@@ -86,6 +86,9 @@ def test_bad_flags_are_one_line_exit_2(argv, field, tmp_path, capsys):
     ("[protocol]\nsegments = [{gamma = 4.9, nu = 0.5, tapz = 3}]\n",
      "protocol.segments[0].tapz: unknown key (did you mean 'taps'?)"),
     ("[protocol]\nsegmens = []\n", "protocol.segmens: unknown key (did you mean 'segments'?)"),
+    ("[equilibrium]\nrattler_speed = 1e-4\n",
+     "equilibrium.rattler_speed: expected a speed >= 0.001"),
+    ("[equilibrium]\nrattler_contacts = 1.5\n", "equilibrium.rattler_contacts: expected a number"),
 ])
 def test_bad_config_names_file_and_field(text, field, write, tmp_path, capsys):
     cfg = write(text)

@@ -41,6 +41,10 @@ SCENES = {
         "output": {"snapshots": "none"},
     },
 }
+# The plain equilibrium rule (every disk below speed_tol), the default before the
+# rattler rule: its table is the one the truncated scene had then.
+SCENES["truncated_plain"] = {**SCENES["truncated"],
+                             "equilibrium": {"max_settle_time": 6.0, "rattler_contacts": 0}}
 
 
 def run_scene(name, folder):

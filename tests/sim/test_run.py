@@ -176,3 +176,32 @@ def test_resume_needs_only_the_checkpoint(reference, small_config, tmp_path):
     assert after["steps_total"] == before["steps_total"]
     assert after["taps_done"] == before["taps_done"] == 5
     assert (run / "taps.csv").read_bytes() == (reference / "taps.csv").read_bytes()
+
+
+def test_a_run_recorded_before_the_rattler_rule_resumes_as_the_plain_rule(tmp_path):
+    """run.json without ``rattler_contacts``: the run was made with the plain rule, so it
+    continues under ``rattler_contacts = 0`` as an unbroken run does, and the default
+    (the rattler rule) is refused by name."""
+    plain = dict(SMALL, equilibrium={"max_settle_time": 8.0, "rattler_contacts": 0})
+    short = from_dict(dict(plain, protocol={"segments": [{"gamma": 4.9, "nu": 0.5, "taps": 2}]}))
+    longer = from_dict(dict(plain, protocol={"segments": [{"gamma": 4.9, "nu": 0.5, "taps": 3}]}))
+    direct = tmp_path / "direct"
+    simulate(longer, direct, progress=False)
+    old = tmp_path / "old"
+    simulate(short, old, progress=False)
+    # As a run written before the field existed: its record lacks both rattler fields.
+    run_json = old / "run.json"
+    meta = json.loads(run_json.read_text())
+    for key in ("rattler_contacts", "rattler_speed"):
+        del meta["config"]["equilibrium"][key]
+    run_json.write_text(json.dumps(meta))
+    with np.load(old / "checkpoint.npz") as data:
+        arrays = dict(data)
+    arrays["meta"] = np.array(json.dumps(meta))
+    np.savez(old / "checkpoint.npz", **arrays)
+    default = from_dict(dict(SMALL, protocol=longer.to_dict()["protocol"]))
+    with pytest.raises(InputError, match=r"config\.equilibrium\.rattler_contacts: .*0 there, "
+                                         r"2 now"):
+        simulate(default, old, resume=True, progress=False)
+    simulate(longer, old, resume=True, progress=False)
+    assert (old / "taps.csv").read_bytes() == (direct / "taps.csv").read_bytes()
