@@ -1,7 +1,7 @@
 """LAMMPS as a peer of ``tapbed simulate``: the same scene and protocol, a run folder tapbed reads.
 
     python benchmarks/lammps_peer.py --config sim.toml -o OUT [--start fresh|deposit]
-        [--ke-tol 1e-8] [--check-every 100]
+        [--ke-tol 1e-8] [--check-every 100] [--taps N]
 
 Needs the ``lammps`` wheel (``pip install "lammps[mpi]==2025.7.22.4.0"``); the instance
 is `benchmarks/dem_throughput.py`'s ``lammps_bed`` (``units lj``, ``dimension 2``,
@@ -42,7 +42,8 @@ max_speed, ke_per_disk``) and ``run.json`` (config, seed, LAMMPS version and set
 steps, seconds), so ``tapbed report OUT`` reads it as a run. After every tap LAMMPS
 writes a restart (pair and wall shear histories included) and ``checkpoint.json``
 names it, atomically; running the same command again continues from the last
-finished tap.
+finished tap, and with more ``--taps`` (or a config whose protocol starts with the
+run's) it carries a finished run on, as ``tapbed simulate --resume --taps N`` does.
 """
 
 import argparse
@@ -62,6 +63,7 @@ import pandas as pd  # noqa: E402
 from acquisition import (TAPS_COLUMNS, InputError, atomic_write, package_version,  # noqa: E402
                          window_packing_fraction)
 from sim import SimConfig, deposit, load_config  # noqa: E402
+from sim.run import check_continuation  # noqa: E402
 from sim.measure import phi_window  # noqa: E402
 from sim.tap import initial_state  # noqa: E402
 
@@ -244,10 +246,13 @@ def tap_run(lammps, cfg, out, start="fresh", ke_tol=1e-8, check_every=100, progr
             "n_taps": cfg.protocol.n_taps, "status": "running", "deposition": None}
     if ckpt.exists():
         saved = json.loads(ckpt.read_text())
-        if saved["meta"]["config"] != config or saved["meta"]["lammps"] != settings:
-            raise InputError(ckpt, "config", "the run in this folder has another config or "
-                                             "LAMMPS settings; use another folder")
+        if saved["meta"]["lammps"] != settings:
+            raise InputError(ckpt, "lammps", "the run in this folder has other LAMMPS "
+                                             "settings; use another folder")
+        # A longer protocol that starts with the run's taps continues it, as in tapbed.
+        check_continuation(ckpt, saved["meta"]["config"], config)
         meta, rows = saved["meta"], saved["rows"]
+        meta.update(config=config, n_taps=cfg.protocol.n_taps, status="running")
         lmp = restored_instance(lammps, out / saved["restart"], cfg)
     elif (out / "taps.csv").exists():
         raise InputError(out, None, "already holds a run without a LAMMPS checkpoint; "
@@ -290,6 +295,17 @@ def tap_run(lammps, cfg, out, start="fresh", ke_tol=1e-8, check_every=100, progr
     return pd.read_csv(out / "taps.csv")
 
 
+def with_taps(cfg, taps):
+    """``cfg`` with its one protocol segment lasting ``taps`` taps (``--taps``)."""
+    segments = cfg.protocol.segments
+    if len(segments) != 1:
+        raise InputError("--taps", None, f"needs a one-segment protocol, the config has "
+                                         f"{len(segments)}")
+    one = segments[0]
+    return cfg.replace(protocol={"segments": [{"gamma": one.gamma, "nu": one.nu,
+                                               "taps": taps}]})
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--config", help="tapbed simulate config (TOML); the paper's if left out")
@@ -300,6 +316,9 @@ def main(argv=None):
     parser.add_argument("--ke-tol", type=float, default=1e-8,
                         help="settled below this kinetic energy per disk [m g d]")
     parser.add_argument("--check-every", type=int, default=100, help="steps between checks")
+    parser.add_argument("--taps", type=int,
+                        help="taps of the config's one-segment protocol (more carries a "
+                             "finished run on)")
     args = parser.parse_args(argv)
     lammps = load_lammps()
     if lammps is None:
@@ -307,6 +326,8 @@ def main(argv=None):
         return 2
     try:
         cfg = load_config(args.config) if args.config else SimConfig()
+        if args.taps is not None:
+            cfg = with_taps(cfg, args.taps)
         tap_run(lammps, cfg, args.out, args.start, args.ke_tol, args.check_every)
     except InputError as err:
         print(f"error: {err}", file=sys.stderr)

@@ -33,7 +33,7 @@ from .measure import contact_forces, measure
 from .state import State
 from .tap import deposit, run_tap, warm_up
 
-__all__ = ["TAPS_COLUMNS", "saved_meta", "simulate"]
+__all__ = ["TAPS_COLUMNS", "check_continuation", "saved_meta", "simulate"]
 
 EXTRA_COLUMNS = ("steps", "volume", "height", "n_wall_contacts", "floor_fy", "left_fx",
                  "left_fy", "right_fx", "right_fy", "max_speed")
@@ -57,12 +57,27 @@ def _snapshot(path, state, cfg):
             contact_fy=c["fy"], wall_fx=o(c["wall_fx"]), wall_fy=o(c["wall_fy"]))
 
 
-def _check_continuation(run_json, saved, config):
+def check_continuation(run_json, saved, config):
     """Refuse to resume a run whose ``saved`` config the given ``config`` does not continue.
 
     Equal configs resume; so does a longer protocol that starts with every tap
     of the saved one (the run's taps so far are its first taps), which is how a
-    finished run is given more taps.
+    finished run is given more taps. A saved config is read `as_recorded`.
+
+    Parameters
+    ----------
+    run_json : path-like
+        The record the saved config comes from, named in the error.
+    saved : dict
+        The saved ``SimConfig.to_dict()``.
+    config : dict
+        The config of the run to continue it with, as ``SimConfig.to_dict()``.
+
+    Raises
+    ------
+    acquisition.InputError
+        Naming the first key that differs, or the protocol that does not
+        start with the saved one.
     """
     config = json.loads(json.dumps(config))
     saved = as_recorded(saved)
@@ -166,7 +181,7 @@ def simulate(cfg, out_dir, resume=False, progress=True):
                                         "or choose another output folder")
         state, extra = State.load(ckpt) if ckpt.exists() else (None, {})
         saved = saved_meta(out)
-        _check_continuation(run_json, saved.get("config"), config)
+        check_continuation(run_json, saved.get("config"), config)
         if state is not None:
             rows = json.loads(str(extra["rows"]))
             meta.update({k: saved[k] for k in ("steps_total", "wall_seconds", "deposition")})

@@ -32,7 +32,7 @@ from .. import TAPS_COLUMNS, State, measure
 from .._sweep_task import task_lock
 from ..config import from_dict
 from ..tap import initial_state
-from ..run import EXTRA_COLUMNS, _check_continuation, _taps_csv
+from ..run import EXTRA_COLUMNS, check_continuation, _taps_csv
 from . import WARP_VERSION, resolve_device
 
 __all__ = ["replica_backend"]
@@ -91,7 +91,7 @@ class _Run:
                 saved = json.loads(str(extra["meta"]))
             else:
                 saved = json.loads(self.run_json.read_text()) if self.run_json.exists() else {}
-            _check_continuation(self.run_json, saved.get("config"), config)
+            check_continuation(self.run_json, saved.get("config"), config)
             if state is not None:
                 self.rows = json.loads(str(extra["rows"]))
                 self.meta.update({k: saved[k] for k in ("steps_total", "wall_seconds",

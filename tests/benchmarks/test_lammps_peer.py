@@ -102,5 +102,21 @@ def test_a_run_folder_that_tapbed_reads_and_that_resumes(peer, tmp_path, monkeyp
 def test_refuses_a_folder_of_another_config(peer, tmp_path):
     module, lammps = peer
     module.tap_run(lammps, _small(taps=1), tmp_path, progress=False)
-    with pytest.raises(module.InputError, match="another config"):
+    with pytest.raises(module.InputError, match=r"config\.equilibrium\.hold_time: .*different "
+                                                r"config: 0\.1 there, 0\.2 now"):
         module.tap_run(lammps, _small(taps=1, hold_time=0.2), tmp_path, progress=False)
+
+
+def test_a_finished_run_is_carried_on_by_more_taps(peer, tmp_path):
+    module, lammps = peer
+    first = module.tap_run(lammps, _small(taps=1), tmp_path, progress=False)
+    grown = module.tap_run(lammps, module.with_taps(_small(taps=1), 2), tmp_path,
+                           progress=False)
+    assert len(grown) == 2
+    pd.testing.assert_frame_equal(grown.iloc[:1], first)
+    meta = json.loads((tmp_path / "run.json").read_text())
+    assert meta["status"] == "finished" and meta["n_taps"] == meta["taps_done"] == 2
+    other = _small(taps=1).replace(protocol={"segments": [{"gamma": 3.0, "nu": 1.0,
+                                                           "taps": 3}]})
+    with pytest.raises(module.InputError, match="starts with this run's 2 taps"):
+        module.tap_run(lammps, other, tmp_path, progress=False)
