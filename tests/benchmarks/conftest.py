@@ -25,3 +25,8 @@ def load_script(name):
 @pytest.fixture(scope="session")
 def criterion():
     return load_script("equilibrium_criterion")
+
+
+@pytest.fixture(scope="session")
+def peer_ensemble():
+    return load_script("peer_ensemble")
