@@ -68,6 +68,10 @@ def tap_by_tap(runs, quantity):
                          "runs": table.count(axis=1)})
 
 
+def n_runs(runs):
+    return f"{len(runs)} run" + ("" if len(runs) == 1 else "s")
+
+
 def z_score(a, b):
     """(b - a) in combined standard errors of two `RunEnsemble`s."""
     return (b.mean - a.mean) / math.hypot(a.sem, b.sem)
@@ -90,8 +94,7 @@ def print_tables(sets, skip):
             print(f"| {name} | " + " | ".join(cells) + f" | {n_capped}/{len(runs[name])} |")
         cells = [f"**{e.mean:{QUANTITIES[q]}} +- {e.sem:{QUANTITIES[q]}}** "
                  f"(sd {e.spread:{QUANTITIES[q]}})" for q, e in combined.items()]
-        runs_word = "run" if len(runs) == 1 else "runs"
-        print(f"| **{label}, {len(runs)} {runs_word}** | " + " | ".join(cells)
+        print(f"| **{label}, {n_runs(runs)}** | " + " | ".join(cells)
               + f" | {capped}/{total} ({100 * capped / total:.1f}%) |")
     labels = list(results)
     if len(labels) >= 2:
@@ -122,7 +125,7 @@ def plot(sets, skip, path):
     for ax, q in zip(axes, QUANTITIES):
         for label, runs in sets.items():
             s = tap_by_tap(runs, q)
-            line, = ax.plot(s.index, s["mean"], label=f"{label} ({len(runs)} run{'' if len(runs) == 1 else 's'})")
+            line, = ax.plot(s.index, s["mean"], label=f"{label} ({n_runs(runs)})")
             ax.fill_between(s.index, s["mean"] - s["sd"], s["mean"] + s["sd"],
                             color=line.get_color(), alpha=0.25, lw=0)
         ax.axvline(skip + 0.5, color="0.5", ls=":", lw=1)
