@@ -201,9 +201,14 @@ class Equilibrium:
     hold 1, 1e-4    9/20   0.00000        0.0                18.4
     KE/disk < 1e-8  17/20  0.00000        -0.3               18.3
     rattler rule    20/20  0.00001        -0.4               15.9
+    hold 5, 1e-4    9/20   0.00000        0.0                24.9
     ==============  =====  =============  =================  ========
 
-    (Tr Sigma is 12500-21800 m g d: the differences are below 0.1%.)
+    (Tr Sigma is 12500-21800 m g d: the differences are below 0.1%. The
+    last row is a second trace of the same seed with the tightest step; on
+    its 9 taps that held, the plain rule's phi equals its phi to 5e-6, and
+    there the plain rule held 17/20, the rattler rule 20/20, at medians of
+    18.0 and 15.4 sqrt(d/g).)
     Wherever a criterion holds, phi has stopped moving to 1e-5; tightening
     changes only when the next tap starts. The rattler rule is the cheapest
     that holds on every tap. A threshold on the kinetic energy per disk is
