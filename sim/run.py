@@ -33,13 +33,26 @@ from .measure import contact_forces, measure
 from .state import State
 from .tap import deposit, run_tap, warm_up
 
-__all__ = ["TAPS_COLUMNS", "check_continuation", "saved_meta", "simulate"]
+__all__ = ["TAPS_COLUMNS", "check_continuation", "saved_meta", "simulate", "taps_csv"]
 
 EXTRA_COLUMNS = ("steps", "volume", "height", "n_wall_contacts", "floor_fy", "left_fx",
                  "left_fy", "right_fx", "right_fy", "max_speed")
 
 
-def _taps_csv(rows):
+def taps_csv(rows):
+    """The text of a run's ``taps.csv``, the bytes the bitwise tests compare.
+
+    One row per tap: DESIGN's columns, then `EXTRA_COLUMNS`; ``\\n`` line ends.
+
+    Parameters
+    ----------
+    rows : list of dict
+        One per tap, keyed by column name.
+
+    Returns
+    -------
+    str
+    """
     frame = pd.DataFrame(rows, columns=list(TAPS_COLUMNS + EXTRA_COLUMNS))
     return frame.to_csv(index=False, lineterminator="\n")
 
@@ -193,7 +206,7 @@ def simulate(cfg, out_dir, resume=False, progress=True):
     def checkpoint():
         meta["taps_done"] = len(rows)
         state.save(ckpt, rows=np.array(json.dumps(rows)), meta=np.array(json.dumps(meta)))
-        atomic_write(taps_path, _taps_csv(rows))
+        atomic_write(taps_path, taps_csv(rows))
         atomic_write(run_json, json.dumps(meta, indent=2) + "\n")
 
     bar = tqdm(total=n_taps, initial=len(rows), unit="tap", disable=not progress,

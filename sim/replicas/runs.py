@@ -32,7 +32,7 @@ from .. import TAPS_COLUMNS, State, measure
 from .._sweep_task import task_lock
 from ..config import from_dict
 from ..tap import initial_state
-from ..run import EXTRA_COLUMNS, check_continuation, _taps_csv
+from ..run import EXTRA_COLUMNS, check_continuation, taps_csv
 from . import WARP_VERSION, resolve_device
 
 __all__ = ["replica_backend"]
@@ -131,7 +131,7 @@ class _Run:
             self.meta["taps_done"] = len(self.rows)
             ended[-1][3].save(self.ckpt, rows=np.array(json.dumps(self.rows)),
                               meta=np.array(json.dumps(self.meta)))
-            atomic_write(self.taps_path, _taps_csv(self.rows))
+            atomic_write(self.taps_path, taps_csv(self.rows))
             atomic_write(self.run_json, json.dumps(self.meta, indent=2) + "\n")
 
     def _result(self, status, error):
