@@ -1,7 +1,7 @@
 """Rerun bundled sweep tasks with this checkout's DEM and compare their steady states.
 
     python benchmarks/rerun_bundled.py sample_data/simulation/sweep_nu1.0.toml OUT \
-        g10.000_nu1.000_r00 g10.000_nu1.000_r01
+        g10.000_nu1.000_r00 g10.000_nu1.000_r01 [--default-criterion]
 
 Each named task runs with its bundled seed and config into ``OUT/<task>`` (resumable: run
 it again to continue), then its steady state (MSER transient after the sweep's
@@ -10,16 +10,20 @@ bundled one from the sweep's ``sweep.csv``, for phi and Tr Sigma, with the diffe
 combined standard errors per task and for the mean over the named tasks. A change that
 only alters rounding makes a chaotic bed a new realisation: the tasks should agree as two
 independent runs do, which the bundled twin runs (``_r00`` against ``_r01``) show.
+``--default-criterion`` reruns under this checkout's default equilibrium criterion
+instead of the one the bundled config records, to show what a change of default does
+to the bundled steady states.
 """
 
 import argparse
+import dataclasses
 import math
 from pathlib import Path
 
 import pandas as pd
 
 from compare import steady_state
-from sim import simulate
+from sim import Equilibrium, simulate
 from sim.sweep import load_sweep
 
 FORMATS = {"phi": ".4f", "Tr Sigma": ".0f"}
@@ -48,8 +52,13 @@ def main():
     parser.add_argument("sweep", type=Path, help="the bundled sweep's config (TOML)")
     parser.add_argument("out", type=Path, help="folder for the reruns")
     parser.add_argument("tasks", nargs="+", help="task names, as in sweep.csv's run column")
+    parser.add_argument("--default-criterion", action="store_true",
+                        help="rerun under the default equilibrium criterion, not the config's")
     args = parser.parse_args()
     sweep = load_sweep(args.sweep)
+    base = sweep.base
+    if args.default_criterion:
+        base = base.replace(equilibrium=dataclasses.asdict(Equilibrium()))
     tasks = {t.name: t for t in sweep.tasks()}
     bundled_dir = args.sweep.parent / args.sweep.stem.removeprefix("sweep_")
     bundled = pd.read_csv(bundled_dir / "sweep.csv")
@@ -57,7 +66,7 @@ def main():
     for name in args.tasks:
         task = tasks[name]
         eq = task.equilibration_taps
-        simulate(task.config(sweep.base), args.out / name, resume=True, progress=True)
+        simulate(task.config(base), args.out / name, resume=True, progress=True)
         old = steady(bundled[bundled["run"] == name], eq)
         new = steady(pd.read_csv(args.out / name / "taps.csv"), eq)
         for q in old:

@@ -306,3 +306,13 @@ def test_config_diff_names_the_first_differing_key():
     assert config_diff({"a": {"b": 1, "c": [1]}}, {"a": {"b": 1, "c": [1]}}) is None
     assert config_diff({"a": {"b": 1, "c": [1]}}, {"a": {"b": 1, "c": [2]}}) == ("a.c", [1], [2])
     assert config_diff({"a": 1}, {"a": 1, "z": 0}) == ("z", None, 0)
+
+
+@pytest.mark.parametrize("name", ["sweep_nu0.5", "sweep_nu1.0", "history", "history_paper"])
+def test_the_bundled_configs_are_those_their_tables_were_made_with(name):
+    # A user who runs the README's tapbed sweep command on a bundled folder must
+    # get the sweep that made it, not a refusal because a default has changed since.
+    root = Path(__file__).resolve().parents[2] / "sample_data" / "simulation"
+    folder = root / name.removeprefix("sweep_")
+    config = load_sweep(root / f"{name}.toml").to_dict()
+    assert sim._sweep_run._previous(folder, config)["config"]["sweep"] == config["sweep"]
