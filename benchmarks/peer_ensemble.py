@@ -68,8 +68,10 @@ def tap_by_tap(runs, quantity):
                          "runs": table.count(axis=1)})
 
 
-def n_runs(runs):
-    return f"{len(runs)} run" + ("" if len(runs) == 1 else "s")
+def n_runs(runs, used=None):
+    """``"5 runs"``; ``"4 of 5 runs"`` where only ``used`` of them have steady taps."""
+    total = f"{len(runs)} run" + ("" if len(runs) == 1 else "s")
+    return total if used is None or used == len(runs) else f"{used} of {total}"
 
 
 def z_score(a, b):
@@ -94,7 +96,7 @@ def print_tables(sets, skip):
             print(f"| {name} | " + " | ".join(cells) + f" | {n_capped}/{len(runs[name])} |")
         cells = [f"**{e.mean:{QUANTITIES[q]}} +- {e.sem:{QUANTITIES[q]}}** "
                  f"(sd {e.spread:{QUANTITIES[q]}})" for q, e in combined.items()]
-        print(f"| **{label}, {n_runs(runs)}** | " + " | ".join(cells)
+        print(f"| **{label}, {n_runs(runs, combined['phi'].n_runs)}** | " + " | ".join(cells)
               + f" | {capped}/{total} ({100 * capped / total:.1f}%) |")
     labels = list(results)
     if len(labels) >= 2:

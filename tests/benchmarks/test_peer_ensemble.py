@@ -51,6 +51,8 @@ def test_tap_by_tap_is_the_spread_over_runs_at_each_tap(peer_ensemble, tmp_path)
 
 def test_z_between_sets_and_figure(peer_ensemble, tmp_path, capsys):
     a = [_run(tmp_path / f"a{k}", np.full(12, 0.84 + 0.002 * k)) for k in range(3)]
+    # A run still in its transient adds no steady state, and the set says so.
+    a.append(_run(tmp_path / "a_new", np.full(2, 0.70)))
     b = [_run(tmp_path / f"b{k}", np.full(12, 0.85 + 0.002 * k)) for k in range(3)]
     args = ["--skip", "2", "--runs", "one"] + [str(f) for f in a] + ["--runs", "two"] \
         + [str(f) for f in b] + ["--plot", str(tmp_path / "fig.png")]
@@ -59,6 +61,7 @@ def test_z_between_sets_and_figure(peer_ensemble, tmp_path, capsys):
     # Each set: sd 0.002 over 3 runs, error 0.002/sqrt(3); the means are 0.01 apart.
     z = 0.01 / np.hypot(0.002 / 3 ** 0.5, 0.002 / 3 ** 0.5)
     assert f"phi {z:+.2f}" in out
+    assert "| **one, 3 of 4 runs** |" in out and "| **two, 3 runs** |" in out
     assert (tmp_path / "fig.png").stat().st_size > 0
 
 
