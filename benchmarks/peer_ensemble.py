@@ -22,7 +22,7 @@ import pandas as pd
 
 from compare import combine_runs, steady_state
 
-QUANTITIES = {"phi": ".4f", "Tr Sigma": ".0f", "z": ".3f"}
+QUANTITIES = {"phi": ".4f", "Tr Sigma": ".0f", "Sigma_yy": ".0f", "z": ".3f"}
 
 
 def read_run(folder):
