@@ -20,21 +20,22 @@ from pathlib import Path
 
 import pandas as pd
 
-from compare import combine_runs, steady_state
+from acquisition import InputError
+from compare import combine_runs, load_run, steady_state
 
 QUANTITIES = {"phi": ".4f", "Tr Sigma": ".0f", "Sigma_yy": ".0f", "z": ".3f"}
 
 
 def read_run(folder):
-    """The run's taps with ``Tr Sigma`` [m g d] added."""
-    taps = pd.read_csv(Path(folder) / "taps.csv")
+    """The run's taps (`compare.load_run`) with ``Tr Sigma`` [m g d] added."""
+    taps = load_run(Path(folder) / "taps.csv")
     taps["Tr Sigma"] = taps["Sigma_xx"] + taps["Sigma_yy"]
     return taps
 
 
 def run_states(taps, skip):
     """Steady states of one run's settled taps after tap ``skip``, per quantity."""
-    late = taps[(taps["tap"] > skip) & taps["settled"].astype(bool)]
+    late = taps[(taps["tap"] > skip) & taps["settled"]]
     return {q: steady_state(late[q].to_numpy(float), transient=0) for q in QUANTITIES}
 
 
@@ -57,7 +58,7 @@ def ensemble(runs, skip):
     """
     per_run = {name: run_states(taps, skip) for name, taps in runs.items()}
     combined = {q: combine_runs([s[q] for s in per_run.values()]) for q in QUANTITIES}
-    capped = sum(int((~t["settled"].astype(bool)).sum()) for t in runs.values())
+    capped = sum(int((~t["settled"]).sum()) for t in runs.values())
     return per_run, combined, (capped, sum(len(t) for t in runs.values()))
 
 
@@ -92,7 +93,7 @@ def print_tables(sets, skip):
         for name, states in per_run.items():
             cells = [f"{s.mean:{QUANTITIES[q]}} +- {s.sem:{QUANTITIES[q]}}"
                      for q, s in states.items()]
-            n_capped = int((~runs[name]["settled"].astype(bool)).sum())
+            n_capped = int((~runs[name]["settled"]).sum())
             print(f"| {name} | " + " | ".join(cells) + f" | {n_capped}/{len(runs[name])} |")
         cells = [f"**{e.mean:{QUANTITIES[q]}} +- {e.sem:{QUANTITIES[q]}}** "
                  f"(sd {e.spread:{QUANTITIES[q]}})" for q, e in combined.items()]
@@ -158,7 +159,11 @@ def main(argv=None):
         if missing:
             print(f"error: {missing[0]}: no taps.csv (expected a run folder)", file=sys.stderr)
             return 2
-        sets[label] = {Path(f).name: read_run(f) for f in folders}
+        try:
+            sets[label] = {Path(f).name: read_run(f) for f in folders}
+        except InputError as err:
+            print(f"error: {err}", file=sys.stderr)
+            return 2
     print_tables(sets, args.skip)
     if args.plot:
         plot(sets, args.skip, args.plot)

@@ -4,15 +4,18 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from acquisition import TAPS_COLUMNS
+
 
 def _run(folder, phi, settled=None, z=3.2):
     """A run folder whose taps have the given phi; Tr Sigma = 1000 phi, z constant."""
     n = len(phi)
     folder.mkdir(parents=True)
-    pd.DataFrame({"tap": np.arange(1, n + 1), "phi": phi, "Sigma_xx": 400.0 * np.asarray(phi),
-                  "Sigma_yy": 600.0 * np.asarray(phi), "z": np.full(n, z),
-                  "settled": np.ones(n, bool) if settled is None else settled}
-                 ).to_csv(folder / "taps.csv", index=False)
+    taps = pd.DataFrame(0.0, index=range(n), columns=list(TAPS_COLUMNS))
+    taps["tap"], taps["phi"], taps["z"] = np.arange(1, n + 1), phi, z
+    taps["Sigma_xx"], taps["Sigma_yy"] = 400.0 * np.asarray(phi), 600.0 * np.asarray(phi)
+    taps["settled"] = np.ones(n, bool) if settled is None else settled
+    taps.to_csv(folder / "taps.csv", index=False)
     return folder
 
 
@@ -36,7 +39,9 @@ def test_ensemble_leaves_out_the_transient_and_capped_taps(peer_ensemble, tmp_pa
     assert phi.n_runs == 3
     assert phi.mean == pytest.approx(np.mean([s["phi"].mean for s in per_run.values()]))
     # The runs' levels differ far more than their own errors: the spread sets the error.
-    assert phi.spread == pytest.approx(0.01, rel=0.05)
+    # Each run's mean carries noise 1e-4 / sqrt(19), which moves the sd of the three
+    # levels (0.01) by about as much: five times that, both ways, bounds it.
+    assert phi.spread == pytest.approx(0.01, abs=5 * np.sqrt(2) * 1e-4 / 19 ** 0.5)
     assert phi.sem == pytest.approx(phi.spread / 3 ** 0.5)
     assert combined["Tr Sigma"].mean == pytest.approx(1000.0 * phi.mean)
 
