@@ -16,9 +16,9 @@ disks and one over the list a step, and tapbed's rebuild every 500 steps. The
 two run in turns, 500 steps at a time, and each line gives its pair contacts per
 disk at the end.
 
-Where the ``lammps`` wheel is installed (``pip install "lammps[mpi]==2025.7.22.4.0"``),
+Where the ``lammps`` wheel is installed (``pip install -e ".[peer]"``, or ``.[test]``),
 LAMMPS runs the same settled 512-disk bed beside tapbed, in the same process and
-in turns: ``pair_style gran/hooke/history`` and ``fix wall/gran hooke/history``
+in turns: ``pair_style gran/hooke/history`` and ``fix wall/gran`` (`wall_model`)
 with the paper's constants (LAMMPS multiplies damping by the effective mass, so
 600 and 400 between disks, 300 and 200 at walls), ``set density/disc`` so that
 m = 1, ``fix nve/sphere disc`` (I = m d^2 / 8), the same skin, and tapbed on the
@@ -171,6 +171,24 @@ def load_lammps():
     return lammps.lammps
 
 
+def wall_model(m):
+    """The disk-wall law of `sim.contact` (truncated) as a ``fix wall/gran`` model.
+
+    Not the classic ``hooke/history``: since LAMMPS moved ``fix wall/gran`` onto its
+    granular models, that keyword maps to ``linear_history_classic``, which scales
+    the tangential stiffness by the contact's size (``k_t a``, ``a`` about
+    ``sqrt(xi R)`` ~ 0.02 d in a resting bed), so the walls' tangential springs are
+    some 50 times softer than the pair's ``k_t`` (LAMMPS pull request "fix energy
+    injection in fix wall/gran hooke/history at grazing impacts"). The ``granular``
+    form with ``linear_history`` keeps ``k_t`` constant: Hooke normal force, damping
+    ``gamma_n m v_n`` (``mass_velocity``: the effective mass at a wall is the disk's),
+    tangential damping ``gamma_s / gamma_n`` times that, the Cundall-Strack cap at
+    ``mu |F_n|``.
+    """
+    return (f"granular hooke {m.k_n:.17g} {m.gamma_n:.17g} damping mass_velocity "
+            f"tangential linear_history {m.k_s:.17g} {m.gamma_s / m.gamma_n:.17g} {m.mu:.17g}")
+
+
 def lammps_bed(lammps, state, cfg, folder):
     """A LAMMPS instance holding ``state`` (positions, velocities, spins) in the box of ``cfg``."""
     n, m = state.n, cfg.material
@@ -184,7 +202,7 @@ def lammps_bed(lammps, state, cfg, folder):
         fh.write("\nVelocities\n\n")
         for k in range(n):
             fh.write(f"{k + 1} {state.vx[k]:.17g} {state.vy[k]:.17g} 0 0 0 {state.w[k]:.17g}\n")
-    wall = f"{m.k_n:.17g} NULL {m.gamma_n:.17g} {m.gamma_s:.17g} {m.mu:.17g} 1"
+    wall = wall_model(m)
     lmp = lammps(cmdargs=["-log", "none", "-screen", "none", "-nocite"])
     lmp.commands_list([
         "units lj", "dimension 2", "atom_style sphere", "boundary f f p", "comm_modify vel yes",
@@ -196,8 +214,8 @@ def lammps_bed(lammps, state, cfg, folder):
         f"neighbor {cfg.integration.skin:.17g} bin", "neigh_modify delay 0 every 1 check yes",
         "fix move all nve/sphere disc", "fix plane all enforce2d",
         "fix grav all gravity 1.0 vector 0 -1 0",
-        f"fix side all wall/gran hooke/history {wall} xplane 0.0 {cfg.system.width:.17g}",
-        f"fix floor all wall/gran hooke/history {wall} yplane 0.0 NULL",
+        f"fix side all wall/gran {wall} xplane 0.0 {cfg.system.width:.17g}",
+        f"fix floor all wall/gran {wall} yplane 0.0 NULL",
         f"timestep {cfg.integration.dt:.17g}", "run 0"])
     return lmp
 

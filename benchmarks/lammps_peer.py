@@ -3,13 +3,14 @@
     python benchmarks/lammps_peer.py --config sim.toml -o OUT [--start fresh|deposit]
         [--ke-tol 1e-8] [--check-every 100] [--taps N]
 
-Needs the ``lammps`` wheel (``pip install "lammps[mpi]==2025.7.22.4.0"``); the instance
+Needs the ``lammps`` wheel (``pip install -e ".[peer]"``, also in ``.[test]``); the instance
 is `benchmarks/dem_throughput.py`'s ``lammps_bed`` (``units lj``, ``dimension 2``,
 ``atom_style sphere``, ``set density/disc`` so that m = 1, ``pair_style
 gran/hooke/history 1e5 NULL 600 400 0.5 1`` -- LAMMPS multiplies damping by the
-effective mass, 1/2 between disks -- ``fix wall/gran hooke/history`` for floor and side
-walls with 300 and 200 -- the effective mass at a wall is the disk's -- and ``fix
-nve/sphere disc``), with the box's top shrink-wrapped so a tall flight loses no disk.
+effective mass, 1/2 between disks -- ``fix wall/gran granular`` for floor and side
+walls, with the constant tangential stiffness the classic ``hooke/history`` keyword no
+longer gives there (`dem_throughput.wall_model`) -- and ``fix nve/sphere disc``), with
+the box's top shrink-wrapped so a tall flight loses no disk.
 LAMMPS's tangential law is the Cundall-Strack cap, tapbed's ``tangential =
 "truncated"``; the config's ``material.tangential`` does not enter here.
 
@@ -38,12 +39,14 @@ Protocol, as ``tapbed simulate``:
   pairs with a force; z = 2 contacts / N; the kinetic energy.
 
 ``OUT/`` gets ``taps.csv`` (`sim.TAPS_COLUMNS`, then ``steps, volume, height,
-max_speed, ke_per_disk``) and ``run.json`` (config, seed, LAMMPS version and settings,
-steps, seconds), so ``tapbed report OUT`` reads it as a run. After every tap LAMMPS
-writes a restart (pair and wall shear histories included) and ``checkpoint.json``
-names it, atomically; running the same command again continues from the last
-finished tap, and with more ``--taps`` (or a config whose protocol starts with the
-run's) it carries a finished run on, as ``tapbed simulate --resume --taps N`` does.
+max_speed, ke_per_disk`` and tapbed's wall columns ``n_wall_contacts, floor_fy,
+left_fx, left_fy, right_fx, right_fy`` from the walls' ``contacts`` arrays) and
+``run.json`` (config, seed, LAMMPS version and settings, steps, seconds), so ``tapbed
+report OUT`` reads it as a run. After every tap LAMMPS writes a restart (pair and wall
+shear histories included) and ``checkpoint.json`` names it, atomically; running the
+same command again continues from the last finished tap, and with more ``--taps`` (or
+a config whose protocol starts with the run's) it carries a finished run on, as
+``tapbed simulate --resume --taps N`` does.
 """
 
 import argparse
@@ -68,18 +71,22 @@ from sim.measure import phi_window  # noqa: E402
 from sim.tap import initial_state  # noqa: E402
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from dem_throughput import lammps_bed, load_lammps  # noqa: E402
+from dem_throughput import lammps_bed, load_lammps, wall_model  # noqa: E402
 
 EXTRA_COLUMNS = ("steps", "volume", "height", "max_speed", "ke_per_disk")
+WALL_COLUMNS = ("n_wall_contacts", "floor_fy", "left_fx", "left_fy", "right_fx", "right_fy")
+"""tapbed's wall columns (`sim.measure.measure`), after ``EXTRA_COLUMNS``: runs written
+before they were recorded hold NaN there."""
+COLUMNS = TAPS_COLUMNS + EXTRA_COLUMNS + WALL_COLUMNS
 
 
 def _wall_fixes(cfg):
     # The walls as lammps_bed defines them, re-issued after read_restart (which
-    # restores their shear histories only for fixes of the same ID and style).
-    m = cfg.material
-    wall = f"{m.k_n:.17g} NULL {m.gamma_n:.17g} {m.gamma_s:.17g} {m.mu:.17g} 1"
-    return [f"fix side all wall/gran hooke/history {wall} xplane 0.0 {cfg.system.width:.17g}",
-            f"fix floor all wall/gran hooke/history {wall} yplane 0.0 NULL"]
+    # restores their shear histories only for fixes of the same ID and style), with
+    # ``contacts``: each disk's wall force, the walls' share of the weight.
+    wall = wall_model(cfg.material)
+    return [f"fix side all wall/gran {wall} xplane 0.0 {cfg.system.width:.17g} contacts",
+            f"fix floor all wall/gran {wall} yplane 0.0 NULL contacts"]
 
 
 def _peer_commands(cfg):
@@ -101,7 +108,8 @@ def new_instance(lammps, state, cfg):
     """A LAMMPS peer holding ``state``, ready to tap."""
     with tempfile.TemporaryDirectory() as tmp:
         lmp = lammps_bed(lammps, state, cfg, tmp)
-    lmp.commands_list(_peer_commands(cfg))
+    # No step has run, so re-issuing the walls loses no shear history.
+    lmp.commands_list(["unfix side", "unfix floor", *_wall_fixes(cfg), *_peer_commands(cfg)])
     return lmp
 
 
@@ -128,6 +136,25 @@ def _atoms(lmp):
     m = lmp.numpy.extract_atom("rmass")[:n][order]
     return x[:, 0].copy(), x[:, 1].copy(), r.copy(), m.copy(), v[:, 0].copy(), v[:, 1].copy(), \
         w[:, 2].copy()
+
+
+def wall_forces(lmp, width):
+    """Each disk's force from the floor and from the side walls, in the order of atom ids.
+
+    Returns
+    -------
+    floor, side : (N, 3) ndarray
+        Per disk: 1 where it touches, then the force ``fx, fy`` on it, [m g].
+    left : (N,) bool
+        Disks in the left half, whose side-wall force is the left wall's.
+    """
+    from lammps import LMP_STYLE_ATOM, LMP_TYPE_ARRAY
+    n = lmp.get_natoms()
+    order = np.argsort(lmp.numpy.extract_atom("id")[:n])
+    floor, side = (np.asarray(lmp.numpy.extract_fix(name, LMP_STYLE_ATOM, LMP_TYPE_ARRAY))[:n][
+        order][:, :3].copy() for name in ("floor", "side"))
+    left = lmp.numpy.extract_atom("x")[:n][order][:, 0] < 0.5 * width
+    return floor, side, left
 
 
 def kinetic_per_disk(m, r, vx, vy, w):
@@ -161,17 +188,8 @@ def settle(lmp, cfg, max_steps, ke_tol, check_every):
     return False, done
 
 
-def tap(lmp, cfg, gamma, nu, ke_tol, check_every):
-    """One half-sine tap in the box's frame, then `settle`.
-
-    Returns
-    -------
-    settled : bool
-    steps : int
-        Steps of the tap, pulse included.
-    settle_time : float
-        Time from the end of the pulse to equilibrium or the cap, [sqrt(d/g)].
-    """
+def pulse(lmp, cfg, gamma, nu):
+    """The half-sine pulse of one tap, in the box's frame; returns its steps."""
     dt = cfg.integration.dt
     omega = 2.0 * math.pi * nu
     amp = gamma / omega ** 2
@@ -184,9 +202,24 @@ def tap(lmp, cfg, gamma, nu, ke_tol, check_every):
         lmp.command(f"run {n_pulse} pre no post no")
         _kick(lmp, -amp * omega)
         lmp.command("variable G equal 0.0")
-    cap = int(math.ceil(cfg.equilibrium.max_settle_time / dt))
+    return n_pulse
+
+
+def tap(lmp, cfg, gamma, nu, ke_tol, check_every):
+    """One half-sine tap (`pulse`), then `settle`.
+
+    Returns
+    -------
+    settled : bool
+    steps : int
+        Steps of the tap, pulse included.
+    settle_time : float
+        Time from the end of the pulse to equilibrium or the cap, [sqrt(d/g)].
+    """
+    n_pulse = pulse(lmp, cfg, gamma, nu)
+    cap = int(math.ceil(cfg.equilibrium.max_settle_time / cfg.integration.dt))
     settled, steps = settle(lmp, cfg, cap, ke_tol, check_every)
-    return settled, n_pulse + steps, steps * dt
+    return settled, n_pulse + steps, steps * cfg.integration.dt
 
 
 def measure_lammps(lmp, cfg):
@@ -207,7 +240,12 @@ def measure_lammps(lmp, cfg):
            "Sigma_yx": float(np.sum(dy * fx)), "Sigma_yy": float(np.sum(dy * fy))}
     volume = float(np.sum(math.pi * r ** 2) / phi) if phi > 0 else math.nan
     ke = kinetic_per_disk(m, r, vx, vy, w)
-    out = {"phi": phi, **big, **{"s" + k[1:]: v / volume for k, v in big.items()},
+    floor, side, left = wall_forces(lmp, cfg.system.width)
+    walls = {"n_wall_contacts": int(floor[:, 0].sum() + side[:, 0].sum()),
+             "floor_fy": float(floor[:, 2].sum()),
+             "left_fx": float(side[left, 1].sum()), "left_fy": float(side[left, 2].sum()),
+             "right_fx": float(side[~left, 1].sum()), "right_fy": float(side[~left, 2].sum())}
+    out = {**walls, "phi": phi, **big, **{"s" + k[1:]: v / volume for k, v in big.items()},
            "n_contacts": int(len(pairs)), "z": 2.0 * len(pairs) / x.size,
            "kinetic_energy": ke * x.size, "volume": volume, "height": float(np.max(y + r)),
            "max_speed": float(np.sqrt(np.max(vx ** 2 + vy ** 2))), "ke_per_disk": ke}
@@ -215,7 +253,7 @@ def measure_lammps(lmp, cfg):
 
 
 def _write(out, rows, meta):
-    frame = pd.DataFrame(rows, columns=list(TAPS_COLUMNS + EXTRA_COLUMNS))
+    frame = pd.DataFrame(rows, columns=list(COLUMNS))
     atomic_write(out / "taps.csv", frame.to_csv(index=False, lineterminator="\n"))
     atomic_write(out / "run.json", json.dumps(meta, indent=2) + "\n")
 
@@ -237,7 +275,8 @@ def tap_run(lammps, cfg, out, start="fresh", ke_tol=1e-8, check_every=100, progr
                 "pair_style": f"gran/hooke/history {cfg.material.k_n:g} NULL "
                               f"{2 * cfg.material.gamma_n:g} {2 * cfg.material.gamma_s:g} "
                               f"{cfg.material.mu:g} 1",
-                "tangential": "truncated (LAMMPS's Cundall-Strack cap)"}
+                "tangential": "truncated (LAMMPS's Cundall-Strack cap)",
+                "walls": wall_model(cfg.material)}
     config = json.loads(json.dumps(cfg.to_dict()))
     ckpt = out / "checkpoint.json"
     rows, started = [], time.perf_counter()
@@ -251,7 +290,8 @@ def tap_run(lammps, cfg, out, start="fresh", ke_tol=1e-8, check_every=100, progr
                                              "settings; use another folder")
         # A longer protocol that starts with the run's taps continues it, as in tapbed.
         check_continuation(ckpt, saved["meta"]["config"], config)
-        meta, rows = saved["meta"], saved["rows"]
+        meta = saved["meta"]
+        rows = [row + [math.nan] * (len(COLUMNS) - len(row)) for row in saved["rows"]]
         meta.update(config=config, n_taps=cfg.protocol.n_taps, status="running")
         lmp = restored_instance(lammps, out / saved["restart"], cfg)
     elif (out / "taps.csv").exists():
@@ -274,7 +314,7 @@ def tap_run(lammps, cfg, out, start="fresh", ke_tol=1e-8, check_every=100, progr
         m = measure_lammps(lmp, cfg)
         row = {"tap": k + 1, "segment": int(segments[k]), "gamma": gamma, "nu": nu,
                "settle_time": settle_time, "settled": bool(ok), "steps": steps, **m}
-        rows.append([row[c] for c in TAPS_COLUMNS + EXTRA_COLUMNS])
+        rows.append([row[c] for c in COLUMNS])
         meta["steps_total"] += steps
         meta["taps_done"] = len(rows)
         meta["wall_seconds"] = wall_before + time.perf_counter() - started
@@ -322,7 +362,7 @@ def main(argv=None):
     args = parser.parse_args(argv)
     lammps = load_lammps()
     if lammps is None:
-        print('needs the lammps wheel: pip install "lammps[mpi]==2025.7.22.4.0"', file=sys.stderr)
+        print('needs the lammps wheel: pip install -e ".[peer]"', file=sys.stderr)
         return 2
     try:
         cfg = load_config(args.config) if args.config else SimConfig()

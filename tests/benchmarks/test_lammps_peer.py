@@ -1,6 +1,7 @@
 """benchmarks/lammps_peer.py against tapbed's own measurement; needs the optional lammps wheel."""
 
 import json
+import math
 
 import numpy as np
 import pandas as pd
@@ -9,6 +10,9 @@ import pytest
 from acquisition import TAPS_COLUMNS
 from compare import load_simulation
 from sim import SimConfig, System, deposit, measure
+from sim.measure import contact_forces
+from sim.state import State
+from sim.tap import integrate
 
 from .conftest import load_script
 
@@ -120,3 +124,71 @@ def test_a_finished_run_is_carried_on_by_more_taps(peer, tmp_path):
                                                            "taps": 3}]})
     with pytest.raises(module.InputError, match="starts with this run's 2 taps"):
         module.tap_run(lammps, other, tmp_path, progress=False)
+
+
+def _wedge_stack(cfg, layers=4):
+    # Two disks against the side walls, then one wedged between them and the pair
+    # above: every disk-wall contact carries friction, and a tap jams the wedges.
+    # Symmetric and with few contacts, so the motion is not chaotic and two codes
+    # integrating the same law stay together through a deposit and a tap.
+    width = cfg.system.width
+    rise = math.sqrt(1.0 - (0.5 * width - 0.5) ** 2) + 0.03
+    x, y, level = [], [], 0.52
+    for k in range(layers):
+        x += [0.5, width - 0.5]
+        y += [level, level]
+        level += rise
+        if k < layers - 1:
+            x.append(0.5 * width)
+            y.append(level)
+            level += rise
+    x, y = np.array(x), np.array(y)
+    state = State.new(x, y, np.ones_like(x), np.ones_like(x), width, cfg.integration.skin,
+                      cfg.integration.max_overlap)
+    # LAMMPS's setup computes the forces before the first half kick; the same here.
+    state.fy[:] = -state.mass
+    return state
+
+
+def test_the_truncated_law_follows_lammps_through_a_deposit_and_a_tap(peer):
+    # The same 11 disks, every history zero, in both codes for the same steps: 10
+    # sqrt(d/g) of deposit, then a Gamma 20 pulse and 10 sqrt(d/g) more. Each disk's
+    # force from the floor and the side walls must agree, which holds only if the
+    # wall law (stiffness, damping, cap, torque arm) and the pulse are the same.
+    # What is left between the codes is rounding and where within a step the box's
+    # velocity jumps (tapbed samples it at mid-step, LAMMPS kicks every disk at the
+    # pulse's ends): a few 1e-7 of the largest force here, so 1e-4 of it, while a
+    # wall law with another tangential stiffness moves these forces by O(1) (with
+    # LAMMPS's classic hooke/history walls: 40 m g of 57 after the deposit).
+    module, lammps = peer
+    cfg = SimConfig(system=System(n_particles=11, width=2.6)).replace(
+        material={"tangential": "truncated"})
+    gamma, nu, dt = 20.0, 0.5, cfg.integration.dt
+    deposit_steps = settle_steps = int(round(10.0 / dt))
+    amp = gamma / (2 * math.pi * nu) ** 2
+    pulse_steps = int(round(0.5 / nu / dt))
+
+    ours = _wedge_stack(cfg)
+    lmp = module.new_instance(lammps, _wedge_stack(cfg), cfg)
+    integrate(ours, cfg, 0.0, nu, deposit_steps, -1)
+    lmp.command(f"run {deposit_steps} pre no post no")
+    for stage in ("deposit", "tap"):
+        if stage == "tap":
+            ours.clock[0] = 0
+            integrate(ours, cfg, amp, nu, pulse_steps + settle_steps, -1)
+            assert module.pulse(lmp, cfg, gamma, nu) == pulse_steps
+            lmp.command(f"run {settle_steps} pre no post no")
+        c = contact_forces(ours, cfg)
+        floor, side, _ = module.wall_forces(lmp, cfg.system.width)
+        theirs = np.column_stack([floor[:, 1], floor[:, 2], side[:, 1], side[:, 2]])
+        mine = np.column_stack([c["wall_fx"][:, 0], c["wall_fy"][:, 0],
+                                c["wall_fx"][:, 1] + c["wall_fx"][:, 2],
+                                c["wall_fy"][:, 1] + c["wall_fy"][:, 2]])
+        scale = np.abs(mine).max()
+        assert scale > 10.0, stage  # the wedges press on the walls
+        np.testing.assert_allclose(theirs, mine, rtol=0, atol=1e-4 * scale, err_msg=stage)
+        # Positions to 1e-6 d: 1e-4 of the largest force over k_n.
+        y_lammps = module._atoms(lmp)[1]
+        np.testing.assert_allclose(y_lammps, ours.y, rtol=0, atol=1e-4 * scale / cfg.material.k_n,
+                                   err_msg=stage)
+    lmp.close()
