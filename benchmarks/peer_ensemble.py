@@ -5,8 +5,9 @@
         --runs LAMMPS sample_data/simulation/peer/lammps_g4.9_s2? [--plot FIG.png]
 
 A run folder is what ``tapbed simulate`` or ``benchmarks/lammps_peer.py`` writes
-(``taps.csv``). For each run: the steady phi, Tr Sigma and contact number z over its
-settled taps after ``--skip`` (mean and block-averaged error, `compare.steady_state`),
+(``taps.csv``). For each run: the steady phi, Tr Sigma, Sigma_yy, contact number z and
+the side walls' vertical force (``left_fy + right_fy``, [m g]: the weight the walls'
+friction carries) over its settled taps after ``--skip`` (mean and block-averaged error, `compare.steady_state`),
 and its capped taps. For each set: `compare.combine_runs` (mean of the runs, their
 sd, and the error of the mean). Between the first two sets: the difference in
 combined standard errors. Tap by tap: the mean and sd over each set's runs, printed
@@ -23,13 +24,16 @@ import pandas as pd
 from acquisition import InputError
 from compare import combine_runs, load_run, steady_state
 
-QUANTITIES = {"phi": ".4f", "Tr Sigma": ".0f", "Sigma_yy": ".0f", "z": ".3f"}
+QUANTITIES = {"phi": ".4f", "Tr Sigma": ".0f", "Sigma_yy": ".0f", "z": ".3f", "walls fy": ".1f"}
 
 
 def read_run(folder):
-    """The run's taps (`compare.load_run`) with ``Tr Sigma`` [m g d] added."""
+    """The run's taps (`compare.load_run`) with ``Tr Sigma`` [m g d] and ``walls fy``
+    [m g] added (NaN where the run has no wall columns)."""
     taps = load_run(Path(folder) / "taps.csv")
     taps["Tr Sigma"] = taps["Sigma_xx"] + taps["Sigma_yy"]
+    walls = {"left_fy", "right_fy"} <= set(taps.columns)
+    taps["walls fy"] = taps["left_fy"] + taps["right_fy"] if walls else math.nan
     return taps
 
 
