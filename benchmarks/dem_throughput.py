@@ -176,10 +176,11 @@ def wall_model(m):
 
     Not the classic ``hooke/history``: since LAMMPS moved ``fix wall/gran`` onto its
     granular models, that keyword maps to ``linear_history_classic``, which scales
-    the tangential stiffness by the contact's size (``k_t a``, ``a`` about
-    ``sqrt(xi R)`` ~ 0.02 d in a resting bed), so the walls' tangential springs are
-    some 50 times softer than the pair's ``k_t`` (LAMMPS pull request "fix energy
-    injection in fix wall/gran hooke/history at grazing impacts"). The ``granular``
+    the tangential stiffness by the contact radius (``k_t a``, ``a = sqrt(xi R)``:
+    0.01-0.07 d for the overlaps of a bed, from resting to an impact), so the walls'
+    tangential springs are 15-100 times softer than the pair's (LAMMPS pull request
+    "fix energy injection in fix wall/gran hooke/history at grazing impacts";
+    `tests/benchmarks/test_lammps_peer.py` shows it on a wedged stack). The ``granular``
     form with ``linear_history`` keeps ``k_t`` constant: Hooke normal force, damping
     ``gamma_n m v_n`` (``mass_velocity``: the effective mass at a wall is the disk's),
     tangential damping ``gamma_s / gamma_n`` times that, the Cundall-Strack cap at
