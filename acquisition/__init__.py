@@ -19,6 +19,7 @@ from ._config import (
     RunConfig,
     VideoConfig,
     WindowConfig,
+    corners_problem,
     read_run_config,
     write_run_config,
 )
@@ -33,6 +34,8 @@ from ._toml import (
     unknown_keys,
 )
 from ._versions import package_version, source_digest, versions
+from ._interrupt import sigint_deferred
+from ._parent import ignore_sigint_and_watch_parent, watch_parent
 from ._frames import (STACK_SUFFIXES, VIDEO_SUFFIXES, Frame, frame_address, image_stem,
                       resolve_frames)
 from ._tables import CENTROID_COLUMNS, PHI_COLUMNS, TAPS_COLUMNS
@@ -83,6 +86,7 @@ __all__ = [
     "check_choice",
     "check_integer",
     "check_number",
+    "corners_problem",
     "describe",
     "did_you_mean",
     "disk_rectangle_area",
@@ -90,6 +94,7 @@ __all__ = [
     "from_g",
     "image_stem",
     "gamma_from_amplitude",
+    "ignore_sigint_and_watch_parent",
     "load_run",
     "measure_pulses",
     "package_version",
@@ -99,6 +104,7 @@ __all__ = [
     "read_trace",
     "require",
     "resolve_frames",
+    "sigint_deferred",
     "source_digest",
     "synthetic_trace",
     "tap_number",
@@ -110,6 +116,7 @@ __all__ = [
     "unknown_keys",
     "VIDEO_SUFFIXES",
     "versions",
+    "watch_parent",
     "window_packing_fraction",
     "write_camera_model",
     "write_run_config",

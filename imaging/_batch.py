@@ -71,8 +71,8 @@ from tqdm import tqdm
 
 import acquisition
 import imaging
-from acquisition import CENTROID_COLUMNS, PHI_COLUMNS, InputError
-from acquisition._parent import ignore_sigint_and_watch_parent
+from acquisition import (CENTROID_COLUMNS, PHI_COLUMNS, InputError,
+                         ignore_sigint_and_watch_parent)
 
 __all__ = ["PHOTO_SETTINGS", "process_run", "process_runs"]
 
@@ -390,8 +390,9 @@ def process_runs(run_paths, output, *, workers=1, overlays=3, progress=True, onl
     -------
     summary : dict
         ``photos``, ``processed``, ``skipped``, ``errors`` and ``warnings``
-        (photos measured with a stated doubt) counts, ``internal`` (photos that failed inside tapbed, kept nowhere), the
-        path of ``phi.csv`` and ``table``, its DataFrame.
+        (photos measured with a stated doubt) counts, ``internal`` (photos that
+        failed inside tapbed, kept nowhere), the path of ``phi.csv`` and
+        ``table``, its DataFrame.
 
     Raises
     ------

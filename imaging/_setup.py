@@ -23,8 +23,7 @@ from dataclasses import dataclass, replace
 import cv2
 import numpy as np
 
-from acquisition import CameraModel, InputError
-from acquisition._config import corners_problem
+from acquisition import CameraModel, InputError, corners_problem
 
 from ._camera import undistort_points
 from ._frame import CellFrame, find_bed

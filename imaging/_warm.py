@@ -1,6 +1,6 @@
 """Compile the compiled parts of the pipeline once, before worker processes start."""
 
-from acquisition._interrupt import sigint_deferred
+from acquisition import sigint_deferred
 
 from . import synthetic
 from ._pipeline import ProcessConfig, process_image

@@ -19,8 +19,7 @@ from pathlib import Path
 
 from tqdm.auto import tqdm
 
-from acquisition import InputError, atomic_write, package_version
-from acquisition._parent import watch_parent
+from acquisition import InputError, atomic_write, package_version, watch_parent
 
 from ._sweep_config import SweepConfig, growth_diff, load_sweep, sweep_from_dict
 from ._sweep_task import read_run_json, run_task

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from acquisition._interrupt import sigint_deferred
+from acquisition import sigint_deferred
 
 from . import _bundles
 from ._forces import ALL_WALLS, FLOOR, LEFT, RIGHT

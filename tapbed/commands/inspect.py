@@ -18,8 +18,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from acquisition import InputError, load_run, measure_pulses
-from acquisition._io import atomic_path
+from acquisition import InputError, atomic_path, load_run, measure_pulses
 from tapbed._output import check_output_folder
 
 __all__ = ["register", "run"]

@@ -102,6 +102,41 @@ def test_no_package_imports_one_above_it(package, forbidden):
     assert any("acquisition" in names for names in imported("sim").values())
 
 
+def private_imports(package):
+    """Private modules of other packages that ``package`` imports: {module path: {names}}."""
+    found = {}
+    for path in sorted((ROOT / package).rglob("*.py")):
+        names = set()
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                names.update(a.name for a in node.names)
+            elif isinstance(node, ast.ImportFrom) and node.level == 0:
+                names.add(node.module)
+        foreign = {n for n in names if n.split(".")[0] in PACKAGES and n.split(".")[0] != package
+                   and any(part.startswith("_") for part in n.split(".")[1:])}
+        if foreign:
+            found[path.relative_to(ROOT).as_posix()] = foreign
+    return found
+
+
+PACKAGES = ("acquisition", "imaging", "sim", "compare", "tapbed")
+
+
+@pytest.mark.parametrize("package", PACKAGES)
+def test_no_package_imports_another_ones_private_modules(package):
+    # What one package needs from another is in that package's __init__ and
+    # __all__; its underscored modules may change without notice.
+    assert private_imports(package) == {}
+
+
+def test_the_private_import_scan_catches_one(tmp_path, monkeypatch):
+    pkg = tmp_path / "sim"
+    pkg.mkdir()
+    (pkg / "mod.py").write_text("from acquisition._io import atomic_path\nfrom sim._x import y\n")
+    monkeypatch.setattr(sys.modules[__name__], "ROOT", tmp_path)
+    assert private_imports("sim") == {"sim/mod.py": {"acquisition._io"}}
+
+
 def test_the_import_scan_catches_an_upward_import(tmp_path, monkeypatch):
     # The helper's failing case: a module that imports tapbed is reported.
     pkg = tmp_path / "fake"
