@@ -192,3 +192,40 @@ def test_the_truncated_law_follows_lammps_through_a_deposit_and_a_tap(peer):
         np.testing.assert_allclose(y_lammps, ours.y, rtol=0, atol=1e-4 * scale / cfg.material.k_n,
                                    err_msg=stage)
     lmp.close()
+
+
+@pytest.mark.parametrize(("x", "y", "vx", "vy"), [
+    (0.52, 3.0, -1.0, -0.05),   # into the left wall, sticking then sliding
+    (4.48, 3.0, 1.0, -2.0),     # into the right wall, sliding throughout
+    (2.5, 0.52, -0.5, -1.0),    # onto the floor
+])
+def test_one_disk_thrown_at_a_wall_leaves_it_as_in_lammps(peer, x, y, vx, vy):
+    # The wall law alone, from the same state, for 0.1 sqrt(d/g) (one contact of
+    # 0.007 and the flight after it). Both codes then do the same arithmetic
+    # (velocity Verlet, the same force terms, gravity in the first half kick), so
+    # the rebound's velocity and spin agree to rounding (2e-16 here; 1e-12 of the
+    # speed leaves room for a build that contracts into FMAs); the classic
+    # hooke/history walls miss the spin by 8-18%.
+    module, lammps = peer
+    cfg = SimConfig(system=System(n_particles=1, width=5.0)).replace(
+        material={"tangential": "truncated"})
+    start = dict(x=[x], y=[y], vx=[vx], vy=[vy])
+
+    def disk():
+        state = State.new(np.array(start["x"]), np.array(start["y"]), np.ones(1), np.ones(1),
+                          cfg.system.width, cfg.integration.skin, cfg.integration.max_overlap,
+                          vx=start["vx"], vy=start["vy"])
+        state.fy[:] = -state.mass
+        return state
+
+    ours = disk()
+    integrate(ours, cfg, 0.0, 1.0, 1000, -1)
+    lmp = module.new_instance(lammps, disk(), cfg)
+    lmp.command("run 1000 pre no post no")
+    _, _, _, _, lvx, lvy, lw = module._atoms(lmp)
+    lmp.close()
+    speed = math.hypot(vx, vy)
+    assert abs(ours.w[0]) > 0.05  # friction spun it
+    np.testing.assert_allclose([lvx[0], lvy[0], 0.5 * lw[0]],
+                               [ours.vx[0], ours.vy[0], 0.5 * ours.w[0]], rtol=0,
+                               atol=1e-12 * speed)
