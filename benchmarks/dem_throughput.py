@@ -190,8 +190,18 @@ def wall_model(m):
             f"tangential linear_history {m.k_s:.17g} {m.gamma_s / m.gamma_n:.17g} {m.mu:.17g}")
 
 
-def lammps_bed(lammps, state, cfg, folder):
-    """A LAMMPS instance holding ``state`` (positions, velocities, spins) in the box of ``cfg``."""
+def wall_fixes(cfg, contacts=False):
+    """The ``fix wall/gran`` commands of the floor and side walls (`wall_model`); with
+    ``contacts``, each wall keeps every disk's force from it as a per-atom array."""
+    wall = wall_model(cfg.material)
+    keep = " contacts" if contacts else ""
+    return [f"fix side all wall/gran {wall} xplane 0.0 {cfg.system.width:.17g}{keep}",
+            f"fix floor all wall/gran {wall} yplane 0.0 NULL{keep}"]
+
+
+def lammps_bed(lammps, state, cfg, folder, contacts=False):
+    """A LAMMPS instance holding ``state`` (positions, velocities, spins) in the box of ``cfg``;
+    ``contacts`` as in `wall_fixes`."""
     n, m = state.n, cfg.material
     data = os.path.join(folder, "bed.data")
     with open(data, "w") as fh:
@@ -203,7 +213,6 @@ def lammps_bed(lammps, state, cfg, folder):
         fh.write("\nVelocities\n\n")
         for k in range(n):
             fh.write(f"{k + 1} {state.vx[k]:.17g} {state.vy[k]:.17g} 0 0 0 {state.w[k]:.17g}\n")
-    wall = wall_model(m)
     lmp = lammps(cmdargs=["-log", "none", "-screen", "none", "-nocite"])
     lmp.commands_list([
         "units lj", "dimension 2", "atom_style sphere", "boundary f f p", "comm_modify vel yes",
@@ -215,8 +224,7 @@ def lammps_bed(lammps, state, cfg, folder):
         f"neighbor {cfg.integration.skin:.17g} bin", "neigh_modify delay 0 every 1 check yes",
         "fix move all nve/sphere disc", "fix plane all enforce2d",
         "fix grav all gravity 1.0 vector 0 -1 0",
-        f"fix side all wall/gran {wall} xplane 0.0 {cfg.system.width:.17g}",
-        f"fix floor all wall/gran {wall} yplane 0.0 NULL",
+        *wall_fixes(cfg, contacts),
         f"timestep {cfg.integration.dt:.17g}", "run 0"])
     return lmp
 

@@ -71,22 +71,13 @@ from sim.measure import phi_window  # noqa: E402
 from sim.tap import initial_state  # noqa: E402
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from dem_throughput import lammps_bed, load_lammps, wall_model  # noqa: E402
+from dem_throughput import lammps_bed, load_lammps, wall_fixes, wall_model  # noqa: E402
 
 EXTRA_COLUMNS = ("steps", "volume", "height", "max_speed", "ke_per_disk")
 WALL_COLUMNS = ("n_wall_contacts", "floor_fy", "left_fx", "left_fy", "right_fx", "right_fy")
 """tapbed's wall columns (`sim.measure.measure`), after ``EXTRA_COLUMNS``: runs written
 before they were recorded hold NaN there."""
 COLUMNS = TAPS_COLUMNS + EXTRA_COLUMNS + WALL_COLUMNS
-
-
-def _wall_fixes(cfg):
-    # The walls as lammps_bed defines them, re-issued after read_restart (which
-    # restores their shear histories only for fixes of the same ID and style), with
-    # ``contacts``: each disk's wall force, the walls' share of the weight.
-    wall = wall_model(cfg.material)
-    return [f"fix side all wall/gran {wall} xplane 0.0 {cfg.system.width:.17g} contacts",
-            f"fix floor all wall/gran {wall} yplane 0.0 NULL contacts"]
 
 
 def _peer_commands(cfg):
@@ -107,9 +98,8 @@ def _peer_commands(cfg):
 def new_instance(lammps, state, cfg):
     """A LAMMPS peer holding ``state``, ready to tap."""
     with tempfile.TemporaryDirectory() as tmp:
-        lmp = lammps_bed(lammps, state, cfg, tmp)
-    # No step has run, so re-issuing the walls loses no shear history.
-    lmp.commands_list(["unfix side", "unfix floor", *_wall_fixes(cfg), *_peer_commands(cfg)])
+        lmp = lammps_bed(lammps, state, cfg, tmp, contacts=True)
+    lmp.commands_list(_peer_commands(cfg))
     return lmp
 
 
@@ -120,7 +110,11 @@ def restored_instance(lammps, restart, cfg):
         f"read_restart {restart}", "comm_modify vel yes",
         f"neighbor {cfg.integration.skin:.17g} bin", "neigh_modify delay 0 every 1 check yes",
         "fix move all nve/sphere disc", "fix plane all enforce2d",
-        "fix grav all gravity 1.0 vector 0 -1 0", *_wall_fixes(cfg),
+        "fix grav all gravity 1.0 vector 0 -1 0",
+        # The walls as lammps_bed defines them, re-issued after read_restart (which
+        # restores their shear histories only for fixes of the same ID and style),
+        # with each disk's wall force kept (`wall_forces`).
+        *wall_fixes(cfg, contacts=True),
         f"timestep {cfg.integration.dt:.17g}", *_peer_commands(cfg)[1:]])
     return lmp
 

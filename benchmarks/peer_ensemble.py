@@ -7,8 +7,8 @@
 A run folder is what ``tapbed simulate`` or ``benchmarks/lammps_peer.py`` writes
 (``taps.csv``). For each run: the steady phi, Tr Sigma, Sigma_yy, contact number z and
 the side walls' vertical force (``left_fy + right_fy``, [m g]: the weight the walls'
-friction carries) over its settled taps after ``--skip`` (mean and block-averaged error, `compare.steady_state`),
-and its capped taps. For each set: `compare.combine_runs` (mean of the runs, their
+friction carries) over its settled taps after ``--skip`` (mean and block-averaged error,
+`compare.steady_state`), and its capped taps. For each set: `compare.combine_runs` (mean of the runs, their
 sd, and the error of the mean). Between the first two sets: the difference in
 combined standard errors. Tap by tap: the mean and sd over each set's runs, printed
 per block of ten taps and drawn with ``--plot``.

@@ -72,18 +72,24 @@ def test_crosscheck_loads_pymunk_only_when_it_runs():
     assert "'pymunk'" not in loaded
 
 
-def imported(package):
-    """Every top-level package each module of ``package`` imports: {module path: {names}}."""
+def module_imports(package):
+    """Every absolute module each module of ``package`` imports: {module path: {dotted names}}."""
     found = {}
     for path in sorted((ROOT / package).rglob("*.py")):
         names = set()
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, ast.Import):
-                names.update(a.name.split(".")[0] for a in node.names)
+                names.update(a.name for a in node.names)
             elif isinstance(node, ast.ImportFrom) and node.level == 0:
-                names.add(node.module.split(".")[0])
+                names.add(node.module)
         found[path.relative_to(ROOT).as_posix()] = names
     return found
+
+
+def imported(package):
+    """Every top-level package each module of ``package`` imports: {module path: {names}}."""
+    return {path: {n.split(".")[0] for n in names}
+            for path, names in module_imports(package).items()}
 
 
 @pytest.mark.parametrize(("package", "forbidden"), [
@@ -105,17 +111,11 @@ def test_no_package_imports_one_above_it(package, forbidden):
 def private_imports(package):
     """Private modules of other packages that ``package`` imports: {module path: {names}}."""
     found = {}
-    for path in sorted((ROOT / package).rglob("*.py")):
-        names = set()
-        for node in ast.walk(ast.parse(path.read_text())):
-            if isinstance(node, ast.Import):
-                names.update(a.name for a in node.names)
-            elif isinstance(node, ast.ImportFrom) and node.level == 0:
-                names.add(node.module)
+    for path, names in module_imports(package).items():
         foreign = {n for n in names if n.split(".")[0] in PACKAGES and n.split(".")[0] != package
                    and any(part.startswith("_") for part in n.split(".")[1:])}
         if foreign:
-            found[path.relative_to(ROOT).as_posix()] = foreign
+            found[path] = foreign
     return found
 
 
