@@ -37,11 +37,14 @@ at the last neighbour-list build [d]; ``tag`` (N,) int64 is each disk's number a
 creation, which a renumbering in cell order carries along."""
 
 Contacts = namedtuple("Contacts", ["nb_j", "nb_n", "nb_zeta", "nb_touch", "wall_zeta",
-                                   "wall_touch", "old_j", "old_n", "old_zeta", "old_touch"])
+                                   "wall_touch", "old_j", "old_n", "old_zeta", "old_touch",
+                                   "wall_f", "wall_hit"])
 """The neighbour list (ELL rows: ``nb_j`` (N, K) int32, ``nb_n`` (N,) int32) with each
 pair's shear history ``nb_zeta`` [d] and in-contact flag ``nb_touch`` (N, K) uint8; the
 same for the floor, left and right wall (``wall_zeta``, ``wall_touch``, (N, 3)); and
-scratch of the list's shapes (``old_*``) a rebuild copies the previous list into."""
+scratch of the list's shapes (``old_*``) a rebuild copies the previous list into, and
+the scratch of a force evaluation's wall forces (``wall_f`` (N, 3, 3) [m g], [m g d],
+``wall_hit`` (N,) uint8; see `sim._forces._walls`)."""
 
 Law = namedtuple("Law", ["k_n", "gamma_n", "k_s", "gamma_s", "mu", "truncated"])
 """The contact law (see `sim.contact.contact_force`): stiffnesses [m g / d], dampings

@@ -25,15 +25,75 @@ FLOOR, LEFT, RIGHT = 1, 2, 4
 ALL_WALLS = FLOOR | LEFT | RIGHT
 
 
-@njit(cache=True, inline="always", error_model="numpy")
-def _wall(k, i, xi, v_n, v_t, nx, ny, half_d, c, law, dt):
-    # One wall contact of disk i; returns the force on i and whether a contact formed.
-    f_n, f_t, z = contact_force(xi, v_n, v_t, c.wall_zeta[i, k], dt, law)
-    c.wall_zeta[i, k] = z
-    formed = c.wall_touch[i, k] == 0
-    if formed:
-        c.wall_touch[i, k] = 1
-    return f_n * nx + f_t * ny, f_n * ny - f_t * nx, half_d * f_t, formed
+# Bits of `Contacts.wall_hit`: the walls disk i touches (`FLOOR`, `LEFT`, `RIGHT`), and
+# whether one of them overlaps it beyond the blow-up overlap.
+_WALL_BAD = 8
+
+
+@njit(cache=True, error_model="numpy")
+def _walls(p, c, law, box, step, y_floor, v_box, record):
+    """Every disk's wall forces into ``c.wall_f`` (``[i, wall] = fx, fy, torque``) with
+    the walls it touches in ``c.wall_hit``; returns whether a wall contact formed or
+    opened. `compute_forces` adds them to each disk in its pass over the pairs.
+
+    A pass of their own keeps the pair loop small: interleaved with it, the wall
+    checks cost as much as a third of all the pair forces.
+    """
+    x, y, vx, vy, w, d = p.x, p.y, p.vx, p.vy, p.w, p.d
+    wall_zeta, wall_touch, wall_f, wall_hit = c.wall_zeta, c.wall_touch, c.wall_f, c.wall_hit
+    width, walls = box.width, box.walls
+    dt, max_overlap = step.dt, step.max_overlap
+    changed = False
+    for i in range(x.shape[0]):
+        half_d = 0.5 * d[i]
+        hit = 0
+        # Most disks touch no wall and had none: skip the wall checks for them.
+        near = (y[i] - y_floor < half_d or x[i] < half_d or width - x[i] < half_d
+                or wall_touch[i, 0] | wall_touch[i, 1] | wall_touch[i, 2])
+        for k in range(3 if near else 0):
+            if not walls & (1 << k):
+                continue
+            if k == 0:
+                xi = half_d - (y[i] - y_floor)
+            elif k == 1:
+                xi = half_d - x[i]
+            else:
+                xi = half_d - (width - x[i])
+            if xi <= 0.0:
+                if wall_touch[i, k] != 0:
+                    wall_touch[i, k] = 0
+                    wall_zeta[i, k] = 0.0
+                    changed = True
+                continue
+            if xi > max_overlap * d[i]:
+                hit |= _WALL_BAD
+                break
+            if k == 0:
+                nx, ny = 0.0, 1.0
+                v_n = vy[i] - v_box
+                v_t = vx[i] + half_d * w[i]
+            elif k == 1:
+                nx, ny = 1.0, 0.0
+                v_n = vx[i]
+                v_t = -(vy[i] - v_box) + half_d * w[i]
+            else:
+                nx, ny = -1.0, 0.0
+                v_n = -vx[i]
+                v_t = (vy[i] - v_box) + half_d * w[i]
+            f_n, f_t, z = contact_force(xi, v_n, v_t, wall_zeta[i, k], dt, law)
+            wall_zeta[i, k] = z
+            if wall_touch[i, k] == 0:
+                wall_touch[i, k] = 1
+                changed = True
+            hit |= 1 << k
+            wall_f[i, k, 0] = f_n * nx + f_t * ny
+            wall_f[i, k, 1] = f_n * ny - f_t * nx
+            wall_f[i, k, 2] = half_d * f_t
+            if record is not None:
+                record.wall_fx[i, k] = wall_f[i, k, 0]
+                record.wall_fy[i, k] = wall_f[i, k, 1]
+        wall_hit[i] = hit
+    return changed
 
 
 @njit(cache=True, error_model="numpy")
@@ -47,6 +107,10 @@ def compute_forces(p, c, law, box, step, y_floor, v_box, record):
     The contact history in ``c`` advances over ``step.dt``: a contact that
     forms is flagged, one that opens is cleared. To evaluate forces without
     disturbing a run, pass a copy of the history and ``dt = 0``.
+
+    The wall forces are computed first (`_walls`) and each disk's are added
+    as its row of the list starts, so the sums run in one order: forces from
+    the rows above, the walls, then the disk's own row.
 
     Parameters
     ----------
@@ -76,55 +140,22 @@ def compute_forces(p, c, law, box, step, y_floor, v_box, record):
     bad : int
         Index of a disk overlapping beyond ``step.max_overlap``, or -1.
     """
+    changed = _walls(p, c, law, box, step, y_floor, v_box, record)
     x, y, vx, vy, w, fx, fy, tq, d = p.x, p.y, p.vx, p.vy, p.w, p.fx, p.fy, p.tq, p.d
-    nb_j, nb_n, nb_zeta, nb_touch, wall_zeta, wall_touch = (c.nb_j, c.nb_n, c.nb_zeta, c.nb_touch,
-                                                            c.wall_zeta, c.wall_touch)
-    width, walls = box.width, box.walls
+    nb_j, nb_n, nb_zeta, nb_touch = c.nb_j, c.nb_n, c.nb_zeta, c.nb_touch
+    wall_f, wall_hit = c.wall_f, c.wall_hit
     dt, max_overlap = step.dt, step.max_overlap
     n = x.shape[0]
-    changed = False
     for i in range(n):
-        half_d = 0.5 * d[i]
-        # Most disks touch no wall and had none: skip the wall checks for them.
-        near = (y[i] - y_floor < half_d or x[i] < half_d or width - x[i] < half_d
-                or wall_touch[i, 0] | wall_touch[i, 1] | wall_touch[i, 2])
-        for k in range(3 if near else 0):
-            if not walls & (1 << k):
-                continue
-            if k == 0:
-                xi = half_d - (y[i] - y_floor)
-            elif k == 1:
-                xi = half_d - x[i]
-            else:
-                xi = half_d - (width - x[i])
-            if xi <= 0.0:
-                if wall_touch[i, k] != 0:
-                    wall_touch[i, k] = 0
-                    wall_zeta[i, k] = 0.0
-                    changed = True
-                continue
-            if xi > max_overlap * d[i]:
+        hit = wall_hit[i]
+        if hit:
+            if hit & _WALL_BAD:
                 return changed, i
-            if k == 0:
-                nx, ny = 0.0, 1.0
-                v_n = vy[i] - v_box
-                v_t = vx[i] + half_d * w[i]
-            elif k == 1:
-                nx, ny = 1.0, 0.0
-                v_n = vx[i]
-                v_t = -(vy[i] - v_box) + half_d * w[i]
-            else:
-                nx, ny = -1.0, 0.0
-                v_n = -vx[i]
-                v_t = (vy[i] - v_box) + half_d * w[i]
-            ffx, ffy, torque, formed = _wall(k, i, xi, v_n, v_t, nx, ny, half_d, c, law, dt)
-            changed = changed or formed
-            fx[i] += ffx
-            fy[i] += ffy
-            tq[i] += torque
-            if record is not None:
-                record.wall_fx[i, k] = ffx
-                record.wall_fy[i, k] = ffy
+            for k in range(3):
+                if hit & (1 << k):
+                    fx[i] += wall_f[i, k, 0]
+                    fy[i] += wall_f[i, k, 1]
+                    tq[i] += wall_f[i, k, 2]
 
         xi_, yi_, vxi, vyi, wi, di = x[i], y[i], vx[i], vy[i], w[i], d[i]
         # Disk i's sums in registers: its row lists only j > i, so nothing else writes

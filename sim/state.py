@@ -66,6 +66,8 @@ class State:
         self.old_n = np.empty_like(self.nb_n)
         self.old_zeta = np.empty_like(self.nb_zeta)
         self.old_touch = np.empty_like(self.nb_touch)
+        self.wall_f = np.empty((n, 3, 3))
+        self.wall_hit = np.empty(n, dtype=np.uint8)
 
     @classmethod
     def new(cls, x, y, d, mass, width, skin, max_overlap, vx=None, vy=None, cell_order=False):
