@@ -306,9 +306,10 @@ def stable_dt(material, system):
 # Bytes a run holds per disk besides its neighbour-list rows: 12 float64 vectors
 # of the state (positions, velocities, spin, forces, torque, size, mass, the
 # rebuild reference), 2 derived (inverse mass and inertia), 3 int64 of scratch
-# per rebuild, 3 wall contacts of history and flag, and the deposit's 12 float64
-# temporaries (slots, draws, velocities) alive while the state is built.
-_BYTES_PER_DISK = 8 * (12 + 2 + 3 + 12) + 3 * (8 + 1) + 2 * 4
+# per rebuild, 3 wall contacts of history and flag, the force loop's wall forces
+# (3 x 3 float64 and a flag), and the deposit's 12 float64 temporaries (slots,
+# draws, velocities) alive while the state is built.
+_BYTES_PER_DISK = 8 * (12 + 2 + 3 + 12) + 3 * (8 + 1) + 2 * 4 + (9 * 8 + 1)
 # Per neighbour-list slot: index (int32), shear history (float64), contact
 # flag (uint8), each twice (the copy a rebuild carries the history through).
 _BYTES_PER_SLOT = 2 * (4 + 8 + 1)
