@@ -143,17 +143,42 @@ def undistort(x, y, k1, centre, half):
 # within TRIAL_MATCH of it.
 TRIAL_RATIO = 1.3
 TRIAL_MATCH = 0.2
+# Each trial size is scored on TILES x TILES tiles of TILE_D trial sizes a
+# side, spread over the photo's central half, where they cover less of it:
+# the score is the fraction of the area its beads explain, whatever the
+# area, and the small trials, filtered at the photo's full resolution,
+# cost 10-100 times less than over the whole central half.
+TILE_D = 12.0
+TILES = 2
+
+
+def _trial_boxes(w, h, d):
+    # The regions a trial size d [px] is scored on, (left, right, top, bottom)
+    # [px]: the photo's central half, or TILES x TILES tiles within it.
+    left, right, top, bottom = 0.25 * w, 0.75 * w, 0.25 * h, 0.75 * h
+    side = TILE_D * d
+    if TILES * side >= min(right - left, bottom - top):
+        return [(left, right, top, bottom)]
+    boxes = []
+    for i in range(TILES):
+        for j in range(TILES):
+            cx = left + (i + 0.5) * (right - left) / TILES
+            cy = top + (j + 0.5) * (bottom - top) / TILES
+            boxes.append((cx - 0.5 * side, cx + 0.5 * side, cy - 0.5 * side, cy + 0.5 * side))
+    return boxes
 
 
 def bead_diameters_px(grey):
     """Likely bead diameters from the photo itself, [px], best first.
 
     Bead candidates are sought in the photo's central part at trial sizes
-    from MIN_D_PX to MAX_D_PX, TRIAL_RATIO apart. A candidate counts when
+    from MIN_D_PX to MAX_D_PX, TRIAL_RATIO apart (on tiles of the central
+    half a few dozen trial sizes across, `TILE_D`). A candidate counts when
     its nearest neighbour lies within TRIAL_MATCH of the trial size and its
     fourth within 1.3 times it (in a bed, beads touch several others), and
-    the trials are ranked by the area their consistent candidates explain
-    (the sum of their ring strength x size^2). Each gives the median
+    the trials are ranked by the fraction of the area their consistent
+    candidates explain (the sum of their ring strength x size^2 over the
+    area searched). Each gives the median
     neighbour distance of its consistent candidates: good to a few percent
     (`find_bed` refines it). The ranking alone can be fooled: under back
     light a crystal's bright interstices and the beads' bright centres form
@@ -162,16 +187,20 @@ def bead_diameters_px(grey):
     """
     h, w = grey.shape
     ranked = []
-    box = (0.25 * w, 0.75 * w, 0.25 * h, 0.75 * h)
     n = int(math.log(MAX_D_PX / MIN_D_PX) / math.log(TRIAL_RATIO)) + 1
     for d in MIN_D_PX * TRIAL_RATIO ** np.arange(n):
         if d > 0.25 * min(h, w):
             break
-        x, y, strength, significance, _ = find_candidates(grey, d, box)
-        clear = significance > CANDIDATE_SIGMA
-        if clear.sum() < 10:
+        found, area = [], 0.0
+        for box in _trial_boxes(w, h, d):
+            x, y, strength, significance, _ = find_candidates(grey, d, box)
+            clear = significance > CANDIDATE_SIGMA
+            found.append(np.column_stack([x[clear], y[clear], strength[clear]]))
+            area += (box[1] - box[0]) * (box[3] - box[2])
+        found = np.concatenate(found)
+        if len(found) < 10:
             continue
-        pts = np.column_stack([x[clear], y[clear]])
+        pts, strength = found[:, :2], found[:, 2]
         nn, _ = cKDTree(pts).query(pts, 5)
         # Beads in a bed touch several others: a fourth neighbour within
         # 1.3 d (6 at d in a crystal, 4-5 within 1.2 d in a random dense
@@ -179,7 +208,7 @@ def bead_diameters_px(grey):
         # apart with only three.
         consistent = (np.abs(nn[:, 1] / d - 1.0) < TRIAL_MATCH) & (nn[:, 4] < 1.3 * d)
         if consistent.sum() >= 10:
-            ranked.append((strength[clear][consistent].sum() * d ** 2,
+            ranked.append((strength[consistent].sum() * d ** 2 / area,
                            float(np.median(nn[consistent, 1]))))
     return [d for _, d in sorted(ranked, reverse=True)]
 
