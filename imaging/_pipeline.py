@@ -6,11 +6,13 @@ from dataclasses import dataclass, field, replace
 
 import cv2
 import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from ._beads import CANDIDATE_SIGMA, SYMMETRIC_BELOW, find_candidates, refine_centres, suppress_close
 from ._cell import CellEdges, find_cell, refine_edges
-from ._frame import find_frame, lattice_aspect, rectify
+from ._frame import LINK_D, find_frame, lattice_aspect, rectify
 from ._load import PhotoError, load_photo, to_grey
 from ._setup import PhotoSetup, frame_from_corners, prepare_photo
 from ._window import SURFACE_COLUMN_D, measurement_window, packing_fraction
@@ -250,6 +252,11 @@ def _hole_candidates(x, y, hx, hy, d_px, centre_bounds):
 # (the background's own structure) and the dimmest bead 0.41 (a ring-lit bead
 # deep in the gap): 0.2 is 3x clear of the one and 2x of the other.
 HOLE_MIN_GAIN = 0.2
+# Closest two beads may sit in projection, [d]. Two touching in a gap of
+# 1.15 d are 0.99 d apart, and 0.85 d allows a gap of 1.5 d: of two matches
+# nearer, one is the background between beads (0.6 d from three beads, on a
+# back-lit rig photo, phi 1.7e-3 high).
+MIN_SPACING_D = 0.85
 
 
 def _last_round(grey, x, y, hx, hy, d_px, bounds, min_quality, light, interior_r=None):
@@ -272,11 +279,11 @@ def _last_round(grey, x, y, hx, hy, d_px, bounds, min_quality, light, interior_r
     signal_to_noise = g ** 2 * q_min / (1.0 - q_min)
     good = ((g >= HOLE_MIN_GAIN) & (aq[n:] >= signal_to_noise / (1.0 + signal_to_noise))
             & (np.hypot(ax[n:] - hx, ay[n:] - hy) <= 0.3 * d_px))
-    # Best matches first; one that converged onto a bead already kept is a
-    # duplicate.
+    # Best matches first; one that converged onto a bead already kept, or
+    # that would overlap one, is none.
     kept = list(range(n))
     for k in sorted(np.nonzero(good)[0] + n, key=lambda i: -aq[i]):
-        if np.hypot(ax[kept] - ax[k], ay[kept] - ay[k]).min() > 0.5 * d_px:
+        if np.hypot(ax[kept] - ax[k], ay[kept] - ay[k]).min() > MIN_SPACING_D * d_px:
             kept.append(k)
     kept = np.asarray(kept)
     return ax[kept], ay[kept], aq[kept], info, kept.size - n
@@ -566,6 +573,10 @@ def _detect(grey, cell, d_px, config, clock, spacing_check=False, interior_r=Non
     x, y, quality, anchor, recovered = _last_round(grey, x, y, hx, hy, d_px, bounds,
                                                    config.min_quality, coarse["light"],
                                                    interior_r)
+    # Refined, two matches closer than beads can be: keep the better.
+    apart = _reject_duplicates(x, y, quality, MIN_SPACING_D * d_px)
+    rejected["overlapping"] = int((~apart).sum())
+    x, y, quality = x[apart], y[apart], quality[apart]
     clock["refine"] = time.perf_counter()
     diagnostics = {
         "image_shape": list(grey.shape),
@@ -714,6 +725,28 @@ def _k1_displacement(x, y, centre, half):
     return float(np.sqrt(2.0 * np.mean(res ** 2)))
 
 
+# Most matches a rig photo may hold apart from the bed, as a fraction of all:
+# specks and a glare line's spots are a few; more is a bed that fell apart
+# into pieces (beads missed along a line), which is not to be cut.
+DETACHED_MAX = 0.02
+
+
+def _detached(x, y, d_px):
+    """Matches apart from the bed (``(N,)`` bool).
+
+    A settled bead rests on others or on the floor: the bed is one network
+    of beads a bead apart (links up to `_frame.LINK_D`). Matches in other
+    pieces of it (a speck, or a glare line's spots a bead or two above the
+    free surface, where one would raise a column's top and the window with
+    it) are none, unless those pieces hold more than DETACHED_MAX of all.
+    """
+    pairs = cKDTree(np.column_stack([x, y])).query_pairs(LINK_D * d_px, output_type="ndarray")
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(x.size,) * 2)
+    _, label = connected_components(graph, directed=False)
+    apart = label != np.argmax(np.bincount(label))
+    return apart if apart.sum() <= DETACHED_MAX * x.size else np.zeros(x.size, dtype=bool)
+
+
 def _rig_cell(grey, config, clock):
     # The cell found from its beads (`_frame.find_frame`), the photo
     # resampled onto the cell's frame, the beads found there.
@@ -748,11 +781,7 @@ def _rig_cell(grey, config, clock):
     # dark spots a bead apart, may outvote the beads.
     xr, yr, quality, diagnostics = _detect(rect, cell, d_px, config, clock,
                                            interior_r=interior_r, polarity=bed_polarity)
-    # A settled bead rests on others or on the floor: a match with no bead
-    # within 1.5 d (a speck or a glare spot in the empty cell above the bed
-    # of a rig photo) is none.
-    nn, _ = cKDTree(np.column_stack([xr, yr])).query(np.column_stack([xr, yr]), 2)
-    alone = nn[:, 1] > 1.5 * d_px
+    alone = _detached(xr, yr, d_px)
     diagnostics["rejected"]["isolated"] = int(alone.sum())
     xr, yr, quality = xr[~alone], yr[~alone], quality[~alone]
     x_mm = xr / s - guard
@@ -859,8 +888,10 @@ def _rig_cell(grey, config, clock):
     face_err = max(frame.face_err_mm.values())
     scale_rel_err = frame.scale_rel_err
     if applied:
-        # The stretch's uncertainty is one of the scale's (along y).
-        scale_rel_err = math.hypot(scale_rel_err, min(stretch_err, 1.0))
+        # The stretch's uncertainty is one of the scale's, along y alone: it
+        # changes phi by phi x stretch, half what the same error of the scale
+        # (both ways) does, and `phi_uncertainty` takes the scale's.
+        scale_rel_err = math.hypot(scale_rel_err, 0.5 * min(stretch_err, 1.0))
     return (x_px, y_px, x_mm, y_mm, quality, s, diagnostics, scale_rel_err, face_err,
             to_photo)
 
