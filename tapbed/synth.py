@@ -285,9 +285,16 @@ def synth_run(out_dir, *, gamma, nu_hz, taps, photos=None, seed=1, width_mm=12.0
     except InputError as err:
         raise InputError(out, err.field, err.expected) from None
     sim_dir = truth / "sim"
-    # Resuming the DEM needs only its checkpoint, so the simulate call is
-    # always a resume once a checkpoint exists.
-    table = sim.simulate(cfg, sim_dir, resume=(sim_dir / "run.json").exists(), progress=progress)
+    if _dem_finished(sim_dir, taps):
+        # The DEM's part is done: its photos can be made again (by another
+        # renderer, say) from its snapshots without it, whatever the DEM's
+        # defaults have become since.
+        table = pd.read_csv(sim_dir / "taps.csv")
+    else:
+        # Resuming the DEM needs only its checkpoint, so the simulate call is
+        # always a resume once a checkpoint exists.
+        table = sim.simulate(cfg, sim_dir, resume=(sim_dir / "run.json").exists(),
+                             progress=progress)
     wanted = set(_photo_taps(taps, photos))
     for snap in (sim_dir / "snapshots").glob("tap_*.npz"):
         # Only photographed taps need their snapshot; the rest would only weigh.
@@ -316,6 +323,16 @@ def synth_run(out_dir, *, gamma, nu_hz, taps, photos=None, seed=1, width_mm=12.0
     return {"run_dir": out, "taps": taps, "photos": len(wanted), "rendered": rendered,
             "remade": remade,
             "seconds": dict(meta["seconds"]), "truth_phi": truth / "phi.csv"}
+
+
+def _dem_finished(sim_dir, taps):
+    """Whether ``sim_dir`` holds a DEM run of ``taps`` taps that has finished."""
+    try:
+        run = json.loads((sim_dir / "run.json").read_text())
+    except (OSError, ValueError):
+        return False
+    return (run.get("status") == "finished" and run.get("taps_done") == taps
+            and (sim_dir / "taps.csv").is_file())
 
 
 def _open_folder(out, meta_path, settings, config, resume):

@@ -101,6 +101,28 @@ def test_resume_keeps_what_exists_and_redoes_what_is_missing(small_run, tmp_path
     assert (photo.read_bytes(), trace.read_bytes()) == before
 
 
+def test_photos_of_a_finished_dem_run_are_made_again_without_it(small_run, tmp_path):
+    # Re-rendering a folder (photos deleted, make.sh rerun) must not depend on the
+    # DEM's defaults of today: a finished DEM run is read, not resumed, so one
+    # recorded under another equilibrium criterion still gives its photos.
+    folder = tmp_path / "run"
+    shutil.copytree(small_run, folder)
+    run_json = folder / "truth" / "sim" / "run.json"
+    run = json.loads(run_json.read_text())
+    run["config"]["equilibrium"]["rattler_contacts"] += 1
+    run_json.write_text(json.dumps(run))
+    taps = (folder / "truth" / "sim" / "taps.csv").read_bytes()
+    photo = folder / "images" / "tap_000003.png"
+    before = photo.read_bytes()
+    shutil.rmtree(folder / "images")
+    shutil.rmtree(folder / "truth" / "photos")
+    settings = json.loads((folder / "truth" / "synth.json").read_text())["settings"]
+    again = synth_run(folder, resume=True, progress=False, **settings)
+    assert again["rendered"] == 2
+    assert photo.read_bytes() == before
+    assert (folder / "truth" / "sim" / "taps.csv").read_bytes() == taps
+
+
 @pytest.mark.parametrize("harm", ["emptied photo", "replaced trace", "other renderer"])
 def test_resume_makes_again_what_is_damaged_or_from_other_code(small_run, tmp_path, harm):
     folder = tmp_path / "run"
