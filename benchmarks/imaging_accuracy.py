@@ -311,6 +311,9 @@ def rig_hough(image, truth, params):
     return hx[inside], hy[inside], x_mm[inside], y_mm[inside]
 
 
+SPEED_PASSES = 3
+
+
 def rig_table(sizes, seed, styles=None, effects=None):
     # One row per style, size and effect: tapbed.imaging and HoughCircles
     # (tuned on a clean rig photo of another seed) scored in the cell's
@@ -364,7 +367,8 @@ def rig_table(sizes, seed, styles=None, effects=None):
                       f"{fmt(h['precision'], '6.3f')} {fmt(h['rms_d'], '7.5f')} "
                       f"{fmt(h['phi_err'], '+8.1e')}  {message[:90]}", flush=True)
                 rows.append({"effect": name, "style": style, "px": px, "status": status,
-                             "ours": o, "s_per_mpix": seconds / (image.size / 1e6)})
+                             "ours": o, "s_per_mpix": seconds / (image.size / 1e6),
+                             "image": image})
     measured = [r for r in rows if r["status"] != "error"]
     print()
     print(f"{len(measured)} of {len(rows)} photos measured ("
@@ -386,16 +390,23 @@ def rig_table(sizes, seed, styles=None, effects=None):
                 g = np.array([r["ours"]["phi_sigma"] for r in part])
                 print(f"  {status}: rms |phi - true phi| {np.sqrt(np.mean(e ** 2)):.1e}, rms "
                       f"phi_err {np.sqrt(np.mean(g ** 2)):.1e}")
-    # The plain path's speed in the same run: a photo of `imaging.synthetic`
-    # (cropped to the cell) of each size, the least of three runs.
-    config = ProcessConfig(cell_width_mm=CELL_MM)
-    for px in sizes:
-        image, _ = make_photo("front", px, 1.15, seed)
-        plain = min(cpu_seconds(process_image, image, config)[1] for _ in range(3))
-        rig = [r["s_per_mpix"] for r in rows if r["px"] == px and r["status"] != "error"]
-        plain_rate = plain / (image.size / 1e6)
-        print(f"{px:.0f} px per bead: plain path {plain_rate:.3f} s/MPix, rig path median "
-              f"{np.median(rig):.3f} s/MPix ({np.median(rig) / plain_rate:.1f}x)")
+    # Speed, both paths timed alike in the same run: every rig photo and a
+    # photo of `imaging.synthetic` (cropped to the cell) of each size, the
+    # least of SPEED_PASSES runs, the runs of one photo a pass over all apart
+    # (the column above is each rig photo's first run).
+    plain = [{"px": px, "image": make_photo("front", px, 1.15, seed)[0]} for px in sizes]
+    timed = [r for r in rows if r["status"] != "error"] + plain
+    for r in timed:
+        r["best"] = np.inf
+    for _ in range(SPEED_PASSES):
+        for r in timed:
+            r["best"] = min(r["best"], cpu_seconds(process_image, r["image"], config)[1]
+                            / (r["image"].size / 1e6))
+    for p in plain:
+        rig = [r["best"] for r in rows if r["px"] == p["px"] and r["status"] != "error"]
+        print(f"{p['px']:.0f} px per bead, least of {SPEED_PASSES} runs: plain path "
+              f"{p['best']:.3f} s/MPix, rig path median {np.median(rig):.3f} s/MPix "
+              f"({np.median(rig) / p['best']:.1f}x; {min(rig):.3f}-{max(rig):.3f})")
     return rows
 
 
