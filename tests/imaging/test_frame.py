@@ -7,6 +7,7 @@ import pytest
 
 from imaging import PhotoError, ProcessConfig, process_image, synthetic, synthetic_rig
 from imaging._frame import FABRIC_STRETCH, distort, lattice_aspect, undistort
+from imaging._pipeline import _detached
 
 CELL_MM = 12.0
 
@@ -48,6 +49,25 @@ def test_rig_photo_measured_in_the_cell_frame(style, rotation):
     # The centroids in px are the same beads as those in mm.
     back = synthetic_rig.photo_to_cell(truth, result.x_px, result.y_px)
     assert np.max(np.hypot(back[0] - result.x_mm, back[1] - result.y_mm)) < 0.05
+
+
+def test_matches_apart_from_the_bed_are_not_beads():
+    # A settled bed is one network of beads a bead apart. Three spots in a
+    # chain 0.7 d apart, 1.8 d above the free surface (a glare line's, as on a
+    # rig photo where they raised a column's top and the window with it) are
+    # not in it; a bed that falls into two big pieces (beads missed along a
+    # line) is not cut.
+    d = 20.0
+    rows, cols = np.mgrid[0:20, 0:15]
+    x = (cols + 0.5 * (rows % 2)) * d
+    y = rows * d * np.sqrt(3) / 2
+    bed_x, bed_y = x.ravel(), y.ravel()
+    spots_x = 6 * d + 0.7 * d * np.arange(3)
+    spots_y = np.full(3, bed_y.max() + 1.8 * d)
+    apart = _detached(np.r_[bed_x, spots_x], np.r_[bed_y, spots_y], d)
+    assert apart.tolist() == [False] * bed_x.size + [True] * 3
+    split = np.where(bed_y > 8 * d, bed_y + 0.5 * d, bed_y)
+    assert not _detached(bed_x, split, d).any()
 
 
 def test_wrong_cell_width_is_an_error_saying_what_was_seen():
