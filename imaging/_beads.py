@@ -53,7 +53,7 @@ SYMMETRIC_BELOW = 0.05
 CANDIDATE_SIGMA = 3.0
 
 
-def find_candidates(grey, d_px, bounds, polarity=None):
+def find_candidates(grey, d_px, bounds, polarity=None, judge=None):
     """Candidate bead centres, to about 0.05 d, down to the noise.
 
     Parameters
@@ -67,7 +67,10 @@ def find_candidates(grey, d_px, bounds, polarity=None):
         interior).
     polarity : {1, -1} or None
         The beads' contrast if already known (judged where the beads are);
-        decided from the peaks in ``bounds`` when None.
+        decided from the peaks in ``judge`` when None.
+    judge : tuple of 4 float or None, [px]
+        The region whose peaks decide the polarity, within ``bounds``
+        (``bounds`` itself when None).
 
     Returns
     -------
@@ -130,7 +133,9 @@ def find_candidates(grey, d_px, bounds, polarity=None):
     clear = CANDIDATE_SIGMA * noise
     found = {sign: _peaks(coherence, mask, sign, (r0, c0), f, 0.6 * d_px)
              for sign, mask in ((1, peaks_hi), (-1, peaks_lo))}
-    totals = {sign: v[v > clear].sum() for sign, (_, _, v) in found.items()}
+    jl, jr, jt, jb = bounds if judge is None else judge
+    totals = {sign: v[(v > clear) & (px >= jl) & (px <= jr) & (py >= jt) & (py <= jb)].sum()
+              for sign, (px, py, v) in found.items()}
     if polarity is None:
         polarity = 1 if totals[1] >= totals[-1] else -1
     x, y, values = found[polarity]

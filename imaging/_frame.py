@@ -235,9 +235,9 @@ def find_bed(grey, d_px):
     # The beads' contrast is judged in the photo's central part, where the
     # bed is: over the whole photo a table's or frame's texture may outvote
     # them.
-    polarity = find_candidates(grey, d_px, (0.25 * w, 0.75 * w, 0.25 * h, 0.75 * h))[4]
     x, y, strength, significance, polarity = find_candidates(
-        grey, d_px, (0.0, w - 1.0, 0.0, h - 1.0), polarity=polarity)
+        grey, d_px, (0.0, w - 1.0, 0.0, h - 1.0),
+        judge=(0.25 * w, 0.75 * w, 0.25 * h, 0.75 * h))
     clear = significance > CANDIDATE_SIGMA
     # Spots that ring like a bead but less coherently (a bead's shadow or
     # reflection on the floor bar, the gaps under the bottom row): on the
@@ -770,8 +770,10 @@ def rectify(grey, frame, x_range_mm, y_range_mm, step=16):
     gc = np.arange(0, nw + step, step, dtype=float)
     gr = np.arange(0, nh + step, step, dtype=float)
     mx, my = frame.to_photo(x0 + gc[None, :] / s, y1 - gr[:, None] / s + 0 * gc[None, :])
-    map_x = _upsample(_upsample(mx, nw, step, axis=1), nh, step, axis=0).astype(np.float32)
-    map_y = _upsample(_upsample(my, nw, step, axis=1), nh, step, axis=0).astype(np.float32)
+    # In single precision, as remap takes the maps: 1e-4 px at 2000 px.
+    mx, my = mx.astype(np.float32), my.astype(np.float32)
+    map_x = _upsample(_upsample(mx, nw, step, axis=1), nh, step, axis=0)
+    map_y = _upsample(_upsample(my, nw, step, axis=1), nh, step, axis=0)
     return cv2.remap(grey, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
 
 
@@ -781,7 +783,7 @@ def _upsample(a, n, step, axis):
     # a 2 MPix map costs ~10 ms instead of ~50).
     i = np.arange(n)
     k = i // step
-    t = (i % step) / step
+    t = ((i % step) / step).astype(a.dtype)
     if axis == 0:
         return a[k] * (1.0 - t)[:, None] + a[k + 1] * t[:, None]
     return a[:, k] * (1.0 - t)[None, :] + a[:, k + 1] * t[None, :]
