@@ -19,7 +19,7 @@ packing and noise seed) of the same style and size.
 
 Run:  python benchmarks/imaging_accuracy.py            (~4 min on one core)
       python benchmarks/imaging_accuracy.py --quick    (26 and 48 px only)
-      python benchmarks/imaging_accuracy.py --rig      (~15 min: the rig table)
+      python benchmarks/imaging_accuracy.py --rig      (~10 min: the rig table)
       python benchmarks/imaging_accuracy.py --rig --styles front --sizes 48 --effects all
                                                        (rows of it)
 
@@ -41,8 +41,10 @@ status error (walls found on outer faces or the frame: "beads look 0.75 mm
 across", "no cell walls found", "no room for a window").
 
 Last rig run (`OMP_NUM_THREADS=1 python benchmarks/imaging_accuracy.py --rig`,
-seed 11, 2 shared cores under other jobs): 48 of 48 photos measured, none
-marked ok with |phi - true phi| > 5e-4.
+seed 11, 2 shared cores): 48 of 48 photos measured, none marked ok with
+|phi - true phi| > 5e-4; the same with `--seed 0` (another packing, on which
+the version before had marked four photos ok with phi 1.7e-3 off: spots of a
+glare line above the free surface and a match between three beads).
   ok (36: every style; clean rig, rotation 3 and -1.5, barrel, JPEG 60, sd
     1%): recall = precision = 1, rms 0.0006-0.0043 d, |phi err| <= 3.0e-4;
     barrel k1 fitted -0.0200 to -0.0202 (the faces' edge points follow the
@@ -50,16 +52,23 @@ marked ok with |phi - true phi| > 5e-4.
     err| <= 1.1e-4).
   warning (12: keystone 2 and all effects, every style): the contacts'
     stretch along y undoes the foreshortening 1 - cos(2 deg) = 6e-4
-    (fitted -5.8e-4 to -9.0e-4) but is good only to ~3e-4 (a packing's own
-    contacts are that anisotropic), 0.009 d at the bed's top: rms
-    0.0007-0.0054 d, |phi err| <= 1.8e-4; precision 0.999 in one.
-  phi error against phi_err: ok rms 1.3e-4 against 2.9e-4; warning 1.2e-4
-    against 6.2e-4 (one packing: its contacts happen to be near isotropic).
-  CPU under load: plain path 0.108-0.129 s/MPix at 26 px per bead and
-    0.036-0.038 at 48 in the same run (two runs); rig path median 0.36-0.45
-    (2.8-4.2x) and 0.19 (5.0-5.2x): finding the cell (the bed's candidates
-    over the whole photo, twice when the first size tried is off, the lines,
-    k1, the resampling) costs about as much as the beads.
+    (fitted -5.8e-4 to -9.0e-4) but is good only to ~3.6e-4 (a packing's own
+    contacts are that anisotropic: rms over 24 packings of 900 beads), 0.01 d
+    at the bed's top: rms 0.0007-0.0054 d, |phi err| <= 1.8e-4.
+  phi error against phi_err: ok rms 1.3e-4 against 2.9e-4 (2.2x; seed 0:
+    1.5e-4 against 2.8e-4, 1.9x); warning 1.2e-4 against 4.0e-4 (3.3x; seed
+    0: 1.6e-4 against 4.1e-4): both packings' contacts happen to be near
+    isotropic (-6.5e-5 and -1.3e-4 in their true positions), so one packing
+    cannot show the stretch's share; the look's bias (the walls' beads) is
+    most of the ok photos' phi_err and is 2-10x the true contraction under
+    back light.
+  CPU, both paths the least of 3 runs in the same run: plain path 0.079
+    s/MPix at 26 px per bead and 0.026 at 48; rig path median 0.236
+    (0.102-0.264, 3.0x) and 0.064 (0.043-0.086, 2.5x). Finding the cell
+    (the bed's candidates over the whole photo, a second time when the
+    first size tried is off; the bead-size search on tiles when no camera
+    scale is given, ~0.1 s at 26 px; the lines, k1, the resampling) costs
+    more than the beads.
   HoughCircles: rms 0.10 d front at 26 px, 0.02-0.05 d elsewhere, recall
     0.58-0.67 under back light at 26 px and 0.00-0.18 under ring light.
 Before this (commit 3c93967, same seed): 47 measured, 20 ok, 27 warning

@@ -12,7 +12,7 @@ from scipy.spatial import cKDTree
 
 from ._beads import CANDIDATE_SIGMA, SYMMETRIC_BELOW, find_candidates, refine_centres, suppress_close
 from ._cell import CellEdges, find_cell, refine_edges
-from ._frame import LINK_D, find_frame, lattice_aspect, rectify
+from ._frame import LINK_D, TOUCH_HI_D, TOUCH_LO_D, find_frame, lattice_aspect, rectify
 from ._load import PhotoError, load_photo, to_grey
 from ._setup import PhotoSetup, frame_from_corners, prepare_photo
 from ._window import SURFACE_COLUMN_D, measurement_window, packing_fraction
@@ -747,6 +747,45 @@ def _detached(x, y, d_px):
     return apart if apart.sum() <= DETACHED_MAX * x.size else np.zeros(x.size, dtype=bool)
 
 
+# A bead with another above it within so many d is inside the bed, not on top
+# (none of the 46400 beads of 80 settled packings, `imaging.synthetic.
+# dense_packing` of 260 and 900 beads, is taken for floating; at 1.5 d, two
+# beads with a gap above them were).
+COVER_D = 2.0
+
+
+def _floating_tops(x_mm, y_mm, d_mm):
+    """Matches on top of the bed that rest on nothing (``(N,)`` bool).
+
+    Under gravity every bead rests on the floor or on a bead below it, one it
+    touches: 0.93-1.07 d away in projection (`_frame.TOUCH_LO_D`), its centre
+    at least a quarter bead lower. A match with nothing above it within
+    COVER_D that does not (two spots of a glare line 0.86 d apart, 1.1 d from
+    the beads below them, on a rig photo) is none; the tops are peeled until
+    each rests. A match inside the bed is left to the other checks: a bead
+    leaning on a wall may rest on a bead barely below it, and one whose
+    support was missed still holds up those above it.
+    """
+    n = x_mm.size
+    pairs = cKDTree(np.column_stack([x_mm, y_mm])).query_pairs(COVER_D * d_mm,
+                                                               output_type="ndarray")
+    # Both ways round: (i, j) with j's height over i's and whether they touch.
+    i, j = np.r_[pairs[:, 0], pairs[:, 1]], np.r_[pairs[:, 1], pairs[:, 0]]
+    dy = y_mm[j] - y_mm[i]
+    dist = np.hypot(x_mm[j] - x_mm[i], dy)
+    touch = (dist > TOUCH_LO_D * d_mm) & (dist < TOUCH_HI_D * d_mm)
+    on_floor = y_mm < 0.6 * d_mm
+    floating = np.zeros(n, dtype=bool)
+    while True:
+        live = ~floating[j]
+        above = np.bincount(i[live & (dy > 0.25 * d_mm)], minlength=n) > 0
+        rests = on_floor | (np.bincount(i[live & touch & (dy < -0.25 * d_mm)], minlength=n) > 0)
+        peel = ~floating & ~above & ~rests
+        if not peel.any():
+            return floating
+        floating |= peel
+
+
 def _rig_cell(grey, config, clock):
     # The cell found from its beads (`_frame.find_frame`), the photo
     # resampled onto the cell's frame, the beads found there.
@@ -786,6 +825,10 @@ def _rig_cell(grey, config, clock):
     xr, yr, quality = xr[~alone], yr[~alone], quality[~alone]
     x_mm = xr / s - guard
     y_mm = top - yr / s
+    floating = _floating_tops(x_mm, y_mm, config.bead_d_mm)
+    diagnostics["rejected"]["floating"] = int(floating.sum())
+    xr, yr, quality = xr[~floating], yr[~floating], quality[~floating]
+    x_mm, y_mm = x_mm[~floating], y_mm[~floating]
     x_px, y_px = frame.to_photo(x_mm, y_mm)
     # The floor from the beads resting on it, refined: their centres (to
     # ~0.003 d) lie half a bead above it.

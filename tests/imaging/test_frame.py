@@ -7,7 +7,7 @@ import pytest
 
 from imaging import PhotoError, ProcessConfig, process_image, synthetic, synthetic_rig
 from imaging._frame import FABRIC_STRETCH, distort, lattice_aspect, undistort
-from imaging._pipeline import _detached
+from imaging._pipeline import _detached, _floating_tops
 
 CELL_MM = 12.0
 
@@ -68,6 +68,22 @@ def test_matches_apart_from_the_bed_are_not_beads():
     assert apart.tolist() == [False] * bed_x.size + [True] * 3
     split = np.where(bed_y > 8 * d, bed_y + 0.5 * d, bed_y)
     assert not _detached(bed_x, split, d).any()
+
+
+def test_matches_resting_on_nothing_are_peeled_off_the_top():
+    # Under gravity every bead rests on the floor or on a bead it touches
+    # below it. On a hexagonal bed (1 mm beads), a bead resting in a dip of
+    # the top row stays; two spots 0.86 d apart, 1.1 d above the top row's
+    # beads, rest on nothing and go, the upper first, then the one it hid.
+    rows, cols = np.mgrid[0:10, 0:12]
+    x = (cols + 0.5 * (rows % 2) + 0.5).ravel()
+    y = (rows * np.sqrt(3) / 2 + 0.5).ravel()
+    top = y.max()
+    resting = (x[-1] - 0.5, top + np.sqrt(3) / 2)
+    spots_x = np.array([4.5, 4.5 + 0.86 * np.cos(0.6)])
+    spots_y = np.array([top + 1.1, top + 1.1 + 0.86 * np.sin(0.6)])
+    floating = _floating_tops(np.r_[x, resting[0], spots_x], np.r_[y, resting[1], spots_y], 1.0)
+    assert floating.tolist() == [False] * (x.size + 1) + [True, True]
 
 
 def test_wrong_cell_width_is_an_error_saying_what_was_seen():
