@@ -488,6 +488,19 @@ def _bed_lines(grey, d_px):
     return x, y, polarity, d_nn, left, right, floor, width
 
 
+def _coarser_first(sizes):
+    # Bright bead centres and the interstices between three beads together
+    # form a lattice 1 / sqrt(3) of the beads' spacing, which under back and
+    # ring light ranks first: where the best size has one sqrt(3) times it
+    # in the list, that one is tried first. The width in beads decides
+    # either way; the coarser trial costs a third of the finer.
+    if sizes:
+        coarser = [c for c in sizes[1:] if abs(c / (math.sqrt(3.0) * sizes[0]) - 1.0) < TRIAL_MATCH]
+        if coarser:
+            return [coarser[0]] + [d for d in sizes if d != coarser[0]]
+    return sizes
+
+
 def find_frame(grey, cell_width_mm, bead_d_mm, d_px=None, k1=None, tolerance=0.06, camera=None):
     """Find the cell's inner faces and the map photo -> cell.
 
@@ -536,7 +549,7 @@ def find_frame(grey, cell_width_mm, bead_d_mm, d_px=None, k1=None, tolerance=0.0
     seen = []
     found = None
     for source, guess in guesses + [("the beads' spacing", None)]:
-        trials = [guess] if guess is not None else bead_diameters_px(grey)[:6]
+        trials = [guess] if guess is not None else _coarser_first(bead_diameters_px(grey)[:6])
         for trial in trials:
             if not (trial >= MIN_D_PX):
                 continue
