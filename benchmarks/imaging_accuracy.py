@@ -62,13 +62,15 @@ glare line above the free surface and a match between three beads).
     cannot show the stretch's share; the look's bias (the walls' beads) is
     most of the ok photos' phi_err and is 2-10x the true contraction under
     back light.
-  CPU, both paths the least of 3 runs in the same run: plain path 0.079
-    s/MPix at 26 px per bead and 0.026 at 48; rig path median 0.236
-    (0.102-0.264, 3.0x) and 0.064 (0.043-0.086, 2.5x). Finding the cell
-    (the bed's candidates over the whole photo, a second time when the
-    first size tried is off; the bead-size search on tiles when no camera
-    scale is given, ~0.1 s at 26 px; the lines, k1, the resampling) costs
-    more than the beads.
+  CPU, both paths the least of 3 runs in the same run (the two seeds' runs
+    side by side on the 2 cores): plain path 0.071 s/MPix at 26 px per bead
+    and 0.022 at 48; rig path median 0.185 (0.096-0.213, 2.6x) and 0.069
+    (0.042-0.090, 3.1x); seed 0: 0.087 and 0.030 against 0.109 (1.3x) and
+    0.057 (1.9x). Finding the cell (the bed's candidates over the whole
+    photo, a second time when the first size tried is off; the bead-size
+    search on tiles when neither a camera scale nor the outermost edges give
+    the size, ~0.12 s at 26 px; the lines, k1, the resampling) costs more
+    than the beads.
   HoughCircles: rms 0.10 d front at 26 px, 0.02-0.05 d elsewhere, recall
     0.58-0.67 under back light at 26 px and 0.00-0.18 under ring light.
 Before this (commit 3c93967, same seed): 47 measured, 20 ok, 27 warning
