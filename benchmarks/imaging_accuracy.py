@@ -325,11 +325,17 @@ def rig_hough(image, truth, params):
 SPEED_PASSES = 3
 
 
-def rig_table(sizes, seed, styles=None, effects=None):
+def rig_table(sizes, seed, styles=None, effects=None, packings=False):
     # One row per style, size and effect: tapbed.imaging and HoughCircles
     # (tuned on a clean rig photo of another seed) scored in the cell's
-    # frame; phi in the true window.
-    config = ProcessConfig(cell_width_mm=CELL_MM)
+    # frame; phi in the true window. With `packings`, every photo shows a
+    # packing of its own (seed + 1, + 2, ...), as a run's taps do: the set
+    # then samples what varies from packing to packing (the contacts'
+    # anisotropy a keystone's stretch is read from), which one packing
+    # shared by all photos cannot, at the cost of comparing the effects on
+    # different beds.
+    # The lab knows how many beads it poured (run.toml beads.count).
+    config = ProcessConfig(cell_width_mm=CELL_MM, bead_count=N_BEADS)
     head = (f"{'effect':8} {'style':5} {'px/d':>4} {'MPix':>4} | {'status':7} {'recall':>6} "
             f"{'prec':>6} {'rms d':>7} {'bias x':>7} {'bias y':>7} {'phi err':>8} "
             f"{'phi_err':>7} {'s/MPix':>6} | {'recall':>6} "
@@ -347,7 +353,8 @@ def rig_table(sizes, seed, styles=None, effects=None):
                          floor_px=np.inf)
             params = tune_hough(tune_image, whole)
             for name in effects or RIG_EFFECTS:
-                image, truth = make_rig_photo(style, px, RIG_EFFECTS[name], seed)
+                photo_seed = seed + 1 + len(rows) if packings else seed
+                image, truth = make_rig_photo(style, px, RIG_EFFECTS[name], photo_seed)
                 start = time.process_time()
                 try:
                     result = process_image(image, config)
@@ -434,10 +441,12 @@ def main(argv=None):
                         help="with --rig: only these effects")
     parser.add_argument("--sizes", nargs="+", type=float, default=[26.0, 48.0],
                         help="with --rig: px per bead (default 26 48)")
+    parser.add_argument("--packings", action="store_true",
+                        help="with --rig: a packing of its own for every photo")
     args = parser.parse_args(argv)
     cv2.setNumThreads(1)
     if args.rig:
-        rig_table(tuple(args.sizes), args.seed, args.styles, args.effects)
+        rig_table(tuple(args.sizes), args.seed, args.styles, args.effects, args.packings)
         return
     sizes = (26.0, 48.0) if args.quick else (26.0, 48.0, 88.0)
     cases = [(style, px, 1.15) for px in sizes for style in synthetic.STYLES]

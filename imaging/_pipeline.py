@@ -63,6 +63,11 @@ class ProcessConfig:
     setup : PhotoSetup or None
         The rig's camera model, region of interest and hand-given corners
         (`imaging._setup`); None: none of them.
+    bead_count : int or None
+        Beads in the cell (run.toml ``beads.count``), the whole bed in view.
+        A photo on which another number is found is a warning, and phi_err
+        counts the difference's share of the window (each bead in a 20 mm
+        window of the lab's cell is ~1.6e-3 of phi). None: not checked.
     """
 
     cell_width_mm: float
@@ -75,8 +80,13 @@ class ProcessConfig:
     centroid_err_d: float | None = None
     touch_tolerance_d: float = 0.15
     setup: PhotoSetup | None = None
+    bead_count: int | None = None
 
     def __post_init__(self):
+        if self.bead_count is not None and not (isinstance(self.bead_count, int)
+                                                and self.bead_count > 0):
+            raise ValueError(f"bead_count must be a whole number > 0 or None, "
+                             f"got {self.bead_count!r}")
         if self.setup is not None and not isinstance(self.setup, PhotoSetup):
             raise ValueError(f"setup must be a PhotoSetup or None, got {self.setup!r}")
         for name in ("cell_width_mm", "bead_d_mm"):
@@ -484,6 +494,17 @@ def process_image(image, config):
         centroid_err_d = SQUARE_CENTROID_ERR_D if path == "square" else RIG_CENTROID_ERR_D
     phi_err, parts = phi_uncertainty(x_mm, y_mm, config, window, phi, scale_rel_err,
                                      face_err_mm, look_rel_err, centroid_err_d)
+    if config.bead_count is not None and x_mm.size != config.bead_count:
+        # Beads missed (or matches that are none) lie in the window as the
+        # beads found do, on average.
+        extra = x_mm.size - config.bead_count
+        inside = np.mean((x_mm > window[0]) & (x_mm < window[1]) & (y_mm > window[2])
+                         & (y_mm < window[3]))
+        area = (window[1] - window[0]) * (window[3] - window[2])
+        parts["count"] = float(abs(extra) * inside * math.pi / 4 * config.bead_d_mm ** 2 / area)
+        phi_err = float(math.hypot(phi_err, parts["count"]))
+        warnings.append(f"{x_mm.size} beads found of the {config.bead_count} in the cell "
+                        f"(beads.count): phi uncertain by {parts['count']:.1e}")
     diagnostics["phi_err_parts"] = parts
     if parts["surface"] > SURFACE_WARN_PHI:
         warnings.append(f"the bed's free surface is ambiguous: a bead at the edge of a "

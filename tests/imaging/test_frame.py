@@ -86,6 +86,28 @@ def test_matches_resting_on_nothing_are_peeled_off_the_top():
     assert floating.tolist() == [False] * (x.size + 1) + [True, True]
 
 
+def test_a_count_of_beads_other_than_the_cells_is_a_warning():
+    # The lab knows how many beads it poured: all 260 found is as before;
+    # five more in the cell than found is five beads missed, a warning whose
+    # phi_err takes in their share of the window (a bead of 1 mm in the 8 mm
+    # window is ~5e-3 of phi).
+    image, truth = _rig_photo("ring", 3.0)
+    plain = process_image(image, ProcessConfig(cell_width_mm=CELL_MM, margin_mm=2.0))
+    same = process_image(image, ProcessConfig(cell_width_mm=CELL_MM, margin_mm=2.0,
+                                              bead_count=len(truth["x_mm"])))
+    assert (same.status, same.phi, same.phi_err) == (plain.status, plain.phi, plain.phi_err)
+    short = process_image(image, ProcessConfig(cell_width_mm=CELL_MM, margin_mm=2.0,
+                                               bead_count=len(truth["x_mm"]) + 5))
+    assert short.status == "warning" and "beads found of the 265" in short.error
+    x, y, w = short.x_mm, short.y_mm, short.window_mm
+    inside = np.mean((x > w[0]) & (x < w[1]) & (y > w[2]) & (y < w[3]))
+    expected = 5 * inside * (np.pi / 4) / ((w[1] - w[0]) * (w[3] - w[2]))
+    assert short.diagnostics["phi_err_parts"]["count"] == pytest.approx(expected)
+    assert short.phi_err == pytest.approx(np.hypot(plain.phi_err, expected))
+    with pytest.raises(ValueError, match="bead_count"):
+        ProcessConfig(cell_width_mm=CELL_MM, bead_count=0)
+
+
 def test_wrong_cell_width_is_an_error_saying_what_was_seen():
     # The bed is 12 beads wide; told the cell is 16 mm, no geometry fits and
     # the photo is an error naming the width seen, never a phi.
