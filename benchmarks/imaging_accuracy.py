@@ -73,6 +73,16 @@ glare line above the free surface and a match between three beads).
     than the beads.
   HoughCircles: rms 0.10 d front at 26 px, 0.02-0.05 d elsewhere, recall
     0.58-0.67 under back light at 26 px and 0.00-0.18 under ring light.
+With `--packings` (every photo a packing of its own, seeds 12-59): 43 of 48
+measured (25 ok, 18 warning), none ok with |phi - true phi| > 5e-4; rms phi
+error against rms phi_err: ok 1.5e-4 against 2.7e-4, warning 1.1e-2 against
+1.5e-2, all 7.0e-3 against 9.4e-3. Five photos are an error (the cell not
+found under back and ring light: barrel and JPEG at 26 px, all effects at 26
+and 48 px, the clean rig at 26 px); the keystone photos' stretch errs by up
+to 6e-4 (the packings' own anisotropy), rms 0.0075-0.0102 d; beads missed
+(recall 0.93-0.999, seven photos) are warnings by the count of beads; two
+back-lit photos at 26 px are warnings with rms 0.03-0.09 d (walls found off
+by 0.1 d), one of them phi 2.2e-2 low against a phi_err of 8.8e-3.
 Before this (commit 3c93967, same seed): 47 measured, 20 ok, 27 warning
 (keystone rms ~0.011 d; barrel k1 15-20% short, rms 0.007-0.011 d; back
 light rms 0.019-0.038 d, phi 1.4-2.7e-3 high), 1 error (all effects, front,
