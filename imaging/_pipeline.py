@@ -333,7 +333,7 @@ RIG_CENTROID_ERR_D = 0.004
 
 
 def phi_uncertainty(x_mm, y_mm, config, window, phi, scale_rel_err, face_err_mm,
-                    look_rel_err=0.0, centroid_err_d=None):
+                    look_rel_err=0.0, centroid_err_d=None, stretch_rel_err=0.0):
     """One-sigma uncertainty of phi and its parts.
 
     Parameters
@@ -355,14 +355,19 @@ def phi_uncertainty(x_mm, y_mm, config, window, phi, scale_rel_err, face_err_mm,
     centroid_err_d : float or None, [d]
         The centroids' one-sigma error; ``config.centroid_err_d`` when None
         (and `RIG_CENTROID_ERR_D` when that is None too).
+    stretch_rel_err : float
+        Relative one-sigma uncertainty of a stretch along y applied to the
+        heights (a keystone's foreshortening from the contacts; 0 for none).
 
     Returns
     -------
     phi_err : float
     parts : dict
         ``centroids``, ``scale``, ``window``, ``look``, ``surface`` (an
-        ambiguous free surface's change of the window's top): the terms
-        added in quadrature.
+        ambiguous free surface's change of the window's top), and where they
+        apply ``stretch`` and ``count`` (beads found other than
+        ``config.bead_count``, their share of the window as the beads found
+        have it): the terms added in quadrature.
     """
     d = config.bead_d_mm
     xmin, xmax, ymin, ymax = window
@@ -393,8 +398,14 @@ def phi_uncertainty(x_mm, y_mm, config, window, phi, scale_rel_err, face_err_mm,
     surface = _surface_ambiguity(x_mm, y_mm, config, window, phi, centroid_err_d * d)
     parts = {"centroids": centroids, "scale": scale, "window": place, "look": look,
              "surface": surface}
-    return float(np.sqrt(centroids ** 2 + scale ** 2 + place ** 2 + look ** 2
-                         + surface ** 2)), parts
+    if stretch_rel_err > 0:
+        # Heights alone: phi x stretch, half what the scale both ways gives.
+        parts["stretch"] = phi * stretch_rel_err
+    if config.bead_count is not None and x_mm.size != config.bead_count:
+        inside = np.mean((x_mm > xmin) & (x_mm < xmax) & (y_mm > ymin) & (y_mm < ymax))
+        parts["count"] = float(abs(x_mm.size - config.bead_count) * inside * math.pi / 4
+                               * d * d / area)
+    return float(np.sqrt(sum(v * v for v in parts.values()))), parts
 
 
 # Change of phi with an ambiguous free surface above which a photo is a
@@ -473,6 +484,7 @@ def process_image(image, config):
     (x, y, x_mm, y_mm, quality, scale, diagnostics, scale_rel_err, face_err_mm,
      to_photo) = found
     look_rel_err = diagnostics.pop("look_rel_err", 0.0)
+    stretch_rel_err = diagnostics.pop("stretch_rel_err", 0.0)
     diagnostics["geometry"] = path
     if config.px_per_mm is not None:
         mismatch = scale / config.px_per_mm - 1.0
@@ -493,16 +505,9 @@ def process_image(image, config):
     if centroid_err_d is None:
         centroid_err_d = SQUARE_CENTROID_ERR_D if path == "square" else RIG_CENTROID_ERR_D
     phi_err, parts = phi_uncertainty(x_mm, y_mm, config, window, phi, scale_rel_err,
-                                     face_err_mm, look_rel_err, centroid_err_d)
-    if config.bead_count is not None and x_mm.size != config.bead_count:
-        # Beads missed (or matches that are none) lie in the window as the
-        # beads found do, on average.
-        extra = x_mm.size - config.bead_count
-        inside = np.mean((x_mm > window[0]) & (x_mm < window[1]) & (y_mm > window[2])
-                         & (y_mm < window[3]))
-        area = (window[1] - window[0]) * (window[3] - window[2])
-        parts["count"] = float(abs(extra) * inside * math.pi / 4 * config.bead_d_mm ** 2 / area)
-        phi_err = float(math.hypot(phi_err, parts["count"]))
+                                     face_err_mm, look_rel_err, centroid_err_d,
+                                     stretch_rel_err)
+    if "count" in parts:
         warnings.append(f"{x_mm.size} beads found of the {config.bead_count} in the cell "
                         f"(beads.count): phi uncertain by {parts['count']:.1e}")
     diagnostics["phi_err_parts"] = parts
@@ -950,13 +955,9 @@ def _rig_cell(grey, config, clock):
                             f"{k1_move_d:.4f} d rms; a camera calibration would make it exact")
     diagnostics["warnings"] = warnings
     face_err = max(frame.face_err_mm.values())
-    scale_rel_err = frame.scale_rel_err
     if applied:
-        # The stretch's uncertainty is one of the scale's, along y alone: it
-        # changes phi by phi x stretch, half what the same error of the scale
-        # (both ways) does, and `phi_uncertainty` takes the scale's.
-        scale_rel_err = math.hypot(scale_rel_err, 0.5 * min(stretch_err, 1.0))
-    return (x_px, y_px, x_mm, y_mm, quality, s, diagnostics, scale_rel_err, face_err,
+        diagnostics["stretch_rel_err"] = min(stretch_err, 1.0)
+    return (x_px, y_px, x_mm, y_mm, quality, s, diagnostics, frame.scale_rel_err, face_err,
             to_photo)
 
 
