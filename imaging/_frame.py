@@ -213,6 +213,13 @@ def bead_diameters_px(grey):
     return [d for _, d in sorted(ranked, reverse=True)]
 
 
+def pieces(pairs, n):
+    """The connected piece each of ``n`` points belongs to, ``(n,)`` int labels, when
+    the ``(M, 2)`` index ``pairs`` link them."""
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+    return connected_components(graph, directed=False)[1]
+
+
 def find_bed(grey, d_px):
     """The bed: bead candidates over the whole photo, in their largest cluster.
 
@@ -270,8 +277,7 @@ def find_bed(grey, d_px):
     if not good.any():
         raise PhotoError(f"no bead bed found: none of {x.size} bead-like spots of {d_px:.1f} px "
                          "touches three others")
-    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(x.size,) * 2)
-    _, label = connected_components(graph, directed=False)
+    label = pieces(pairs, x.size)
     label[~good] = -1
     counts = np.bincount(label[good])
     bed = label == np.argmax(counts)

@@ -6,13 +6,12 @@ from dataclasses import dataclass, field, replace
 
 import cv2
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from ._beads import CANDIDATE_SIGMA, SYMMETRIC_BELOW, find_candidates, refine_centres, suppress_close
 from ._cell import CellEdges, find_cell, refine_edges
-from ._frame import LINK_D, TOUCH_HI_D, TOUCH_LO_D, find_frame, lattice_aspect, rectify
+from ._frame import (LINK_D, TOUCH_HI_D, TOUCH_LO_D, find_frame, lattice_aspect, pieces,
+                     rectify)
 from ._load import PhotoError, load_photo, to_grey
 from ._setup import PhotoSetup, frame_from_corners, prepare_photo
 from ._window import SURFACE_COLUMN_D, measurement_window, packing_fraction
@@ -767,8 +766,7 @@ def _detached(x, y, d_px):
     it) are none, unless those pieces hold more than DETACHED_MAX of all.
     """
     pairs = cKDTree(np.column_stack([x, y])).query_pairs(LINK_D * d_px, output_type="ndarray")
-    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(x.size,) * 2)
-    _, label = connected_components(graph, directed=False)
+    label = pieces(pairs, x.size)
     apart = label != np.argmax(np.bincount(label))
     return apart if apart.sum() <= DETACHED_MAX * x.size else np.zeros(x.size, dtype=bool)
 
