@@ -33,7 +33,6 @@ from scipy.spatial import cKDTree
 
 from ._beads import CANDIDATE_SIGMA, find_candidates
 from ._camera import distort_points, undistort_points
-from ._cell import find_cell
 from ._load import PhotoError
 
 __all__ = ["CellFrame", "bead_diameters_px", "find_bed", "find_frame", "lattice_aspect",
@@ -494,20 +493,20 @@ def _bed_lines(grey, d_px):
     return x, y, polarity, d_nn, left, right, floor, width
 
 
-def _coarser_first(sizes):
-    # Bright bead centres and the interstices between three beads together
-    # form a lattice 1 / sqrt(3) of the beads' spacing, which under back and
-    # ring light ranks first: where the best size has one sqrt(3) times it
-    # in the list, that one is tried first. The width in beads decides
-    # either way; the coarser trial costs a third of the finer.
-    if sizes:
-        coarser = [c for c in sizes[1:] if abs(c / (math.sqrt(3.0) * sizes[0]) - 1.0) < TRIAL_MATCH]
-        if coarser:
-            return [coarser[0]] + [d for d in sizes if d != coarser[0]]
-    return sizes
+def _largest_first(sizes):
+    # The likely sizes (`bead_diameters_px`) in the order they are tried: the
+    # largest first. Only a trial near the true size makes a bed the cell's
+    # width in beads across (`find_frame` checks it), so the order decides
+    # what a photo costs, not what it gives; and a wrong trial costs more the
+    # smaller it is (filtered at full resolution below 24 px): on back- and
+    # ring-lit photos, bright bead centres with the interstices between
+    # three beads (a lattice 1 / sqrt(3) of the beads' spacing) and a ring
+    # lamp's highlights within each bead (a quarter of it) outrank the beads.
+    return sorted(sizes, reverse=True)
 
 
-def find_frame(grey, cell_width_mm, bead_d_mm, d_px=None, k1=None, tolerance=0.06, camera=None):
+def find_frame(grey, cell_width_mm, bead_d_mm, d_px=None, k1=None, tolerance=0.06, camera=None,
+               edges=None):
     """Find the cell's inner faces and the map photo -> cell.
 
     Parameters
@@ -528,6 +527,9 @@ def find_frame(grey, cell_width_mm, bead_d_mm, d_px=None, k1=None, tolerance=0.0
     camera : acquisition.CameraModel or None
         A calibrated lens: the faces' points and the bed are undistorted
         with it (``k1`` is then 0, not fitted).
+    edges : imaging._cell.CellEdges or None
+        The photo's outermost straight edges (`imaging._cell.find_cell`),
+        whose scale is tried first when ``d_px`` is None, if any were found.
 
     Returns
     -------
@@ -545,17 +547,14 @@ def find_frame(grey, cell_width_mm, bead_d_mm, d_px=None, k1=None, tolerance=0.0
     half = 0.5 * math.hypot(w, h)
     expected = cell_width_mm / bead_d_mm
     guesses = [] if d_px is None else [("the camera's scale", d_px)]
-    if d_px is None:
-        try:
-            legacy = find_cell(grey)
-            guesses.append(("the photo's outermost straight edges",
-                            legacy.px_per_mm(cell_width_mm) * bead_d_mm))
-        except PhotoError:
-            pass
-    seen = []
+    if d_px is None and edges is not None:
+        guesses.append(("the photo's outermost straight edges",
+                        edges.px_per_mm(cell_width_mm) * bead_d_mm))
+    # What each trial saw: beds of the wrong width first, they say the most.
+    seen, wrong_width = [], []
     found = None
     for source, guess in guesses + [("the beads' spacing", None)]:
-        trials = [guess] if guess is not None else _coarser_first(bead_diameters_px(grey)[:6])
+        trials = [guess] if guess is not None else _largest_first(bead_diameters_px(grey)[:6])
         for trial in trials:
             if not (trial >= MIN_D_PX):
                 continue
@@ -567,13 +566,14 @@ def find_frame(grey, cell_width_mm, bead_d_mm, d_px=None, k1=None, tolerance=0.0
             if abs(width_beads / expected - 1.0) <= tolerance:
                 found = bed
                 break
-            seen.append(f"{source}: the bed is {width_beads:.1f} beads of {bed[3]:.1f} px wide")
+            wrong_width.append(f"{source}: the bed is {width_beads:.1f} beads of {bed[3]:.1f} px "
+                               "wide")
         if found is not None:
             break
     if found is None:
         raise PhotoError(
             f"no cell found: a {cell_width_mm} mm cell of {bead_d_mm} mm beads holds "
-            f"{expected:.1f} beads across; " + "; ".join(seen[:3])
+            f"{expected:.1f} beads across; " + "; ".join((wrong_width + seen)[:3])
             + ": check cell.width_mm and beads.diameter_mm, and that the cell is in view")
     x, y, polarity, d_px, left, right, floor, width_beads = found
     r = 0.5 * d_px

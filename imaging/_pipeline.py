@@ -462,21 +462,26 @@ def process_image(image, config):
     if crop is not None:
         # Cut to the region of interest (`imaging._setup`): measured there, in the photo's px.
         return crop.uncrop(process_image(grey, replace(config, setup=crop.setup)))
+    # The photo's outermost straight edges: the walls and the floor of a photo
+    # cropped to a cell square to the camera, else a first guess at the scale.
+    # A camera model and hand-given corners are for the cell's frame (the rig path)
+    # only.
+    setup = config.setup or PhotoSetup()
+    edges = None
     try:
-        # A photo cropped to a cell square to the camera: the walls and the
-        # floor are its outermost straight edges. A camera model and
-        # hand-given corners are for the cell's frame (the rig path) only.
-        if config.setup is not None and (config.setup.camera is not None
-                                         or config.setup.corners_px is not None):
-            raise PhotoError("not tried, a camera model or the cell's corners are given")
-        found = _square_cell(grey, config, clock)
+        if setup.corners_px is not None:
+            raise PhotoError("not tried, the cell's corners are given")
+        edges = find_cell(grey)
+        if setup.camera is not None:
+            raise PhotoError("not tried, a camera model is given")
+        found = _square_cell(grey, edges, config, clock)
         path = "square"
     except PhotoError as err:
         # Anything else: the cell found from its beads, in any direction,
         # through the lens (`_frame`).
         clock = {"start": clock["start"]}
         try:
-            found = _rig_cell(grey, config, clock)
+            found = _rig_cell(grey, edges, config, clock)
         except PhotoError as rig_err:
             raise PhotoError(f"{rig_err} (as a photo cropped to the cell: {err})") from None
         path = "rig"
@@ -632,11 +637,10 @@ def _bead_size_check(x_mm, y_mm, config, diagnostics):
 SQUARE_SLOPE = 0.0017
 
 
-def _square_cell(grey, config, clock):
-    # The cell as the outermost straight edges of a photo cropped to it and
-    # square to the camera (column and row sums); checked to be the faces
-    # the beads touch and lie square along.
-    cell = find_cell(grey)
+def _square_cell(grey, cell, config, clock):
+    # The cell as the outermost straight edges (`find_cell`) of a photo cropped
+    # to it and square to the camera; checked to be the faces the beads touch
+    # and lie square along.
     scale = cell.px_per_mm(config.cell_width_mm)
     d_px = scale * config.bead_d_mm
     if d_px < 8:
@@ -810,8 +814,9 @@ def _floating_tops(x_mm, y_mm, d_mm):
         floating |= peel
 
 
-def _rig_cell(grey, config, clock):
-    # The cell found from its beads (`_frame.find_frame`), the photo
+def _rig_cell(grey, edges, config, clock):
+    # The cell found from its beads (`_frame.find_frame`; the photo's outermost
+    # straight edges, or None, as a first guess at the scale), the photo
     # resampled onto the cell's frame, the beads found there.
     d_guess = None if config.px_per_mm is None else config.px_per_mm * config.bead_d_mm
     setup = config.setup or PhotoSetup()
@@ -821,7 +826,7 @@ def _rig_cell(grey, config, clock):
     else:
         frame, (bx, by, bed_polarity) = find_frame(
             grey, config.cell_width_mm, config.bead_d_mm, d_px=d_guess,
-            tolerance=config.bead_size_tolerance, camera=setup.camera)
+            tolerance=config.bead_size_tolerance, camera=setup.camera, edges=edges)
     s = frame.px_per_mm
     d_px = s * config.bead_d_mm
     if d_px < 8:
