@@ -62,21 +62,22 @@ glare line above the free surface and a match between three beads).
     cannot show the stretch's share; the look's bias (the walls' beads) is
     most of the ok photos' phi_err and is 2-10x the true contraction under
     back light.
-  CPU, both paths the least of 3 runs in the same run (the two seeds' runs
-    side by side on the 2 cores): plain path 0.071 s/MPix at 26 px per bead
-    and 0.022 at 48; rig path median 0.185 (0.096-0.213, 2.6x) and 0.069
-    (0.042-0.090, 3.1x); seed 0: 0.087 and 0.030 against 0.109 (1.3x) and
-    0.057 (1.9x). Finding the cell (the bed's candidates over the whole
-    photo, a second time when the first size tried is off; the bead-size
-    search on tiles when neither a camera scale nor the outermost edges give
-    the size, ~0.12 s at 26 px; the lines, k1, the resampling) costs more
-    than the beads.
+  CPU, both paths the least of 3 runs in the same run: plain path 0.070
+    s/MPix at 26 px per bead and 0.022 at 48; rig path median 0.163
+    (0.090-0.194, 2.3x) and 0.063 (0.037-0.082, 2.8x); with --packings
+    (the test suite running on the other core) 0.079 and 0.026 against 0.107
+    (1.3x) and 0.070 (2.7x). Before the sizes were tried largest first
+    (commit ff1d9d4): 2.6x and 3.1x. Finding the cell (the bead-size search
+    on tiles when neither a camera scale nor the outermost edges give the
+    size, ~0.11 s at 26 px; the bed's candidates over the whole photo, a
+    second time when the first size tried is off; the lines, k1, the
+    resampling) costs more than the beads.
   HoughCircles: rms 0.10 d front at 26 px, 0.02-0.05 d elsewhere, recall
     0.58-0.67 under back light at 26 px and 0.00-0.18 under ring light.
 With `--packings` (every photo a packing of its own, seeds 12-59): 43 of 48
 measured (25 ok, 18 warning), none ok with |phi - true phi| > 5e-4; rms phi
 error against rms phi_err: ok 1.5e-4 against 2.7e-4, warning 1.1e-2 against
-1.5e-2, all 7.0e-3 against 9.4e-3. Five photos are an error (the cell not
+1.4e-2, all 7.0e-3 against 8.9e-3. Five photos are an error (the cell not
 found under back and ring light: barrel and JPEG at 26 px, all effects at 26
 and 48 px, the clean rig at 26 px); the keystone photos' stretch errs by up
 to 6e-4 (the packings' own anisotropy), rms 0.0075-0.0102 d; beads missed
