@@ -149,7 +149,12 @@ def _ring_kernels(r, half):
     # / rho over the ring, with the Sobel filters folded into the ring's
     # kernel so that it is one filter of the blurred copy. The same for
     # every photo of a series (r rounded to 0.01 px by the caller: a ring
-    # 0.005 px off moves no candidate).
+    # 0.005 px off moves no candidate). r is made a numpy float64 for every
+    # caller: arithmetic with a Python float stays in the float32 of the grid,
+    # and a cache that holds 13.0 for np.float64(13.0) (equal keys) would let
+    # whichever came first decide the kernels, and so every later photo's
+    # centres in their last bits.
+    r = np.float64(r)
     ky, kx = np.mgrid[-half:half + 1, -half:half + 1].astype(np.float32)
     rho = np.hypot(kx, ky)
     ring = np.exp(-0.5 * (rho - 0.9 * r) ** 2 / max(1.0, 0.15 * r) ** 2)

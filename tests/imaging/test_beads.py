@@ -27,6 +27,19 @@ def test_sample_is_linear_interpolation(rng):
     assert _beads._sample(t, np.array([-1.0, 10.0]), np.array([5.0, 37.5])).tolist() == [0, 0]
 
 
+def test_ring_kernels_do_not_depend_on_the_radius_type_or_call_order():
+    # The cache takes 6.5 and np.float64(6.5) for one key: whichever came first
+    # made the kernels for both, and a photo's centres then depended, in their
+    # last bits, on the photos processed before it in the same process.
+    kernels = {}
+    for first in (6.5, np.float64(6.5)):
+        _beads._ring_kernels.cache_clear()
+        kernels[type(first)] = _beads._ring_kernels(first, 10)
+    (ring_a, radial_a), (ring_b, radial_b) = kernels.values()
+    assert ring_a.dtype == ring_b.dtype and radial_a.dtype == radial_b.dtype
+    assert np.array_equal(ring_a, ring_b) and np.array_equal(radial_a, radial_b)
+
+
 def test_suppress_close_is_greedy_strongest_first(rng):
     # A chain: b is within reach of a (stronger) and c of b, not of a. The
     # greedy rule drops b, and b, dropped, suppresses nothing: c stays.
