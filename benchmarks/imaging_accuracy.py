@@ -54,24 +54,25 @@ glare line above the free surface and a match between three beads).
     stretch along y undoes the foreshortening 1 - cos(2 deg) = 6e-4
     (fitted -5.8e-4 to -9.0e-4) but is good only to ~3.6e-4 (a packing's own
     contacts are that anisotropic: rms over 24 packings of 900 beads), 0.01 d
-    at the bed's top: rms 0.0007-0.0054 d, |phi err| <= 1.8e-4.
+    at the bed's top: rms 0.0007-0.0053 d, |phi err| <= 2.6e-4.
   phi error against phi_err: ok rms 1.3e-4 against 2.9e-4 (2.2x; seed 0:
-    1.5e-4 against 2.8e-4, 1.9x); warning 1.2e-4 against 4.0e-4 (3.3x; seed
-    0: 1.6e-4 against 4.1e-4): both packings' contacts happen to be near
+    1.5e-4 against 2.8e-4, 1.9x); warning 1.3e-4 against 4.8e-4 (3.7x; seed
+    0: 1.7e-4 against 4.1e-4, 2.4x): both packings' contacts happen to be near
     isotropic (-6.5e-5 and -1.3e-4 in their true positions), so one packing
     cannot show the stretch's share; the look's bias (the walls' beads) is
     most of the ok photos' phi_err and is 2-10x the true contraction under
     back light.
-  CPU, both paths the least of 3 runs in the same run: plain path 0.070
-    s/MPix at 26 px per bead and 0.022 at 48; rig path median 0.163
-    (0.090-0.194, 2.3x) and 0.063 (0.037-0.082, 2.8x); with --packings
-    (the test suite running on the other core) 0.079 and 0.026 against 0.107
-    (1.3x) and 0.070 (2.7x). Before the sizes were tried largest first
-    (commit ff1d9d4): 2.6x and 3.1x. Finding the cell (the bead-size search
-    on tiles when neither a camera scale nor the outermost edges give the
-    size, ~0.11 s at 26 px; the bed's candidates over the whole photo, a
-    second time when the first size tried is off; the lines, k1, the
-    resampling) costs more than the beads.
+  CPU, both paths the least of 3 runs in the same run: plain path 0.075
+    s/MPix at 26 px per bead and 0.024 at 48; rig path median 0.178
+    (0.091-0.212, 2.4x) and 0.069 (0.038-0.091, 2.9x); seed 0: 0.066 and
+    0.021 against 0.095 (1.4x) and 0.047 (2.2x); --packings (the test suite
+    on the other core for its first minutes): 0.070 and 0.022 against 0.106
+    (1.5x) and 0.067 (3.0x). Before the sizes were tried largest first
+    (commit ff1d9d4): 2.6x and 3.1x on seed 11. Finding the cell (the
+    bead-size search on tiles when neither a camera scale nor the outermost
+    edges give the size, ~0.11 s at 26 px; the bed's candidates over the
+    whole photo, a second time when the first size tried is off; the lines,
+    k1, the resampling) costs more than the beads.
   HoughCircles: rms 0.10 d front at 26 px, 0.02-0.05 d elsewhere, recall
     0.58-0.67 under back light at 26 px and 0.00-0.18 under ring light.
 With `--packings` (every photo a packing of its own, seeds 12-59): 43 of 48
