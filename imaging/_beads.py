@@ -53,7 +53,7 @@ SYMMETRIC_BELOW = 0.05
 CANDIDATE_SIGMA = 3.0
 
 
-def find_candidates(grey, d_px, bounds, polarity=None, judge=None):
+def find_candidates(grey, d_px, bounds, polarity=None, judge=None, px_per_bead=12):
     """Candidate bead centres, to about 0.05 d, down to the noise.
 
     Parameters
@@ -71,6 +71,9 @@ def find_candidates(grey, d_px, bounds, polarity=None, judge=None):
     judge : tuple of 4 float or None, [px]
         The region whose peaks decide the polarity, within ``bounds``
         (``bounds`` itself when None).
+    px_per_bead : int, [px]
+        Beads larger than this are filtered on a copy shrunk by whole
+        blocks to about this many px across (12: candidates to ~0.05 d).
 
     Returns
     -------
@@ -85,7 +88,7 @@ def find_candidates(grey, d_px, bounds, polarity=None, judge=None):
     polarity : int
         +1 for beads darker than their surroundings, -1 for brighter.
     """
-    f = max(1, int(d_px // 12))
+    f = max(1, int(d_px // px_per_bead))
     r = 0.5 * d_px / f
     half = int(math.ceil(r + 3))
     # Only the cell's interior and the filters' reach around it (blur, Sobel

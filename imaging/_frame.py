@@ -149,6 +149,10 @@ TRIAL_MATCH = 0.2
 # cost 10-100 times less than over the whole central half.
 TILE_D = 12.0
 TILES = 2
+# Trial sizes are filtered on copies of this many px per bead or more: enough
+# to rank them and find the beads' spacing to ~1%, and up to four times
+# cheaper than the 12 px the detection itself uses.
+TRIAL_PX_PER_BEAD = 8
 
 
 def _trial_boxes(w, h, d):
@@ -192,7 +196,8 @@ def bead_diameters_px(grey):
             break
         found, area = [], 0.0
         for box in _trial_boxes(w, h, d):
-            x, y, strength, significance, _ = find_candidates(grey, d, box)
+            x, y, strength, significance, _ = find_candidates(grey, d, box,
+                                                              px_per_bead=TRIAL_PX_PER_BEAD)
             clear = significance > CANDIDATE_SIGMA
             found.append(np.column_stack([x[clear], y[clear], strength[clear]]))
             area += (box[1] - box[0]) * (box[3] - box[2])
