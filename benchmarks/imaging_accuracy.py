@@ -46,10 +46,10 @@ seed 11, 2 shared cores): 48 of 48 photos measured, none marked ok with
 the version before had marked four photos ok with phi 1.7e-3 off: spots of a
 glare line above the free surface and a match between three beads).
   ok (36: every style; clean rig, rotation 3 and -1.5, barrel, JPEG 60, sd
-    1%): recall = precision = 1, rms 0.0006-0.0043 d, |phi err| <= 3.0e-4;
+    1%): recall = precision = 1, rms 0.0006-0.0044 d, |phi err| <= 3.1e-4;
     barrel k1 fitted -0.0200 to -0.0202 (the faces' edge points follow the
-    bow); back light fitted on the silhouettes (rms 0.0008-0.0043 d, |phi
-    err| <= 1.1e-4).
+    bow); back light fitted on the silhouettes (rms 0.0009-0.0044 d, |phi
+    err| <= 1.0e-4).
   warning (12: keystone 2 and all effects, every style): the contacts'
     stretch along y undoes the foreshortening 1 - cos(2 deg) = 6e-4
     (fitted -5.8e-4 to -9.0e-4) but is good only to ~3.6e-4 (a packing's own
@@ -57,34 +57,36 @@ glare line above the free surface and a match between three beads).
     at the bed's top: rms 0.0007-0.0053 d, |phi err| <= 2.6e-4.
   phi error against phi_err: ok rms 1.3e-4 against 2.9e-4 (2.2x; seed 0:
     1.5e-4 against 2.8e-4, 1.9x); warning 1.3e-4 against 4.8e-4 (3.7x; seed
-    0: 1.7e-4 against 4.1e-4, 2.4x): both packings' contacts happen to be near
+    0: 1.6e-4 against 4.0e-4, 2.5x): both packings' contacts happen to be near
     isotropic (-6.5e-5 and -1.3e-4 in their true positions), so one packing
     cannot show the stretch's share; the look's bias (the walls' beads) is
     most of the ok photos' phi_err and is 2-10x the true contraction under
     back light.
-  CPU, both paths the least of 3 runs in the same run: plain path 0.075
-    s/MPix at 26 px per bead and 0.024 at 48; rig path median 0.178
-    (0.091-0.212, 2.4x) and 0.069 (0.038-0.091, 2.9x); seed 0: 0.066 and
-    0.021 against 0.095 (1.4x) and 0.047 (2.2x); --packings (the test suite
-    on the other core for its first minutes): 0.070 and 0.022 against 0.106
-    (1.5x) and 0.067 (3.0x). Before the sizes were tried largest first
-    (commit ff1d9d4): 2.6x and 3.1x on seed 11. Finding the cell (the
-    bead-size search on tiles when neither a camera scale nor the outermost
-    edges give the size, ~0.11 s at 26 px; the bed's candidates over the
-    whole photo, a second time when the first size tried is off; the lines,
-    k1, the resampling) costs more than the beads.
+  CPU, both paths the least of 3 runs in the same run (the two seeds' runs
+    side by side on the 2 cores): plain path 0.077 s/MPix at 26 px per bead
+    and 0.026 at 48; rig path median 0.137 (0.098-0.156, 1.8x) and 0.052
+    (0.039-0.069, 2.0x); seed 0: 0.077 and 0.025 against 0.120 (1.6x) and
+    0.051 (2.0x); --packings: 0.077 and 0.025 against 0.110 (1.4x) and 0.054
+    (2.2x). Before the sizes were tried largest first and searched on copies
+    of 8 px per bead (commit ff1d9d4): 2.6x and 3.1x on seed 11. Finding the
+    cell (the bead-size search on tiles when neither a camera scale nor the
+    outermost edges give the size, ~0.05 s at 26 px; the bed's candidates
+    over the whole photo, a second time when the first size tried is off;
+    the lines, k1, the resampling) costs more than the beads.
   HoughCircles: rms 0.10 d front at 26 px, 0.02-0.05 d elsewhere, recall
     0.58-0.67 under back light at 26 px and 0.00-0.18 under ring light.
-With `--packings` (every photo a packing of its own, seeds 12-59): 43 of 48
-measured (25 ok, 18 warning), none ok with |phi - true phi| > 5e-4; rms phi
-error against rms phi_err: ok 1.5e-4 against 2.7e-4, warning 1.1e-2 against
-1.4e-2, all 7.0e-3 against 8.9e-3. Five photos are an error (the cell not
-found under back and ring light: barrel and JPEG at 26 px, all effects at 26
-and 48 px, the clean rig at 26 px); the keystone photos' stretch errs by up
-to 6e-4 (the packings' own anisotropy), rms 0.0075-0.0102 d; beads missed
-(recall 0.93-0.999, seven photos) are warnings by the count of beads; two
-back-lit photos at 26 px are warnings with rms 0.03-0.09 d (walls found off
-by 0.1 d), one of them phi 2.2e-2 low against a phi_err of 8.8e-3.
+With `--packings` (every photo a packing of its own, seeds 12-59): 44 of 48
+measured (26 ok, 18 warning), none ok with |phi - true phi| > 5e-4; rms phi
+error against rms phi_err: ok 1.6e-4 against 2.8e-4, warning 2.0e-2 against
+1.8e-2, all 1.3e-2 against 1.1e-2. Four photos are an error (the cell not
+found under back and ring light: barrel and JPEG at 26 px back-lit, the
+clean rig and all effects at 26 px ring-lit: the bed at the right size is
+found, its extreme beads do not line up along a wall); the keystone photos'
+stretch errs by up to 6e-4 (the packings' own anisotropy), rms up to 0.011
+d; beads missed (recall 0.91-0.999, eight photos) are warnings by the count
+of beads; the back-lit keystone photo at 26 px is a warning with rms 0.07 d
+(walls found off), phi 2.1e-2 low against a phi_err of 1.1e-2, and the
+back-lit one with all effects at 48 px 6.0e-3 low against 2.8e-3.
 Before this (commit 3c93967, same seed): 47 measured, 20 ok, 27 warning
 (keystone rms ~0.011 d; barrel k1 15-20% short, rms 0.007-0.011 d; back
 light rms 0.019-0.038 d, phi 1.4-2.7e-3 high), 1 error (all effects, front,
