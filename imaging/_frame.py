@@ -498,18 +498,6 @@ def _bed_lines(grey, d_px):
     return x, y, polarity, d_nn, left, right, floor, width
 
 
-def _largest_first(sizes):
-    # The likely sizes (`bead_diameters_px`) in the order they are tried: the
-    # largest first. Only a trial near the true size makes a bed the cell's
-    # width in beads across (`find_frame` checks it), so the order decides
-    # what a photo costs, not what it gives; and a wrong trial costs more the
-    # smaller it is (filtered at full resolution below 24 px): on back- and
-    # ring-lit photos, bright bead centres with the interstices between
-    # three beads (a lattice 1 / sqrt(3) of the beads' spacing) and a ring
-    # lamp's highlights within each bead (a quarter of it) outrank the beads.
-    return sorted(sizes, reverse=True)
-
-
 def find_frame(grey, cell_width_mm, bead_d_mm, d_px=None, k1=None, tolerance=0.06, camera=None,
                edges=None):
     """Find the cell's inner faces and the map photo -> cell.
@@ -559,7 +547,15 @@ def find_frame(grey, cell_width_mm, bead_d_mm, d_px=None, k1=None, tolerance=0.0
     seen, wrong_width = [], []
     found = None
     for source, guess in guesses + [("the beads' spacing", None)]:
-        trials = [guess] if guess is not None else _largest_first(bead_diameters_px(grey)[:6])
+        # The likely sizes largest first. Only a trial near the true size makes a
+        # bed the cell's width in beads across, so the order decides what a
+        # photo costs, not what it gives; and a wrong trial costs more the
+        # smaller it is (filtered at full resolution below 24 px): on back- and
+        # ring-lit photos, bright bead centres with the interstices between
+        # three beads (a lattice 1 / sqrt(3) of the beads' spacing) and a ring
+        # lamp's highlights within each bead (a quarter of it) outrank the beads.
+        trials = ([guess] if guess is not None
+                  else sorted(bead_diameters_px(grey)[:6], reverse=True))
         for trial in trials:
             if not (trial >= MIN_D_PX):
                 continue
