@@ -99,31 +99,42 @@ def advance(p, c, law, box, step, clock, max_steps):
     # where the speeds are checked and at the end of a call.
     pending = False
     for done in range(max_steps):
-        moved = 0.0
+        # The pass is written so that LLVM runs it four disks at a time: it has no
+        # exit, and its reductions are "any"s (a running maximum would not
+        # vectorise without fast-math). A non-finite position is looked up after it.
+        stale = False
+        finite = True
         for i in range(n):
+            vxi, vyi, wi = vx[i], vy[i], w[i]
             if pending:
-                vx[i] += half * fx[i] * inv_m[i]
-                vy[i] += half * fy[i] * inv_m[i]
-                w[i] += half * tq[i] * inv_i[i]
-            vx[i] += half * fx[i] * inv_m[i]
-            vy[i] += half * fy[i] * inv_m[i]
-            w[i] += half * tq[i] * inv_i[i]
-            x[i] += dt * vx[i]
-            y[i] += dt * vy[i]
+                vxi += half * fx[i] * inv_m[i]
+                vyi += half * fy[i] * inv_m[i]
+                wi += half * tq[i] * inv_i[i]
+            vxi += half * fx[i] * inv_m[i]
+            vyi += half * fy[i] * inv_m[i]
+            wi += half * tq[i] * inv_i[i]
+            vx[i], vy[i], w[i] = vxi, vyi, wi
+            x_new = x[i] + dt * vxi
+            y_new = y[i] + dt * vyi
+            x[i], y[i] = x_new, y_new
             # The old forces are spent: start the new ones from gravity (see compute_forces).
             fx[i] = mass[i] * gx
             fy[i] = mass[i] * gy
             tq[i] = 0.0
-            if not (math.isfinite(x[i]) and math.isfinite(y[i])):
-                return NOT_FINITE, done + 1, i
-            ddx = x[i] - x_ref[i]
-            ddy = y[i] - y_ref[i]
-            moved = max(moved, ddx * ddx + ddy * ddy)
+            # v - v is 0 for a finite v and NaN for an infinite or NaN one.
+            finite &= (x_new - x_new == 0.0) & (y_new - y_new == 0.0)
+            ddx = x_new - x_ref[i]
+            ddy = y_new - y_ref[i]
+            stale |= ddx * ddx + ddy * ddy > trigger
+        if not finite:
+            for i in range(n):
+                if not (math.isfinite(x[i]) and math.isfinite(y[i])):
+                    return NOT_FINITE, done + 1, i
         clock[0] += 1
         t = clock[0] * dt
         y_floor, _ = box_motion(t, amp, nu)
         _, v_box = box_motion(t - half, amp, nu)
-        if moved > trigger:
+        if stale:
             if not rebuild(p, c, width, skin, step.sort):
                 return OVERFLOW, done + 1, -1
             clock[2] += 1
