@@ -38,13 +38,15 @@ creation, which a renumbering in cell order carries along."""
 
 Contacts = namedtuple("Contacts", ["nb_j", "nb_n", "nb_zeta", "nb_touch", "wall_zeta",
                                    "wall_touch", "old_j", "old_n", "old_zeta", "old_touch",
-                                   "wall_f", "wall_hit"])
+                                   "wall_f", "wall_hit", "wall_any"])
 """The neighbour list (ELL rows: ``nb_j`` (N, K) int32, ``nb_n`` (N,) int32) with each
 pair's shear history ``nb_zeta`` [d] and in-contact flag ``nb_touch`` (N, K) uint8; the
 same for the floor, left and right wall (``wall_zeta``, ``wall_touch``, (N, 3)); and
 scratch of the list's shapes (``old_*``) a rebuild copies the previous list into, and
 the scratch of a force evaluation's wall forces (``wall_f`` (N, 3, 3) [m g], [m g d],
-``wall_hit`` (N,) uint8; see `sim._forces._walls`)."""
+``wall_hit`` (N,) uint8; see `sim._forces._walls`); ``wall_any`` (N,) uint8, whether
+disk i touches any wall, is ``wall_touch``'s rows or-ed, kept beside it because a
+pass over all disks vectorises on it and not on ``wall_touch``'s rows of three."""
 
 Law = namedtuple("Law", ["k_n", "gamma_n", "k_s", "gamma_s", "mu", "truncated"])
 """The contact law (see `sim.contact.contact_force`): stiffnesses [m g / d], dampings

@@ -41,16 +41,23 @@ def _walls(p, c, law, box, step, y_floor, v_box, record):
     """
     x, y, vx, vy, w, d = p.x, p.y, p.vx, p.vy, p.w, p.d
     wall_zeta, wall_touch, wall_f, wall_hit = c.wall_zeta, c.wall_touch, c.wall_f, c.wall_hit
+    wall_any = c.wall_any
     width, walls = box.width, box.walls
     dt, max_overlap = step.dt, step.max_overlap
     changed = False
-    for i in range(x.shape[0]):
+    n = x.shape[0]
+    # Most disks touch no wall and had none: a first pass, vectorised, marks the
+    # others, and only those are looked at.
+    for i in range(n):
+        half_d = 0.5 * d[i]
+        wall_hit[i] = ((y[i] - y_floor < half_d) | (x[i] < half_d) | (width - x[i] < half_d)
+                       | (wall_any[i] != 0))
+    for i in range(n):
+        if wall_hit[i] == 0:
+            continue
         half_d = 0.5 * d[i]
         hit = 0
-        # Most disks touch no wall and had none: skip the wall checks for them.
-        near = (y[i] - y_floor < half_d or x[i] < half_d or width - x[i] < half_d
-                or wall_touch[i, 0] | wall_touch[i, 1] | wall_touch[i, 2])
-        for k in range(3 if near else 0):
+        for k in range(3):
             if not walls & (1 << k):
                 continue
             if k == 0:
@@ -93,6 +100,7 @@ def _walls(p, c, law, box, step, y_floor, v_box, record):
                 record.wall_fx[i, k] = wall_f[i, k, 0]
                 record.wall_fy[i, k] = wall_f[i, k, 1]
         wall_hit[i] = hit
+        wall_any[i] = wall_touch[i, 0] | wall_touch[i, 1] | wall_touch[i, 2]
     return changed
 
 

@@ -120,6 +120,7 @@ def rebuild(p, c, width, skin, sort):
         _permute(p.tag, prev, np.empty(n, dtype=p.tag.dtype))
         _permute(c.wall_zeta, prev, np.empty_like(c.wall_zeta))
         _permute(c.wall_touch, prev, np.empty_like(c.wall_touch))
+        _permute(c.wall_any, prev, np.empty_like(c.wall_any))
         _permute(cell_of, prev, np.empty(n, dtype=np.int64))
         for i in range(n):
             member[i] = i

@@ -63,7 +63,8 @@ def contact_forces(state, cfg, walls=ALL_WALLS, gravity=(0.0, -1.0)):
     # Work on copies of the history (and dt = 0) so that evaluating cannot disturb the run.
     c = state.contacts()
     c = c._replace(nb_zeta=c.nb_zeta.copy(), nb_touch=c.nb_touch.copy(),
-                   wall_zeta=c.wall_zeta.copy(), wall_touch=c.wall_touch.copy())
+                   wall_zeta=c.wall_zeta.copy(), wall_touch=c.wall_touch.copy(),
+                   wall_any=c.wall_any.copy())
     step = _bundles.stepping(cfg.integration)._replace(dt=0.0, max_overlap=1.0)
     compute_forces(p, c, _bundles.law(cfg.material),
                    _bundles.box(cfg.system.width, walls, gravity), step, 0.0, 0.0, rec)

@@ -68,6 +68,7 @@ class State:
         self.old_touch = np.empty_like(self.nb_touch)
         self.wall_f = np.empty((n, 3, 3))
         self.wall_hit = np.empty(n, dtype=np.uint8)
+        self.wall_any = self.wall_touch.any(axis=1).astype(np.uint8)
 
     @classmethod
     def new(cls, x, y, d, mass, width, skin, max_overlap, vx=None, vy=None, cell_order=False):
