@@ -22,11 +22,13 @@ in turns: ``pair_style gran/hooke/history`` and ``fix wall/gran`` (`wall_model`)
 with the paper's constants (LAMMPS multiplies damping by the effective mass, so
 600 and 400 between disks, 300 and 200 at walls), ``set density/disc`` so that
 m = 1, ``fix nve/sphere disc`` (I = m d^2 / 8), the same skin, and tapbed on the
-truncated law LAMMPS uses; it prints both rates and their ratio. The summary
+truncated law LAMMPS uses; it prints both rates and their ratio. That is just
+before the whole run, and LAMMPS runs its bed alone again just after it: the
+machine's speed drifts by tens of percent over the minutes between. The summary
 then states the whole-run figure against the target of 35 M particle-steps/s,
 which was set where LAMMPS ran this bed at 9.1 M/s: as a machine-independent
-ratio, 35 / 9.1 = 3.85 times LAMMPS, and that ratio times LAMMPS's rate here is
-the target on this machine.
+ratio, 35 / 9.1 = 3.85 times LAMMPS, and that ratio times LAMMPS's mean rate
+before and after the whole run is the target on this machine.
 """
 
 import argparse
@@ -229,27 +231,33 @@ def lammps_bed(lammps, state, cfg, folder, contacts=False):
     return lmp
 
 
-def beside_lammps(lammps, steps):
-    """tapbed and LAMMPS in turns on one settled 512-disk bed (truncated law); returns
-    LAMMPS's rate [M particle-steps/s] and tapbed's as a multiple of it."""
+def beside_lammps(lammps, steps, folder):
+    """tapbed and LAMMPS in turns on one settled 512-disk bed (truncated law), the LAMMPS
+    files in ``folder``; returns the LAMMPS instance, still open (`lammps_alone` times it
+    again later), LAMMPS's rate [M particle-steps/s] and tapbed's as a multiple of it."""
     cfg = SimConfig().replace(material={"tangential": "truncated"})
     state, _ = deposit(cfg)
-    with tempfile.TemporaryDirectory() as tmp:
-        lmp = lammps_bed(lammps, state, cfg, tmp)
-        spent = {"tapbed": 0.0, "LAMMPS": 0.0}
-        for _ in range(2):
-            t = time.perf_counter()
-            lmp.command(f"run {steps // 2} pre no post no")
-            spent["LAMMPS"] += time.perf_counter() - t
-            t = time.perf_counter()
-            integrate(state, cfg, 0.0, 1.0, steps // 2, -1)
-            spent["tapbed"] += time.perf_counter() - t
-        lmp.close()
+    lmp = lammps_bed(lammps, state, cfg, folder)
+    spent = {"tapbed": 0.0, "LAMMPS": 0.0}
+    for _ in range(2):
+        t = time.perf_counter()
+        lmp.command(f"run {steps // 2} pre no post no")
+        spent["LAMMPS"] += time.perf_counter() - t
+        t = time.perf_counter()
+        integrate(state, cfg, 0.0, 1.0, steps // 2, -1)
+        spent["tapbed"] += time.perf_counter() - t
     rates = {name: row(f"settled bed, {name} (truncated)", 512, steps, seconds)
              for name, seconds in spent.items()}
     ratio = rates["tapbed"] / rates["LAMMPS"]
     print(f"tapbed / LAMMPS: {ratio:.2f} x on the same bed, in turns")
-    return rates["LAMMPS"], ratio
+    return lmp, rates["LAMMPS"], ratio
+
+
+def lammps_alone(lmp, steps):
+    """LAMMPS's rate [M particle-steps/s] over ``steps`` more steps of its bed."""
+    t = time.perf_counter()
+    lmp.command(f"run {steps} pre no post no")
+    return row("settled bed, LAMMPS again (truncated)", 512, steps, time.perf_counter() - t)
 
 
 def main():
@@ -283,13 +291,22 @@ def main():
         row(f"one tap, Gamma {gamma}, nu 0.5", 512, tap.steps, time.perf_counter() - t,
             f"settled={tap.settled} {tap.settle_time:.1f} sqrt(d/g) after the pulse")
 
+    # LAMMPS runs just before the whole run and again just after it: the machine's
+    # speed drifts by tens of percent over minutes, and the whole run's ratio to
+    # LAMMPS is taken against the mean of the two.
+    lammps = load_lammps() if args.lammps_steps > 0 else None
     with tempfile.TemporaryDirectory() as tmp:
+        if lammps is not None:
+            lmp, lammps_before, ratio = beside_lammps(lammps, args.lammps_steps, tmp)
         run_cfg = cfg.replace(protocol={"segments": Protocol.constant(4.9, 0.5, args.taps)
                                         .to_list()}, output={"snapshots": "none"})
         simulate(run_cfg, tmp, progress=False)
         meta = json.loads(open(os.path.join(tmp, "run.json")).read())
         whole = row(f"whole run: deposit + {args.taps} taps", 512, meta["steps_total"],
                     meta["wall_seconds"], "(run.json)")
+        if lammps is not None:
+            lammps_after = lammps_alone(lmp, args.lammps_steps // 2)
+            lmp.close()
 
     if not args.skip_large:
         for n in (2048, 8192):
@@ -301,20 +318,21 @@ def main():
             row(f"{n} disks, box {13.39 * n / 512:.0f} d, settling", n, 5000,
                 time.perf_counter() - t, f"max speed {speed:.2f} sqrt(g d)")
 
-    lammps = load_lammps() if args.lammps_steps > 0 else None
     if lammps is None:
         print("LAMMPS: not compared (pip install \"lammps[mpi]==2025.7.22.4.0\" to add it)"
               if args.lammps_steps > 0 else "LAMMPS: skipped")
-    else:
-        lammps_rate, ratio = beside_lammps(lammps, args.lammps_steps)
 
     print(f"\nwhole run {whole:.1f} M/s, {whole / plain:.2f} of the plain loop's {plain:.1f} "
           f"on the settled bed")
     if lammps is not None:
         goal = TARGET / LAMMPS_THERE
-        print(f"settled bed, truncated law: tapbed {ratio:.2f} x LAMMPS ({lammps_rate:.1f} M/s here)")
-        print(f"whole run: {whole / lammps_rate:.2f} x LAMMPS; target {TARGET:g} M/s where LAMMPS "
-              f"ran {LAMMPS_THERE:g}, i.e. {goal:.2f} x LAMMPS = {goal * lammps_rate:.1f} M/s here: "
+        lammps_rate = 0.5 * (lammps_before + lammps_after)
+        print(f"settled bed, truncated law: tapbed {ratio:.2f} x LAMMPS, in turns")
+        print(f"LAMMPS {lammps_before:.1f} M/s before the whole run and {lammps_after:.1f} after")
+        print(f"whole run: {whole / lammps_rate:.2f} x LAMMPS (their mean, {lammps_rate:.1f} M/s; "
+              f"{whole / max(lammps_before, lammps_after):.2f}-{whole / min(lammps_before, lammps_after):.2f}"
+              f" x against either); target {TARGET:g} M/s where LAMMPS ran {LAMMPS_THERE:g}, i.e. "
+              f"{goal:.2f} x LAMMPS = {goal * lammps_rate:.1f} M/s here: "
               f"{whole / (goal * lammps_rate):.0%} of it")
 
 
