@@ -38,6 +38,11 @@ def test_renumbering_keeps_each_contacts_history():
     assert after[0] == before[0]
     np.testing.assert_array_equal(after[1], before[1])
     np.testing.assert_array_equal(after[2], before[2])
+    # The walls pass finds the disks leaving a wall by a byte per disk that must
+    # follow the renumbering, or a contact that opened would keep its history.
+    np.testing.assert_array_equal(state.wall_any, state.wall_touch.any(axis=1))
+    integrate(state, cfg, 0.0, 1.0, 500, -1)
+    np.testing.assert_array_equal(state.wall_any, state.wall_touch.any(axis=1))
     # And the cell order is what it claims: rows of the grid bottom up.
     assert np.all(np.diff(np.floor((state.y - state.y.min()) / 1.3)) >= 0)
 
