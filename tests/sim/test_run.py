@@ -163,6 +163,23 @@ def test_blow_up_names_tap_and_keeps_last_checkpoint(tmp_path):
     assert (tmp_path / "run" / "taps.csv").read_text().count("\n") == 2
 
 
+@pytest.mark.parametrize("cell_order", [False, True])
+def test_a_non_finite_position_names_the_disk(cell_order):
+    # Five disks apart on the floor, the one made at number 3 thrown at infinite speed:
+    # the step's drift makes its position infinite, and the error names it by that number
+    # whatever the renumbering did.
+    from sim import BlowUpError, SimConfig, State
+    from sim.tap import integrate
+    cfg = SimConfig()
+    x = np.array([4.0, 1.0, 7.0, 2.5, 5.5])
+    state = State.new(x, np.full(5, 0.5), np.ones(5), np.ones(5), cfg.system.width,
+                      cfg.integration.skin, cfg.integration.max_overlap, cell_order=cell_order)
+    thrown = int(np.flatnonzero(state.tag == 3)[0])
+    state.vx[thrown] = np.inf
+    with pytest.raises(BlowUpError, match=r"particle 3: a non-finite position"):
+        integrate(state, cfg, 0.0, 1.0, 10, -1)
+
+
 def test_resume_needs_only_the_checkpoint(reference, small_config, tmp_path):
     # A kill between writing checkpoint.npz and run.json leaves run.json behind or missing:
     # the checkpoint alone must be enough to resume, with the same counters.
