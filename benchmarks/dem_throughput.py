@@ -327,11 +327,12 @@ def main():
     if lammps is not None:
         goal = TARGET / LAMMPS_THERE
         lammps_rate = 0.5 * (lammps_before + lammps_after)
+        slow, fast = sorted((lammps_before, lammps_after))
         print(f"settled bed, truncated law: tapbed {ratio:.2f} x LAMMPS, in turns")
         print(f"LAMMPS {lammps_before:.1f} M/s before the whole run and {lammps_after:.1f} after")
         print(f"whole run: {whole / lammps_rate:.2f} x LAMMPS (their mean, {lammps_rate:.1f} M/s; "
-              f"{whole / max(lammps_before, lammps_after):.2f}-{whole / min(lammps_before, lammps_after):.2f}"
-              f" x against either); target {TARGET:g} M/s where LAMMPS ran {LAMMPS_THERE:g}, i.e. "
+              f"{whole / fast:.2f}-{whole / slow:.2f} x against either); "
+              f"target {TARGET:g} M/s where LAMMPS ran {LAMMPS_THERE:g}, i.e. "
               f"{goal:.2f} x LAMMPS = {goal * lammps_rate:.1f} M/s here: "
               f"{whole / (goal * lammps_rate):.0%} of it")
 
