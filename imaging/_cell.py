@@ -166,18 +166,24 @@ def _column_sums(grey):
     return total, absolute
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath={"reassoc"})
 def _row_sums(grey, c0, c1):
     # The difference between vertical neighbours summed along each row over
-    # columns c0 .. c1 - 1, and its absolute value: (H - 1,) each.
+    # columns c0 .. c1 - 1, and its absolute value: (H - 1,) each. Summed in
+    # any order (reassoc), so that a row's sum runs several columns at once:
+    # in order, each addition waits for the one before.
     h = grey.shape[0]
     total = np.zeros(h - 1)
     absolute = np.zeros(h - 1)
     for row in range(h - 1):
+        t = 0.0
+        a = 0.0
         for col in range(c0, c1):
-            g = grey[row + 1, col] - grey[row, col]
-            total[row] += g
-            absolute[row] += abs(g)
+            g = np.float64(grey[row + 1, col] - grey[row, col])
+            t += g
+            a += abs(g)
+        total[row] = t
+        absolute[row] = a
     return total, absolute
 
 
