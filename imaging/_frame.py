@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
+from numba import njit
 from scipy import ndimage
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
@@ -45,6 +46,10 @@ MIN_D_PX, MAX_D_PX = 8.0, 160.0
 # touching beads sit 0.99-1.01 d apart in projection; 1.25 d leaves room
 # for the candidates' ~0.05 d error and loose beads.
 LINK_D = 1.25
+# Largest distance of a spot from two beads of the bed for it to count as a
+# bead touching them, [d]: touching beads 0.99-1.01 d apart, the candidates'
+# error ~0.05 d.
+RIM_LINK_D = 1.1
 # A face is searched this far (in d) outward of its prediction from the
 # beads lining it, and 0.1 d inward (their centres are off by ~0.05 d at the
 # candidate stage; a bead nearer than half a bead to the face would be
@@ -265,10 +270,11 @@ def find_bed(grey, d_px):
     # Touching beads sit 0.99-1.01 d apart in projection: spots closer to a
     # bead than 0.85 d (a gap under the bottom row, a bead's own highlight)
     # are not its neighbours.
-    pairs = pairs[dist > (2 - LINK_D) * d_px]
+    apart = dist > (2 - LINK_D) * d_px
+    pairs, dist = pairs[apart], dist[apart]
     # The 3-core of the neighbour graph: a bead in a bed touches three or
-    # more (two below, one beside at least; a wall or the floor stands for
-    # one); specks, bolt heads and chains of spots along a reflection do not.
+    # more (two below, one beside at least); specks, bolt heads and chains of
+    # spots along a reflection do not.
     good = np.ones(x.size, dtype=bool)
     while True:
         live = pairs[good[pairs[:, 0]] & good[pairs[:, 1]]]
@@ -277,10 +283,20 @@ def find_bed(grey, d_px):
         if not weak.any():
             break
         good &= ~weak
-    pairs = live
     if not good.any():
         raise PhotoError(f"no bead bed found: none of {x.size} bead-like spots of {d_px:.1f} px "
                          "touches three others")
+    # The graph has no faces, which stand for a neighbour: a bead against a
+    # wall touching two beads of the bed (its others in the wall's column
+    # more than a bead apart) is peeled off with its column, the one the
+    # wall's line is read from (a back-lit rig photo's right wall, at the
+    # true bead size). Spots touching two beads of the core, each within
+    # RIM_LINK_D, are the bed's too; a glint in a wall 1.2 d from two beads
+    # beside it is not.
+    rim = (good[pairs[:, 0]] != good[pairs[:, 1]]) & (dist < RIM_LINK_D * d_px)
+    outer = np.where(good[pairs[rim, 0]], pairs[rim, 1], pairs[rim, 0])
+    good |= np.bincount(outer, minlength=x.size) >= 2
+    pairs = pairs[good[pairs[:, 0]] & good[pairs[:, 1]]]
     label = pieces(pairs, x.size)
     label[~good] = -1
     counts = np.bincount(label[good])
@@ -445,10 +461,15 @@ def _fit_k1(faces, centre, half):
     # which the points are trimmed again and the parabola taken narrower.
     # Returns (k1, sigma, sum of squares at k1, at 0).
     def ssr(kept, k):
+        # About each face's total least squares line, the sum of squares is
+        # the smaller eigenvalue of the points' scatter matrix; written as
+        # det / larger, it keeps its digits when the face is long and thin.
         total = 0.0
         for pts in kept:
             u, v = undistort(pts[:, 0], pts[:, 1], k, centre, half)
-            total += _fit_line(u, v, iters=1)[2] ** 2 * len(pts)
+            du, dv = u - u.mean(), v - v.mean()
+            a, b, c = du @ du, du @ dv, dv @ dv
+            total += (a * c - b * b) / (0.5 * (a + c) + math.hypot(0.5 * (a - c), b))
         return total
 
     k1, sigma = 0.0, float("inf")
@@ -498,8 +519,8 @@ def _bed_lines(grey, d_px):
     return x, y, polarity, d_nn, left, right, floor, width
 
 
-def find_frame(grey, cell_width_mm, bead_d_mm, d_px=None, k1=None, tolerance=0.06, camera=None,
-               edges=None):
+def find_frame(grey, cell_width_mm, bead_d_mm, guesses=(), k1=None, tolerance=0.06,
+               camera=None):
     """Find the cell's inner faces and the map photo -> cell.
 
     Parameters
@@ -508,9 +529,11 @@ def find_frame(grey, cell_width_mm, bead_d_mm, d_px=None, k1=None, tolerance=0.0
         The photo.
     cell_width_mm, bead_d_mm : float, [mm]
         The cell's inner width and the beads' diameter.
-    d_px : float or None, [px]
-        The bead diameter if the camera's scale is known; found from the
-        photo's texture when None.
+    guesses : sequence of (str, float)
+        Bead diameters [px] tried in turn before the photo's texture is
+        searched for one (`bead_diameters_px`), each with where it came
+        from (the camera's scale, the photo's outermost straight edges), said
+        in the error when none makes the cell.
     k1 : float or None
         The lens's radial distortion if known (0 for undistorted points);
         fitted to the faces' straightness when None.
@@ -520,9 +543,6 @@ def find_frame(grey, cell_width_mm, bead_d_mm, d_px=None, k1=None, tolerance=0.0
     camera : acquisition.CameraModel or None
         A calibrated lens: the faces' points and the bed are undistorted
         with it (``k1`` is then 0, not fitted).
-    edges : imaging._cell.CellEdges or None
-        The photo's outermost straight edges (`imaging._cell.find_cell`),
-        whose scale is tried first when ``d_px`` is None, if any were found.
 
     Returns
     -------
@@ -539,14 +559,10 @@ def find_frame(grey, cell_width_mm, bead_d_mm, d_px=None, k1=None, tolerance=0.0
     centre = (0.5 * (w - 1), 0.5 * (h - 1))
     half = 0.5 * math.hypot(w, h)
     expected = cell_width_mm / bead_d_mm
-    guesses = [] if d_px is None else [("the camera's scale", d_px)]
-    if d_px is None and edges is not None:
-        guesses.append(("the photo's outermost straight edges",
-                        edges.px_per_mm(cell_width_mm) * bead_d_mm))
     # What each trial saw: beds of the wrong width first, they say the most.
     seen, wrong_width = [], []
     found = None
-    for source, guess in guesses + [("the beads' spacing", None)]:
+    for source, guess in [*guesses, ("the beads' spacing", None)]:
         # The likely sizes largest first. Only a trial near the true size makes a
         # bed the cell's width in beads across, so the order decides what a
         # photo costs, not what it gives; and a wrong trial costs more the
@@ -792,18 +808,25 @@ def rectify(grey, frame, x_range_mm, y_range_mm, step=16):
     mx, my = frame.to_photo(x0 + gc[None, :] / s, y1 - gr[:, None] / s + 0 * gc[None, :])
     # In single precision, as remap takes the maps: 1e-4 px at 2000 px.
     mx, my = mx.astype(np.float32), my.astype(np.float32)
-    map_x = _upsample(_upsample(mx, nw, step, axis=1), nh, step, axis=0)
-    map_y = _upsample(_upsample(my, nw, step, axis=1), nh, step, axis=0)
+    map_x = _upsample(mx, nh, nw, step)
+    map_y = _upsample(my, nh, nw, step)
     return cv2.remap(grey, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
 
 
-def _upsample(a, n, step, axis):
-    # Linear interpolation along `axis` from samples every `step` to every
-    # point 0 .. n - 1 (two samples per point, not a dense matrix product:
-    # a 2 MPix map costs ~10 ms instead of ~50).
-    i = np.arange(n)
-    k = i // step
-    t = ((i % step) / step).astype(a.dtype)
-    if axis == 0:
-        return a[k] * (1.0 - t)[:, None] + a[k + 1] * t[:, None]
-    return a[:, k] * (1.0 - t)[None, :] + a[:, k + 1] * t[None, :]
+@njit(cache=True)
+def _upsample(a, nh, nw, step):
+    # Bilinear interpolation of samples a every `step` px to every px of an
+    # (nh, nw) map, along rows then down columns, in a's float32. One pass
+    # (the numpy version's temporaries cost ~4 ms per MPix of map).
+    out = np.empty((nh, nw), dtype=a.dtype)
+    one = a.dtype.type(1.0)
+    k = np.arange(nw) // step
+    t = ((np.arange(nw) % step) / step).astype(a.dtype)
+    for i in range(nh):
+        ki = i // step
+        ti = a.dtype.type((i % step) / step)
+        for j in range(nw):
+            top = a[ki, k[j]] * (one - t[j]) + a[ki, k[j] + 1] * t[j]
+            bottom = a[ki + 1, k[j]] * (one - t[j]) + a[ki + 1, k[j] + 1] * t[j]
+            out[i, j] = top * (one - ti) + bottom * ti
+    return out

@@ -176,7 +176,7 @@ def _reject_duplicates(x, y, quality, min_dist):
 
 
 # The fit runs on copies binned b x b, b the largest integer that leaves at
-# least so many px per bead. The first two rounds only bring the candidates
+# least so many px per bead, less FIT_BIN_SLACK. The first two rounds only bring the candidates
 # from ~0.05 d to a few thousandths of d and map the light, which a copy with
 # 12 px per bead does as well at a quarter of the pixels of 24. The last
 # round gives the centres: 26 px per bead at full resolution give them to
@@ -185,10 +185,16 @@ def _reject_duplicates(x, y, quality, min_dist):
 # binning costs 0.0005 d of rms and halves the time per photo).
 COARSE_FIT_PX = 12.0
 MIN_FIT_PX = 24.0
+# A rig's keystone and lens take a few tenths of a percent off the scale in
+# the photo's middle (47.9 px per bead on a 48 px rig): with no slack such a
+# photo was fitted on 4x the pixels of one at 48.0 (2x its time), for
+# 0.0001-0.0003 d less rms (benchmark photos at 46.8 and 47.6 px per bead,
+# the last round binned 2x2 or not).
+FIT_BIN_SLACK = 0.02
 
 
 def _refine(grey, x0, y0, strength, d_px, bounds, min_quality, min_px, **kw):
-    b = max(1, int(d_px // min_px))
+    b = max(1, int(d_px / ((1.0 - FIT_BIN_SLACK) * min_px)))
     if b == 1:
         x, y, quality, anchor = refine_centres(grey, x0, y0, d_px, bounds, strength,
                                                min_quality, **kw)
@@ -463,27 +469,38 @@ def process_image(image, config):
         # Cut to the region of interest (`imaging._setup`): measured there, in the photo's px.
         return crop.uncrop(process_image(grey, replace(config, setup=crop.setup)))
     # The photo's outermost straight edges: the walls and the floor of a photo
-    # cropped to a cell square to the camera, else a first guess at the scale.
-    # A camera model and hand-given corners are for the cell's frame (the rig path)
-    # only.
+    # cropped to a cell square to the camera, else first guesses at the bead
+    # size. A camera model and hand-given corners are for the cell's frame
+    # (the rig path) only.
     setup = config.setup or PhotoSetup()
-    edges = None
-    try:
-        if setup.corners_px is not None:
-            raise PhotoError("not tried, the cell's corners are given")
-        edges = find_cell(grey)
-        if setup.camera is not None:
-            raise PhotoError("not tried, a camera model is given")
-        found = _square_cell(grey, edges, config, clock)
-        path = "square"
-    except PhotoError as err:
+    found, square_err, guesses = None, None, []
+    if setup.corners_px is None:
+        try:
+            edges = find_cell(grey)
+            guesses.append(("the photo's outermost straight edges",
+                            edges.px_per_mm(config.cell_width_mm) * config.bead_d_mm))
+            if setup.camera is None:
+                found = _square_cell(grey, edges, config, clock)
+        except _OffScale as err:
+            # The spots' spacing at the edges' scale is the bed's own bead size
+            # to the candidates' ~5%: tried first, it spares the rig path a
+            # search of the whole photo at the edges' wrong size.
+            guesses.insert(0, ("the bead-like spots' spacing within the outermost edges",
+                               err.spacing_px))
+            square_err = err
+        except PhotoError as err:
+            square_err = err
+    path = "square"
+    if found is None:
         # Anything else: the cell found from its beads, in any direction,
         # through the lens (`_frame`).
         clock = {"start": clock["start"]}
         try:
-            found = _rig_cell(grey, edges, config, clock)
+            found = _rig_cell(grey, guesses, config, clock)
         except PhotoError as rig_err:
-            raise PhotoError(f"{rig_err} (as a photo cropped to the cell: {err})") from None
+            if square_err is None:
+                raise
+            raise PhotoError(f"{rig_err} (as a photo cropped to the cell: {square_err})") from None
         path = "rig"
     (x, y, x_mm, y_mm, quality, scale, diagnostics, scale_rel_err, face_err_mm,
      to_photo) = found
@@ -549,6 +566,18 @@ def _outlines(to_photo, window, width_mm, top_mm, n=24):
             for name, pts in (("window", box), ("faces", faces))}
 
 
+class _OffScale(PhotoError):
+    """Candidates spaced unlike beads at the scale of the edges found.
+
+    ``spacing_px`` is their median spacing [px]: the beads' own size, seen
+    through a ring filter of the wrong size.
+    """
+
+    def __init__(self, spacing_px, message):
+        super().__init__(message)
+        self.spacing_px = spacing_px
+
+
 def _detect(grey, cell, d_px, config, clock, spacing_check=False, interior_r=None,
             polarity=None):
     # The beads inside `cell` (axis-aligned inner faces in this image):
@@ -574,7 +603,8 @@ def _detect(grey, cell, d_px, config, clock, spacing_check=False, interior_r=Non
         spacing = float(np.median(nn[:, 1])) / d_px
         # Touching beads sit 0.99-1.01 d apart; candidates are good to 0.05 d.
         if abs(spacing - 1.0) > 0.15:
-            raise PhotoError(
+            raise _OffScale(
+                spacing * d_px,
                 f"no beads found at the edges' scale: beads look "
                 f"{spacing * config.bead_d_mm:.3f} mm across (median spacing of "
                 f"the bead-like spots) at the scale of a {config.cell_width_mm} mm cell, "
@@ -814,19 +844,20 @@ def _floating_tops(x_mm, y_mm, d_mm):
         floating |= peel
 
 
-def _rig_cell(grey, edges, config, clock):
-    # The cell found from its beads (`_frame.find_frame`; the photo's outermost
-    # straight edges, or None, as a first guess at the scale), the photo
-    # resampled onto the cell's frame, the beads found there.
-    d_guess = None if config.px_per_mm is None else config.px_per_mm * config.bead_d_mm
+def _rig_cell(grey, guesses, config, clock):
+    # The cell found from its beads (`_frame.find_frame`, the bead sizes in
+    # `guesses` tried first), the photo resampled onto the cell's frame, the
+    # beads found there.
+    if config.px_per_mm is not None:
+        guesses = [("the camera's scale", config.px_per_mm * config.bead_d_mm)]
     setup = config.setup or PhotoSetup()
     if setup.corners_px is not None:
         frame, (bx, by, bed_polarity) = frame_from_corners(grey, setup, config.cell_width_mm,
                                                            config.bead_d_mm)
     else:
         frame, (bx, by, bed_polarity) = find_frame(
-            grey, config.cell_width_mm, config.bead_d_mm, d_px=d_guess,
-            tolerance=config.bead_size_tolerance, camera=setup.camera, edges=edges)
+            grey, config.cell_width_mm, config.bead_d_mm, guesses=guesses,
+            tolerance=config.bead_size_tolerance, camera=setup.camera)
     s = frame.px_per_mm
     d_px = s * config.bead_d_mm
     if d_px < 8:

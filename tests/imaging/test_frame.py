@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from imaging import PhotoError, ProcessConfig, process_image, synthetic, synthetic_rig
-from imaging._frame import FABRIC_STRETCH, distort, lattice_aspect, undistort
+from imaging._frame import FABRIC_STRETCH, _bed_lines, distort, lattice_aspect, undistort
+from imaging._load import to_grey
 from imaging._pipeline import _detached, _floating_tops
 
 CELL_MM = 12.0
@@ -68,6 +69,24 @@ def test_matches_apart_from_the_bed_are_not_beads():
     assert apart.tolist() == [False] * bed_x.size + [True] * 3
     split = np.where(bed_y > 8 * d, bed_y + 0.5 * d, bed_y)
     assert not _detached(bed_x, split, d).any()
+
+
+def test_the_bed_at_the_true_size_lines_up_along_both_walls():
+    # The paper's cell back-lit at 26 px per bead, beads of sd 1% (a rig
+    # benchmark photo): beads against the right wall touch it and two beads
+    # of the next column only, their own column's more than a bead apart.
+    # The bed's 3-core peeled them off at the true size, and the right wall
+    # was not found there.
+    x, y, z = synthetic.dense_packing(900, 28.0, seed=11)
+    d = 1.0 + 0.01 * np.random.default_rng(11).standard_normal(900)
+    image, _ = synthetic_rig.render_rig(x, y, d, z, cell_width_mm=28.0, style="back",
+                                        px_per_mm=26.0, seed=1011)
+    bed = _bed_lines(to_grey(image), 26.0)
+    assert not isinstance(bed, str), bed
+    # The bed's width between the lines through the beads lining the walls,
+    # plus a bead: the candidates are good to ~0.05 d at each wall, their
+    # spacing to ~1%.
+    assert abs(bed[-1] / 28.0 - 1.0) < 0.02
 
 
 def test_matches_resting_on_nothing_are_peeled_off_the_top():
