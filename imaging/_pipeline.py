@@ -416,6 +416,11 @@ def phi_uncertainty(x_mm, y_mm, config, window, phi, scale_rel_err, face_err_mm,
 # Change of phi with an ambiguous free surface above which a photo is a
 # warning (the accuracy of phi).
 SURFACE_WARN_PHI = 5e-4
+# A photo's phi_err above which its phi is of low confidence: the issue's
+# accuracy of phi. (A 10 mm cell's rig photo marked ok with phi 2.5e-3 off
+# had a phi_err of 2.5e-3, mostly the look's contraction between the walls,
+# short of that warning's own threshold.)
+PHI_ERR_WARN = 5e-4
 # Centroid sigmas a bead may be off across a free-surface column's edge and
 # still be taken as lying on either side of it.
 SURFACE_SHIFT_SIGMA = 3.0
@@ -536,6 +541,10 @@ def process_image(image, config):
         warnings.append(f"the bed's free surface is ambiguous: a bead at the edge of a "
                         f"{SURFACE_COLUMN_D:g} d column moves the window's top and phi by "
                         f"{parts['surface']:.1e}")
+    if phi_err > PHI_ERR_WARN and not warnings:
+        main = max(parts, key=parts.get)
+        warnings.append(f"phi uncertain by {phi_err:.1e} (its {main} part {parts[main]:.1e}), "
+                        f"more than {PHI_ERR_WARN:g}")
     diagnostics["outline_px"] = _outlines(to_photo, window, config.cell_width_mm,
                                           float(y_mm.max()) + config.bead_d_mm)
     clock["end"] = time.perf_counter()

@@ -77,13 +77,14 @@ def test_corners_by_hand_take_precedence():
     image, truth = _rig()
     cx, cy = synthetic_rig.cell_to_photo(truth, [0, CELL_MM, CELL_MM, 0], [0, 0, 15, 15])
     result = process_image(image, _config(corners_px=tuple(zip(cx, cy)), corners_height_mm=15.0))
-    assert result.status == "ok", result.error
     assert result.diagnostics["frame"]["from"] == "corners given in run.toml"
     score = synthetic_rig.score_rig(result.x_mm, result.y_mm, truth)
     assert score["recall"] == score["precision"] == 1.0 and score["rms_d"] < 0.005
     assert abs(result.phi - truth["phi"]) < 5e-4
-    # 1 px per corner at 24 px/mm: the scale to 0.5%, phi to ~0.008.
+    # 1 px per corner at 24 px/mm: the scale to 0.5%, phi to ~0.008; so
+    # uncertain a phi is a warning that says where the doubt is.
     assert 0.004 < result.phi_err < 0.015
+    assert result.status == "warning" and "its scale part" in result.error
     with pytest.raises(PhotoError, match="left wall found is not the face the beads touch"):
         process_image(image, _config(corners_px=tuple(zip(cx + 8.0, cy)),
                                      corners_height_mm=15.0))
