@@ -31,7 +31,6 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from acquisition import CameraModel
 from imaging import (PhotoSetup, ProcessConfig, PhotoError, calibrate_camera, process_image,
                      synthetic, synthetic_rig, undistort_points)
 
@@ -94,15 +93,7 @@ def rig_table(full):
             image, truth = synthetic_rig.render_rig(
                 x, y, 1.0, z, cell_width_mm=cell, style=style, px_per_mm=24.0,
                 rotation_deg=1.5, k1=k1, seed=10, margin_mm=2.0 if not full else 4.0)
-            setup = None
-            if with_model:
-                half = truth["half_diagonal_px"]
-                cx, cy = truth["principal_px"]
-                # fx = fy = R: OpenCV's normalised radius is the renderer's r / R.
-                setup = PhotoSetup(camera=CameraModel(
-                    camera_matrix=[[half, 0, cx], [0, half, cy], [0, 0, 1]],
-                    dist_coeffs=(k1, 0.0, 0.0, 0.0, 0.0),
-                    image_size=(image.shape[1], image.shape[0])))
+            setup = PhotoSetup(camera=synthetic_rig.camera_model(truth)) if with_model else None
             config = ProcessConfig(cell_width_mm=cell, margin_mm=2.0 if not full else 4.0,
                                    setup=setup)
             try:

@@ -664,14 +664,32 @@ def find_frame(grey, cell_width_mm, bead_d_mm, guesses=(), k1=None, tolerance=0.
         u, v = undistort(pts[:, 0], pts[:, 1], k1, centre, half)
         n, c, rms, keep = _fit_line(u, v)
         lines[name] = np.array([n[0], n[1], -c])
+        along = (u[keep] * -n[1] + v[keep] * n[0])
         info[name].update(rms_px=rms, kept=int(keep.sum()),
-                          err_px=rms / math.sqrt(max(keep.sum(), 1)))
+                          err_px=rms / math.sqrt(max(keep.sum(), 1)),
+                          angle_sigma_rad=rms / max(math.sqrt(keep.sum()) * along.std(), 1e-12))
         if name != "floor" and abs(info[name]["contrast"]) < 1e-3:
             raise PhotoError(f"no cell found: the {name} wall's inner face shows no edge")
-    frame = _homography(lines, cell_width_mm, centre, bed_u, bed_v, k1, half)
+    frame = _homography(lines, cell_width_mm, centre, bed_u, bed_v, k1, half,
+                        None if camera is None else camera.camera_matrix)
     # The walls' convergence: a keystone tilt of the cell (0 when square).
     cos = abs(float(np.dot(lines["left"][:2], lines["right"][:2])))
     info["walls_converge_deg"] = math.degrees(math.acos(min(1.0, cos)))
+    if camera is not None:
+        # The cell plane's tilt from the camera's axis, and what the walls'
+        # directions leave of its foreshortening along y, 1 - cos(tilt):
+        # the convergence is ~ width_px tan(tilt) / f.
+        k_inv = np.linalg.inv(np.asarray(camera.camera_matrix, dtype=float))
+        r1, r2 = k_inv @ frame["h"][:, 0], k_inv @ frame["h"][:, 1]
+        normal = np.cross(r1, r2)
+        tilt = math.acos(min(1.0, abs(normal[2]) / np.linalg.norm(normal)))
+        converge_sigma = math.hypot(info["left"]["angle_sigma_rad"],
+                                    info["right"]["angle_sigma_rad"])
+        tilt_sigma = (converge_sigma * camera.camera_matrix[0][0]
+                      / (frame["px_per_mm"] * cell_width_mm))
+        info["tilt_deg"] = math.degrees(tilt)
+        info["tilt_sigma_deg"] = math.degrees(tilt_sigma)
+        info["foreshortening_sigma"] = math.sin(tilt) * tilt_sigma + 0.5 * tilt_sigma ** 2
     # Uncertainty: each face's offset from its points' scatter; the scale
     # from the two walls'.
     s = frame["px_per_mm"]
@@ -687,13 +705,19 @@ def find_frame(grey, cell_width_mm, bead_d_mm, guesses=(), k1=None, tolerance=0.
                      diagnostics=diagnostics, camera=camera), (x, y, polarity)
 
 
-def _homography(lines, width_mm, centre, x_bed, y_bed, k1, half):
+def _homography(lines, width_mm, centre, x_bed, y_bed, k1, half, camera_matrix=None):
     # H = [h1 h2 h3] (cell mm -> undistorted px): h3 the bottom-left corner,
     # h1 along the floor to the bottom-right corner (its vanishing point at
-    # infinity: no tilt about the vertical axis is visible to three lines),
-    # h2 toward the walls' vanishing point, scaled so the map is conformal
-    # at the photo's centre (a pinhole with square pixels: exact there for
-    # a rotation, 1 - cos(tilt) off for a keystone tilt).
+    # infinity: no tilt about the vertical axis; three lines would read one
+    # from the floor's direction, which ~15 beads resting on it give to
+    # ~1e-4 rad, 0.05 px across the bed), h2 toward the walls' vanishing
+    # point, scaled so that the map is conformal:
+    # - without the camera's matrix K, at the photo's centre (a pinhole with
+    #   square pixels: exact there for a rotation, 1 - cos(tilt) off for a
+    #   keystone tilt);
+    # - with K, as the plane's map K [r1 r2 t] is, r1 and r2 of one length:
+    #   the walls' convergence and the focal length then give the tilt and
+    #   its foreshortening.
     bl = np.cross(lines["left"], lines["floor"])
     br = np.cross(lines["right"], lines["floor"])
     bl, br = bl[:2] / bl[2], br[:2] / br[2]
@@ -701,8 +725,12 @@ def _homography(lines, width_mm, centre, x_bed, y_bed, k1, half):
     vp = vp / np.linalg.norm(vp)
     h1 = np.r_[(br - bl) / width_mm, 0.0]
     h3 = np.r_[bl, 1.0]
-    c = np.asarray(centre)
-    lam = np.linalg.norm(h1[:2]) / np.linalg.norm(vp[:2] - vp[2] * c)
+    if camera_matrix is None:
+        c = np.asarray(centre)
+        lam = np.linalg.norm(h1[:2]) / np.linalg.norm(vp[:2] - vp[2] * c)
+    else:
+        k_inv = np.linalg.inv(np.asarray(camera_matrix, dtype=float))
+        lam = np.linalg.norm(k_inv @ h1) / np.linalg.norm(k_inv @ vp)
     h = np.column_stack([h1, lam * vp, h3])
     # Up the cell is where the bed is.
     u, v = undistort(np.median(x_bed), np.median(y_bed), k1, centre, half)

@@ -945,11 +945,18 @@ def _rig_cell(grey, guesses, config, clock):
     # in the three lines), and a back light's parallax contracts heights as
     # it does widths. The beads' contacts, one diameter long in every
     # direction, measure it against the widths the walls fixed.
-    converge = frame.diagnostics["faces"]["walls_converge_deg"]
+    # With the lab's camera model the frame is the cell plane's own: the
+    # tilt follows from the walls' convergence and the focal length
+    # (`_frame._homography`), its foreshortening good to a few 1e-5 for a
+    # 2-degree keystone. The contacts then correct only a stretch past their
+    # noise (a back light's parallax).
+    faces = frame.diagnostics["faces"]
+    converge = faces["walls_converge_deg"]
+    metric = "foreshortening_sigma" in faces
     stretch, stretch_err, contacts = lattice_aspect(x_mm, y_mm, config.bead_d_mm)
     applied = (math.isfinite(stretch_err)
-               and (converge > KEYSTONE_WARN_DEG or abs(stretch) > STRETCH_SIGNIFICANT
-                    * stretch_err))
+               and ((converge > KEYSTONE_WARN_DEG and not metric)
+                    or abs(stretch) > STRETCH_SIGNIFICANT * stretch_err))
     diagnostics["contacts_stretch_y"] = {"value": stretch, "sigma": stretch_err,
                                          "contacts": contacts, "applied": bool(applied)}
     to_photo = frame.to_photo
@@ -1000,6 +1007,8 @@ def _rig_cell(grey, guesses, config, clock):
     face_err = max(frame.face_err_mm.values())
     if applied:
         diagnostics["stretch_rel_err"] = min(stretch_err, 1.0)
+    elif metric:
+        diagnostics["stretch_rel_err"] = faces["foreshortening_sigma"]
     return (x_px, y_px, x_mm, y_mm, quality, s, diagnostics, frame.scale_rel_err, face_err,
             to_photo)
 

@@ -33,6 +33,8 @@ px_per_mm=26.0, rotation_deg=0.0, keystone_deg=0.0, k1=0.0, jpeg_quality=None,
 seed=0, ...) -> (image uint8, truth dict)``
 ``cell_to_photo(truth, x_mm, y_mm)`` / ``photo_to_cell(truth, x_px, y_px)``
     The true maps between cell mm and photo px (distortion included).
+``camera_model(truth)``
+    The camera as an OpenCV model, as a lab's calibration would give it.
 ``score_rig(x_mm, y_mm, truth, match_d=0.25) -> dict``
     Recall, precision and rms in the cell's frame.
 """
@@ -44,9 +46,12 @@ import numpy as np
 from scipy import ndimage
 from scipy.spatial import cKDTree
 
+from acquisition import CameraModel
+
 from ._window import measurement_window, packing_fraction
 
-__all__ = ["RIG_STYLES", "cell_to_photo", "photo_to_cell", "render_rig", "score_rig"]
+__all__ = ["RIG_STYLES", "camera_model", "cell_to_photo", "photo_to_cell", "render_rig",
+           "score_rig"]
 
 RIG_STYLES = ("front", "back", "ring")
 
@@ -106,6 +111,31 @@ def _undistort(truth_geom, u, v):
         g = 1.0 + k1 * (pu * pu + pv * pv) / (half * half)
         pu, pv = du / g, dv / g
     return cx + pu, cy + pv
+
+
+def camera_model(truth):
+    """The renderer's camera as the model a lab's calibration would give.
+
+    Parameters
+    ----------
+    truth : dict
+        From `render_rig`.
+
+    Returns
+    -------
+    acquisition.CameraModel
+        The pinhole's matrix (focal length ``px_per_mm`` times the camera's
+        distance, 250 mm) and the lens as OpenCV's radial k1: the renderer's
+        r -> r (1 + k1 (r / R)^2), R the half-diagonal, is OpenCV's with
+        k1 (f / R)^2 on the normalised radius r / f.
+    """
+    f = truth["px_per_mm"] * _DISTANCE_MM
+    cx, cy = truth["principal_px"]
+    h, w = truth["image_shape"]
+    k1 = truth["k1"] * (f / truth["half_diagonal_px"]) ** 2
+    return CameraModel(camera_matrix=[[f, 0.0, cx], [0.0, f, cy], [0.0, 0.0, 1.0]],
+                       dist_coeffs=(k1, 0.0, 0.0, 0.0, 0.0), image_size=(w, h),
+                       source="imaging.synthetic_rig")
 
 
 def cell_to_photo(truth, x_mm, y_mm):

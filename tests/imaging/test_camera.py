@@ -4,6 +4,7 @@ The board photos come from tests/imaging/_chessboard.py: a pinhole camera and
 OpenCV's radial model written from their definitions, no OpenCV projection.
 """
 
+import dataclasses
 import functools
 
 import cv2
@@ -129,15 +130,11 @@ def _rig(k1):
                                     margin_mm=2.0)
 
 
-def _model_of(truth, shape, k1):
-    # The renderer's lens as OpenCV's model: r -> r (1 + k1 (r / R)^2) about
-    # the principal point, R the half-diagonal; with fx = fy = R the
-    # normalised radius is r / R and OpenCV's k1 is the renderer's.
-    half = truth["half_diagonal_px"]
-    cx, cy = truth["principal_px"]
-    return CameraModel(camera_matrix=[[half, 0, cx], [0, half, cy], [0, 0, 1]],
-                       dist_coeffs=(k1, 0.0, 0.0, 0.0, 0.0), image_size=(shape[1], shape[0]),
-                       source="camera.toml")
+def _model_of(truth, shape):
+    # The renderer's camera as the lab's calibration gives it (its focal
+    # length and lens), for photos of `shape`, as read from camera.toml.
+    return dataclasses.replace(synthetic_rig.camera_model(truth), image_size=(shape[1], shape[0]),
+                               source="camera.toml")
 
 
 def test_rig_photo_through_the_lens_model_is_as_good_as_without_distortion():
@@ -152,7 +149,7 @@ def test_rig_photo_through_the_lens_model_is_as_good_as_without_distortion():
     plain_image, plain_truth = _rig(0.0)
     plain = process_image(plain_image, ProcessConfig(cell_width_mm=CELL_MM, margin_mm=2.0))
     image, truth = _rig(-0.02)
-    setup = PhotoSetup(camera=_model_of(truth, image.shape, -0.02))
+    setup = PhotoSetup(camera=_model_of(truth, image.shape))
     lens = process_image(image, ProcessConfig(cell_width_mm=CELL_MM, margin_mm=2.0,
                                               setup=setup))
     assert lens.status == "ok", lens.error
@@ -175,7 +172,7 @@ def test_rig_photo_through_the_lens_model_is_as_good_as_without_distortion():
 
 def test_a_model_for_another_photo_size_is_an_error_naming_it():
     image, truth = _rig(-0.02)
-    model = _model_of(truth, (image.shape[0] + 10, image.shape[1]), -0.02)
+    model = _model_of(truth, (image.shape[0] + 10, image.shape[1]))
     with pytest.raises(PhotoError, match=r"camera\.toml: image_width, image_height: .*"
                                          rf"{image.shape[1]} x {image.shape[0] + 10} px photos"):
         process_image(image, ProcessConfig(cell_width_mm=CELL_MM, margin_mm=2.0,
@@ -284,7 +281,7 @@ def test_process_with_the_lab_camera_model(tmp_path, capsys):
     from tapbed.cli import main
 
     run, image, truth = _rig_run(tmp_path, "../camera.toml")
-    model = _model_of(truth, image.shape, -0.02)
+    model = _model_of(truth, image.shape)
     write_camera_model(model, tmp_path / "camera.toml")
     out = tmp_path / "out"
     assert main(["process", str(run), "-o", str(out), "--quiet", "--workers", "1"]) == 0

@@ -5,7 +5,8 @@ import functools
 import numpy as np
 import pytest
 
-from imaging import PhotoError, ProcessConfig, process_image, synthetic, synthetic_rig
+from imaging import (PhotoError, PhotoSetup, ProcessConfig, process_image, synthetic,
+                     synthetic_rig)
 from imaging._frame import FABRIC_STRETCH, _bed_lines, distort, lattice_aspect, undistort
 from imaging._load import to_grey
 from imaging._pipeline import _detached, _floating_tops
@@ -200,6 +201,28 @@ def test_keystone_foreshortening_measured_by_contacts_and_reported():
     assert result.status == "warning" and "contacts fix the cell's scale" in result.error
     score = synthetic_rig.score_rig(result.x_mm, result.y_mm, truth)
     assert score["recall"] == 1.0 and score["precision"] == 1.0
+
+
+def test_keystone_through_the_lab_camera_model_is_read_from_the_walls():
+    # The same tilt through the camera's model (its focal length): the
+    # walls' convergence gives the tilt, and the frame is the plane's own.
+    # The contacts find no stretch left and none is applied; the heights
+    # are right without their ~4e-4.
+    image, truth = _rig_photo("ring", 0.0, keystone_deg=2.0)
+    setup = PhotoSetup(camera=synthetic_rig.camera_model(truth))
+    result = process_image(image, ProcessConfig(cell_width_mm=CELL_MM, margin_mm=2.0,
+                                                setup=setup))
+    faces = result.diagnostics["frame"]["faces"]
+    assert faces["tilt_sigma_deg"] < 0.2
+    assert abs(faces["tilt_deg"] - 2.0) < 3.0 * faces["tilt_sigma_deg"]
+    assert not result.diagnostics["contacts_stretch_y"]["applied"]
+    assert "contacts" not in result.error
+    score = synthetic_rig.score_rig(result.x_mm, result.y_mm, truth)
+    assert score["recall"] == 1.0 and score["precision"] == 1.0 and score["rms_d"] < 0.005
+    # Left uncorrected, the foreshortening would lower the beads by 6e-4 of
+    # their height, 0.005 d at this bed's mean height: less than half of it.
+    assert abs(score["bias_d"][1]) < 0.0025
+    assert abs(result.phi - truth["phi"]) < min(5e-4, 2.0 * result.phi_err)
 
 
 def test_lattice_aspect_reads_a_stretch_along_y():
