@@ -128,6 +128,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import cv2
@@ -135,7 +136,7 @@ import numpy as np
 from scipy import stats
 from scipy.spatial import cKDTree
 
-from imaging import (PhotoError, ProcessConfig, measurement_window, packing_fraction,
+from imaging import (PhotoError, PhotoSetup, ProcessConfig, measurement_window, packing_fraction,
                      process_image, synthetic, synthetic_rig)
 
 CELL_MM = 28.0
@@ -339,7 +340,7 @@ def rig_hough(image, truth, params):
 SPEED_PASSES = 3
 
 
-def rig_table(sizes, seed, styles=None, effects=None, packings=False):
+def rig_table(sizes, seed, styles=None, effects=None, packings=False, camera=False):
     # One row per style, size and effect: tapbed.imaging and HoughCircles
     # (tuned on a clean rig photo of another seed) scored in the cell's
     # frame; phi in the true window. With `packings`, every photo shows a
@@ -347,7 +348,9 @@ def rig_table(sizes, seed, styles=None, effects=None, packings=False):
     # then samples what varies from packing to packing (the contacts'
     # anisotropy a keystone's stretch is read from), which one packing
     # shared by all photos cannot, at the cost of comparing the effects on
-    # different beds.
+    # different beds. With `camera`, every photo is processed with the
+    # renderer's camera as a lab's calibration gives it (focal length and
+    # lens: synthetic_rig.camera_model).
     # The lab knows how many beads it poured (run.toml beads.count).
     config = ProcessConfig(cell_width_mm=CELL_MM, bead_count=N_BEADS)
     head = (f"{'effect':8} {'style':5} {'px/d':>4} {'MPix':>4} | {'status':7} {'recall':>6} "
@@ -369,9 +372,11 @@ def rig_table(sizes, seed, styles=None, effects=None, packings=False):
             for name in effects or RIG_EFFECTS:
                 photo_seed = seed + 1 + len(rows) if packings else seed
                 image, truth = make_rig_photo(style, px, RIG_EFFECTS[name], photo_seed)
+                photo_config = (replace(config, setup=PhotoSetup(
+                    camera=synthetic_rig.camera_model(truth))) if camera else config)
                 start = time.process_time()
                 try:
-                    result = process_image(image, config)
+                    result = process_image(image, photo_config)
                     status, message = result.status, result.error
                     ours = synthetic_rig.score_rig(result.x_mm, result.y_mm, truth)
                     ours["phi_err"] = result.phi - truth["phi"]
@@ -400,7 +405,7 @@ def rig_table(sizes, seed, styles=None, effects=None, packings=False):
                       f"{fmt(h['phi_err'], '+8.1e')}  {message[:90]}", flush=True)
                 rows.append({"effect": name, "style": style, "px": px, "status": status,
                              "ours": o, "s_per_mpix": seconds / (image.size / 1e6),
-                             "image": image})
+                             "image": image, "config": photo_config})
     measured = [r for r in rows if r["status"] != "error"]
     print()
     print(f"{len(measured)} of {len(rows)} photos measured ("
@@ -426,13 +431,14 @@ def rig_table(sizes, seed, styles=None, effects=None, packings=False):
     # photo of `imaging.synthetic` (cropped to the cell) of each size, the
     # least of SPEED_PASSES runs, the runs of one photo a pass over all apart
     # (the column above is each rig photo's first run).
-    plain = [{"px": px, "image": make_photo("front", px, 1.15, seed)[0]} for px in sizes]
+    plain = [{"px": px, "image": make_photo("front", px, 1.15, seed)[0], "config": config}
+             for px in sizes]
     timed = [r for r in rows if r["status"] != "error"] + plain
     for r in timed:
         r["best"] = np.inf
     for _ in range(SPEED_PASSES):
         for r in timed:
-            r["best"] = min(r["best"], cpu_seconds(process_image, r["image"], config)[1]
+            r["best"] = min(r["best"], cpu_seconds(process_image, r["image"], r["config"])[1]
                             / (r["image"].size / 1e6))
     for p in plain:
         rig = [r["best"] for r in rows if r["px"] == p["px"] and r["status"] != "error"]
@@ -457,10 +463,14 @@ def main(argv=None):
                         help="with --rig: px per bead (default 26 48)")
     parser.add_argument("--packings", action="store_true",
                         help="with --rig: a packing of its own for every photo")
+    parser.add_argument("--camera", action="store_true",
+                        help="with --rig: every photo through the renderer's camera model "
+                             "(a lab's calibration: focal length and lens)")
     args = parser.parse_args(argv)
     cv2.setNumThreads(1)
     if args.rig:
-        rig_table(tuple(args.sizes), args.seed, args.styles, args.effects, args.packings)
+        rig_table(tuple(args.sizes), args.seed, args.styles, args.effects, args.packings,
+                  args.camera)
         return
     sizes = (26.0, 48.0) if args.quick else (26.0, 48.0, 88.0)
     cases = [(style, px, 1.15) for px in sizes for style in synthetic.STYLES]
