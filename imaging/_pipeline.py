@@ -509,6 +509,9 @@ def process_image(image, config):
         path = "rig"
     (x, y, x_mm, y_mm, quality, scale, diagnostics, scale_rel_err, face_err_mm,
      to_photo) = found
+    alone = _touching_none(x_mm, y_mm, config.bead_d_mm)
+    diagnostics["rejected"]["touching_none"] = int(alone.sum())
+    x, y, x_mm, y_mm, quality = (v[~alone] for v in (x, y, x_mm, y_mm, quality))
     look_rel_err = diagnostics.pop("look_rel_err", 0.0)
     stretch_rel_err = diagnostics.pop("stretch_rel_err", 0.0)
     diagnostics["geometry"] = path
@@ -851,6 +854,23 @@ def _floating_tops(x_mm, y_mm, d_mm):
         if not peel.any():
             return floating
         floating |= peel
+
+
+def _touching_none(x_mm, y_mm, d_mm):
+    """Matches off the floor that touch no other (``(N,)`` bool).
+
+    A bead at rest touches a bead or the floor: in projection its nearest
+    neighbour sits within `_frame.TOUCH_HI_D` (an empty gap under the free
+    surface of a JPEG'd rig photo, 1.1-1.3 d from the three beads round it,
+    matched the mean bead). Of 34800 beads in 60 settled packings
+    (`imaging.synthetic.dense_packing`, 260 and 900 beads) one is that far
+    from all others.
+    """
+    if x_mm.size < 2:
+        return np.zeros(x_mm.size, dtype=bool)
+    pts = np.column_stack([x_mm, y_mm])
+    nearest, _ = cKDTree(pts).query(pts, 2)
+    return (nearest[:, 1] > TOUCH_HI_D * d_mm) & (y_mm > 0.6 * d_mm)
 
 
 def _rig_cell(grey, guesses, config, clock):

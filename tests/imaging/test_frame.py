@@ -9,7 +9,7 @@ from imaging import (PhotoError, PhotoSetup, ProcessConfig, process_image, synth
                      synthetic_rig)
 from imaging._frame import FABRIC_STRETCH, _bed_lines, distort, lattice_aspect, undistort
 from imaging._load import to_grey
-from imaging._pipeline import _detached, _floating_tops
+from imaging._pipeline import _detached, _floating_tops, _touching_none
 
 CELL_MM = 12.0
 
@@ -104,6 +104,25 @@ def test_matches_resting_on_nothing_are_peeled_off_the_top():
     spots_y = np.array([top + 1.1, top + 1.1 + 0.86 * np.sin(0.6)])
     floating = _floating_tops(np.r_[x, resting[0], spots_x], np.r_[y, resting[1], spots_y], 1.0)
     assert floating.tolist() == [False] * (x.size + 1) + [True, True]
+
+
+def test_matches_touching_no_bead_are_none():
+    # A bead at rest touches a bead or the floor. On a hexagonal bed with a
+    # vacancy whose six neighbours stand 0.1 d back (a gap 1.1 d from each),
+    # a match in the gap goes; the beads, and a bead alone on the floor, stay.
+    rows, cols = np.mgrid[0:10, 0:12]
+    x = (cols + 0.5 * (rows % 2) + 0.5).ravel()
+    y = (rows * np.sqrt(3) / 2 + 0.5).ravel()
+    hole = 5 * 12 + 5
+    cx, cy = x[hole], y[hole]
+    x, y = np.delete(x, hole), np.delete(y, hole)
+    r = np.hypot(x - cx, y - cy)
+    around = r < 1.01
+    assert around.sum() == 6
+    x[around] = cx + (x[around] - cx) * 1.1
+    y[around] = cy + (y[around] - cy) * 1.1
+    xs, ys = np.r_[x, cx, 20.0], np.r_[y, cy, 0.5]
+    assert _touching_none(xs, ys, 1.0).tolist() == [False] * x.size + [True, False]
 
 
 def test_a_count_of_beads_other_than_the_cells_is_a_warning():
