@@ -176,13 +176,14 @@ def _reject_duplicates(x, y, quality, min_dist):
 
 
 # The fit runs on copies binned b x b, b the largest integer that leaves at
-# least so many px per bead, less FIT_BIN_SLACK. The first two rounds only bring the candidates
-# from ~0.05 d to a few thousandths of d and map the light, which a copy with
-# 12 px per bead does as well at a quarter of the pixels of 24. The last
-# round gives the centres: 26 px per bead at full resolution give them to
-# 0.0025 d, a binned copy with at least 24 resolves the edge as well and
-# averages the noise of the b^2 pixels it merges (at 48 px per bead 2x2
-# binning costs 0.0005 d of rms and halves the time per photo).
+# least so many px per bead, less FIT_BIN_SLACK. The first two rounds only
+# bring the candidates from ~0.05 d to a few thousandths of d and map the
+# light, which a copy with 12 px per bead does as well at a quarter of the
+# pixels of 24. The last round gives the centres: 26 px per bead at full
+# resolution give them to 0.0025 d, a binned copy with at least 24 resolves
+# the edge as well and averages the noise of the b^2 pixels it merges (at
+# 48 px per bead 2x2 binning costs 0.0005 d of rms and halves the time per
+# photo).
 COARSE_FIT_PX = 12.0
 MIN_FIT_PX = 24.0
 # A rig's keystone and lens take a few tenths of a percent off the scale in
@@ -486,13 +487,17 @@ def process_image(image, config):
                             edges.px_per_mm(config.cell_width_mm) * config.bead_d_mm))
             if setup.camera is None:
                 found = _square_cell(grey, edges, config, clock)
+            else:
+                # A lens rules the square path out; the spots' spacing at the
+                # edges' scale still gives the rig path its first bead size.
+                _check_edges_scale(grey, edges, config)
         except _OffScale as err:
             # The spots' spacing at the edges' scale is the bed's own bead size
             # to the candidates' ~5%: tried first, it spares the rig path a
             # search of the whole photo at the edges' wrong size.
             guesses.insert(0, ("the bead-like spots' spacing within the outermost edges",
                                err.spacing_px))
-            square_err = err
+            square_err = err if setup.camera is None else None
         except PhotoError as err:
             square_err = err
     path = "square"
@@ -590,6 +595,39 @@ class _OffScale(PhotoError):
         self.spacing_px = spacing_px
 
 
+def _centre_bounds(cell, d_px):
+    # Where a bead's centre may lie in `cell`, [px]: 0.3 d inside its faces.
+    return (cell.left_px + 0.3 * d_px, cell.right_px - 0.3 * d_px, 0.0,
+            cell.floor_px - 0.3 * d_px)
+
+
+def _check_spacing(x, y, d_px, config):
+    # Raises _OffScale when the candidates (x, y) [px] are spaced unlike
+    # beads of d_px (a scale from edges that are not the inner faces).
+    if x.size < 10:
+        return
+    nn, _ = cKDTree(np.column_stack([x, y])).query(np.column_stack([x, y]), 2)
+    spacing = float(np.median(nn[:, 1])) / d_px
+    # Touching beads sit 0.99-1.01 d apart; candidates are good to 0.05 d.
+    if abs(spacing - 1.0) > 0.15:
+        raise _OffScale(
+            spacing * d_px,
+            f"no beads found at the edges' scale: beads look "
+            f"{spacing * config.bead_d_mm:.3f} mm across (median spacing of "
+            f"the bead-like spots) at the scale of a {config.cell_width_mm} mm cell, "
+            f"expected {config.bead_d_mm} mm: check cell.width_mm and beads.diameter_mm")
+
+
+def _check_edges_scale(grey, cell, config):
+    # The candidates' spacing at the scale of the edges `cell`, checked
+    # (`_check_spacing`) without the fit that follows on the square path.
+    d_px = cell.px_per_mm(config.cell_width_mm) * config.bead_d_mm
+    if d_px >= 8:
+        x, y, _, significance, _ = find_candidates(grey, d_px, _centre_bounds(cell, d_px))
+        clear = significance > CANDIDATE_SIGMA
+        _check_spacing(x[clear], y[clear], d_px, config)
+
+
 def _detect(grey, cell, d_px, config, clock, spacing_check=False, interior_r=None,
             polarity=None):
     # The beads inside `cell` (axis-aligned inner faces in this image):
@@ -601,8 +639,7 @@ def _detect(grey, cell, d_px, config, clock, spacing_check=False, interior_r=Non
     # Pixels a blurred wall edge reaches belong to no bead.
     guard = 1.0 + 2.5 * cell.blur_px
     bounds = (cell.left_px + guard, cell.right_px - guard, 0.0, cell.floor_px - guard)
-    centre_bounds = (cell.left_px + 0.3 * d_px, cell.right_px - 0.3 * d_px,
-                     0.0, cell.floor_px - 0.3 * d_px)
+    centre_bounds = _centre_bounds(cell, d_px)
     x_ring, y_ring, strength, significance, polarity = find_candidates(grey, d_px, centre_bounds,
                                                                        polarity=polarity)
     clear = significance > CANDIDATE_SIGMA
@@ -610,17 +647,8 @@ def _detect(grey, cell, d_px, config, clock, spacing_check=False, interior_r=Non
     clock["candidates"] = time.perf_counter()
     if x0.size == 0:
         raise PhotoError("no beads found in the cell")
-    if spacing_check and x0.size >= 10:
-        nn, _ = cKDTree(np.column_stack([x0, y0])).query(np.column_stack([x0, y0]), 2)
-        spacing = float(np.median(nn[:, 1])) / d_px
-        # Touching beads sit 0.99-1.01 d apart; candidates are good to 0.05 d.
-        if abs(spacing - 1.0) > 0.15:
-            raise _OffScale(
-                spacing * d_px,
-                f"no beads found at the edges' scale: beads look "
-                f"{spacing * config.bead_d_mm:.3f} mm across (median spacing of "
-                f"the bead-like spots) at the scale of a {config.cell_width_mm} mm cell, "
-                f"expected {config.bead_d_mm} mm: check cell.width_mm and beads.diameter_mm")
+    if spacing_check:
+        _check_spacing(x0, y0, d_px, config)
     x, y, quality, coarse = _refine(grey, x0, y0, strength, d_px, bounds, config.min_quality,
                                     COARSE_FIT_PX, symmetric_below=4 * SYMMETRIC_BELOW,
                                     interior_r=interior_r)
