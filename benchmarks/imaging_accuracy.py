@@ -22,6 +22,8 @@ Run:  python benchmarks/imaging_accuracy.py            (~4 min on one core)
       python benchmarks/imaging_accuracy.py --rig      (~10 min: the rig table)
       python benchmarks/imaging_accuracy.py --rig --styles front --sizes 48 --effects all
                                                        (rows of it)
+      python benchmarks/imaging_accuracy.py --rig --camera
+                                                       (through the camera's model)
 
 The rig table (`--rig`): photos of the paper's whole cell as a rig takes them,
 drawn by `imaging.synthetic_rig` (a second renderer, written apart from the
@@ -40,57 +42,40 @@ Before the rig path (commit 6923b29) every one of the 48 photos ended in
 status error (walls found on outer faces or the frame: "beads look 0.75 mm
 across", "no cell walls found", "no room for a window").
 
-Last rig run (`OMP_NUM_THREADS=1 python benchmarks/imaging_accuracy.py --rig`,
-seed 11, 2 shared cores): 48 of 48 photos measured, none marked ok with
-|phi - true phi| > 5e-4; the same with `--seed 0` (another packing, on which
-the version before had marked four photos ok with phi 1.7e-3 off: spots of a
-glare line above the free surface and a match between three beads).
-  ok (36: every style; clean rig, rotation 3 and -1.5, barrel, JPEG 60, sd
-    1%): recall = precision = 1, rms 0.0006-0.0044 d, |phi err| <= 3.1e-4;
-    barrel k1 fitted -0.0200 to -0.0202 (the faces' edge points follow the
-    bow); back light fitted on the silhouettes (rms 0.0009-0.0044 d, |phi
-    err| <= 1.0e-4).
-  warning (12: keystone 2 and all effects, every style): the contacts'
-    stretch along y undoes the foreshortening 1 - cos(2 deg) = 6e-4
-    (fitted -5.8e-4 to -9.0e-4) but is good only to ~3.6e-4 (a packing's own
-    contacts are that anisotropic: rms over 24 packings of 900 beads), 0.01 d
-    at the bed's top: rms 0.0007-0.0053 d, |phi err| <= 2.6e-4.
-  phi error against phi_err: ok rms 1.3e-4 against 2.9e-4 (2.2x; seed 0:
-    1.5e-4 against 2.8e-4, 1.9x); warning 1.3e-4 against 4.8e-4 (3.7x; seed
-    0: 1.6e-4 against 4.0e-4, 2.5x): both packings' contacts happen to be near
-    isotropic (-6.5e-5 and -1.3e-4 in their true positions), so one packing
-    cannot show the stretch's share; the look's bias (the walls' beads) is
-    most of the ok photos' phi_err and is 2-10x the true contraction under
-    back light.
-  CPU, both paths the least of 3 runs in the same run (the two seeds' runs
-    side by side on the 2 cores): plain path 0.077 s/MPix at 26 px per bead
-    and 0.026 at 48; rig path median 0.137 (0.098-0.156, 1.8x) and 0.052
-    (0.039-0.069, 2.0x); seed 0: 0.077 and 0.025 against 0.120 (1.6x) and
-    0.051 (2.0x); --packings: 0.077 and 0.025 against 0.110 (1.4x) and 0.054
-    (2.2x). Before the sizes were tried largest first and searched on copies
-    of 8 px per bead (commit ff1d9d4): 2.6x and 3.1x on seed 11. Finding the
-    cell (the bead-size search on tiles when neither a camera scale nor the
-    outermost edges give the size, ~0.05 s at 26 px; the bed's candidates
-    over the whole photo, a second time when the first size tried is off;
-    the lines, k1, the resampling) costs more than the beads.
+Last rig runs (`OMP_NUM_THREADS=1 python benchmarks/imaging_accuracy.py --rig
+[--seed 0] [--camera] [--packings]`, 2 cores, one run at a time; speeds are
+the least of 3 runs, rig path against the plain path in the same run):
+  seed 11: 48 of 48 measured (34 ok, 14 warning), recall = precision = 1 on
+    every photo, |phi - true phi| <= 3.4e-4, none ok and wrong; centroid
+    rms <= 0.0045 d but for three all-effects photos (0.0055-0.0061 d,
+    warnings: the contacts' stretch, good to ~3.3e-4, a packing's own
+    anisotropy, sets the heights); rms phi error 1.3e-4 against rms
+    phi_err 3.1e-4 (ok 1.2e-4 against 2.5e-4); speed 1.1x at 26 px per
+    bead, 1.6x at 48.
+  seed 0: the same counts but 36 ok, recall = precision = 1, |phi - true
+    phi| <= 4.2e-4, rms <= 0.005 d but one all-effects back-lit photo
+    (0.00503 d, a warning); 1.4e-4 against 3.0e-4; 1.2x and 1.6x.
+  --camera (every photo through the renderer's camera as a calibration
+    gives it: the keystone's tilt from the walls' convergence and the focal
+    length), seed 11: 48 measured (45 ok, 3 warning: back light at 26 px,
+    phi_err above 5e-4 from the look's contraction), recall = precision = 1,
+    centroid rms <= 0.00496 d on every photo, |phi - true phi| <= 3.0e-4;
+    1.1e-4 against 2.8e-4; 1.2x and 1.7x.
+  --packings (a packing of its own per photo, seeds 12-59): 46 of 48
+    measured (22 ok, 24 warning), none ok and wrong; two errors (the cell
+    not found: barrel back-lit and all effects ring-lit at 26 px); warnings
+    for beads missed (recall 0.93-0.999), keystone stretches off by up to
+    6e-4 (rms up to 0.014 d) and phi_err above 5e-4.
+  Before this round (commit 94cd096, seed 11): 48 measured (36 ok), one
+    false positive (precision 0.999), speed 1.7x and 2.2x. The rig path's
+    cost at 48 px per bead is in finding the cell: the square path's
+    candidates at the outermost edges' scale (whose spacing gives the first
+    bead size), the bed's candidates over the whole photo, the bead-size
+    search on tiles where the photo has no straight outermost edges
+    (rotated 3 degrees), and a second bed search where the first size's bed
+    does not line up (back light at 48 px, filtered at 12 px per bead).
   HoughCircles: rms 0.10 d front at 26 px, 0.02-0.05 d elsewhere, recall
     0.58-0.67 under back light at 26 px and 0.00-0.18 under ring light.
-With `--packings` (every photo a packing of its own, seeds 12-59): 44 of 48
-measured (26 ok, 18 warning), none ok with |phi - true phi| > 5e-4; rms phi
-error against rms phi_err: ok 1.6e-4 against 2.8e-4, warning 2.0e-2 against
-1.8e-2, all 1.3e-2 against 1.1e-2. Four photos are an error (the cell not
-found under back and ring light: barrel and JPEG at 26 px back-lit, the
-clean rig and all effects at 26 px ring-lit: the bed at the right size is
-found, its extreme beads do not line up along a wall); the keystone photos'
-stretch errs by up to 6e-4 (the packings' own anisotropy), rms up to 0.011
-d; beads missed (recall 0.91-0.999, eight photos) are warnings by the count
-of beads; the back-lit keystone photo at 26 px is a warning with rms 0.07 d
-(walls found off), phi 2.1e-2 low against a phi_err of 1.1e-2, and the
-back-lit one with all effects at 48 px 6.0e-3 low against 2.8e-3.
-Before this (commit 3c93967, same seed): 47 measured, 20 ok, 27 warning
-(keystone rms ~0.011 d; barrel k1 15-20% short, rms 0.007-0.011 d; back
-light rms 0.019-0.038 d, phi 1.4-2.7e-3 high), 1 error (all effects, front,
-48 px); rms phi err 1.2e-3 against rms phi_err 7.5e-4.
 
 Last run (`OMP_NUM_THREADS=1 python benchmarks/imaging_accuracy.py`, seed 11, 2
 shared x86-64 cores, other jobs paused; timings are CPU seconds of one thread,
