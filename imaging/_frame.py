@@ -676,13 +676,10 @@ def find_frame(grey, cell_width_mm, bead_d_mm, guesses=(), k1=None, tolerance=0.
     cos = abs(float(np.dot(lines["left"][:2], lines["right"][:2])))
     info["walls_converge_deg"] = math.degrees(math.acos(min(1.0, cos)))
     if camera is not None:
-        # The cell plane's tilt from the camera's axis, and what the walls'
-        # directions leave of its foreshortening along y, 1 - cos(tilt):
-        # the convergence is ~ width_px tan(tilt) / f.
-        k_inv = np.linalg.inv(np.asarray(camera.camera_matrix, dtype=float))
-        r1, r2 = k_inv @ frame["h"][:, 0], k_inv @ frame["h"][:, 1]
-        normal = np.cross(r1, r2)
-        tilt = math.acos(min(1.0, abs(normal[2]) / np.linalg.norm(normal)))
+        # What the walls' directions leave of the tilt and of its
+        # foreshortening along y, 1 - cos(tilt): the convergence is
+        # ~ width_px tan(tilt) / f.
+        tilt = frame["tilt"]
         converge_sigma = math.hypot(info["left"]["angle_sigma_rad"],
                                     info["right"]["angle_sigma_rad"])
         tilt_sigma = (converge_sigma * camera.camera_matrix[0][0]
@@ -725,18 +722,22 @@ def _homography(lines, width_mm, centre, x_bed, y_bed, k1, half, camera_matrix=N
     vp = vp / np.linalg.norm(vp)
     h1 = np.r_[(br - bl) / width_mm, 0.0]
     h3 = np.r_[bl, 1.0]
+    tilt = None
     if camera_matrix is None:
         c = np.asarray(centre)
         lam = np.linalg.norm(h1[:2]) / np.linalg.norm(vp[:2] - vp[2] * c)
     else:
         k_inv = np.linalg.inv(np.asarray(camera_matrix, dtype=float))
         lam = np.linalg.norm(k_inv @ h1) / np.linalg.norm(k_inv @ vp)
+        # The plane's tilt from the camera's axis: its normal is r1 x r2.
+        normal = np.cross(k_inv @ h1, k_inv @ vp)
+        tilt = math.acos(min(1.0, abs(normal[2]) / np.linalg.norm(normal)))
     h = np.column_stack([h1, lam * vp, h3])
     # Up the cell is where the bed is.
     u, v = undistort(np.median(x_bed), np.median(y_bed), k1, centre, half)
     if _apply(np.linalg.inv(h), u, v)[1] < 0:
         h[:, 1] *= -1
-    return {"h": h, "px_per_mm": float(np.linalg.norm(br - bl) / width_mm)}
+    return {"h": h, "px_per_mm": float(np.linalg.norm(br - bl) / width_mm), "tilt": tilt}
 
 
 # Pairs of beads counted as touching in `lattice_aspect`, [d]: in projection

@@ -1000,10 +1000,12 @@ def _rig_cell(grey, guesses, config, clock):
     # noise (a back light's parallax).
     faces = frame.diagnostics["faces"]
     converge = faces["walls_converge_deg"]
-    metric = "foreshortening_sigma" in faces
+    # None unless the frame measured the tilt itself (a camera model, no
+    # hand-given corners).
+    foreshortening_sigma = faces.get("foreshortening_sigma")
     stretch, stretch_err, contacts = lattice_aspect(x_mm, y_mm, config.bead_d_mm)
     applied = (math.isfinite(stretch_err)
-               and ((converge > KEYSTONE_WARN_DEG and not metric)
+               and ((converge > KEYSTONE_WARN_DEG and foreshortening_sigma is None)
                     or abs(stretch) > STRETCH_SIGNIFICANT * stretch_err))
     diagnostics["contacts_stretch_y"] = {"value": stretch, "sigma": stretch_err,
                                          "contacts": contacts, "applied": bool(applied)}
@@ -1055,8 +1057,8 @@ def _rig_cell(grey, guesses, config, clock):
     face_err = max(frame.face_err_mm.values())
     if applied:
         diagnostics["stretch_rel_err"] = min(stretch_err, 1.0)
-    elif metric:
-        diagnostics["stretch_rel_err"] = faces["foreshortening_sigma"]
+    elif foreshortening_sigma is not None:
+        diagnostics["stretch_rel_err"] = foreshortening_sigma
     return (x_px, y_px, x_mm, y_mm, quality, s, diagnostics, frame.scale_rel_err, face_err,
             to_photo)
 
