@@ -67,6 +67,12 @@ _FULL_WELL_E = 5000.0
 _READ_NOISE_E = 10.0
 
 
+def _focal_px(truth_geom):
+    # The pinhole's focal length [px]: the scale on the optical axis at the
+    # camera's distance.
+    return truth_geom["px_per_mm"] * _DISTANCE_MM
+
+
 def _pose(truth_geom):
     # The camera: cell mm -> undistorted photo px, as a 3 x 3 homography.
     # The cell plane's point (X, Y) sits at (X - xc, -(Y - yc), 0) in a
@@ -74,14 +80,14 @@ def _pose(truth_geom):
     # about its x axis, turned by the rotation about the optical axis, and
     # put _DISTANCE_MM in front of the lens; f makes the scale at the
     # optical axis px_per_mm.
-    s, xc, yc = truth_geom["px_per_mm"], truth_geom["centre_mm"][0], truth_geom["centre_mm"][1]
+    xc, yc = truth_geom["centre_mm"]
     tilt, turn = math.radians(truth_geom["keystone_deg"]), math.radians(truth_geom["rotation_deg"])
     rx = np.array([[1, 0, 0], [0, math.cos(tilt), -math.sin(tilt)],
                    [0, math.sin(tilt), math.cos(tilt)]])
     rz = np.array([[math.cos(turn), -math.sin(turn), 0], [math.sin(turn), math.cos(turn), 0],
                    [0, 0, 1]])
     r = rz @ rx
-    f = s * _DISTANCE_MM
+    f = _focal_px(truth_geom)
     cx, cy = truth_geom["principal_px"]
     k = np.array([[f, 0, cx], [0, f, cy], [0, 0, 1.0]])
     plane = np.array([[1.0, 0, -xc], [0, -1.0, yc], [0, 0, 1]])
@@ -129,7 +135,7 @@ def camera_model(truth):
         r -> r (1 + k1 (r / R)^2), R the half-diagonal, is OpenCV's with
         k1 (f / R)^2 on the normalised radius r / f.
     """
-    f = truth["px_per_mm"] * _DISTANCE_MM
+    f = _focal_px(truth)
     cx, cy = truth["principal_px"]
     h, w = truth["image_shape"]
     k1 = truth["k1"] * (f / truth["half_diagonal_px"]) ** 2
