@@ -232,7 +232,9 @@ def test_keystone_through_the_lab_camera_model_is_read_from_the_walls():
     result = process_image(image, ProcessConfig(cell_width_mm=CELL_MM, margin_mm=2.0,
                                                 setup=setup))
     faces = result.diagnostics["frame"]["faces"]
-    assert faces["tilt_sigma_deg"] < 0.2
+    # The walls fix the foreshortening better than the contacts' ~4e-4 on
+    # this bed (the test above), and the tilt to within its own sigma.
+    assert faces["foreshortening_sigma"] < 4e-4
     assert abs(faces["tilt_deg"] - 2.0) < 3.0 * faces["tilt_sigma_deg"]
     assert not result.diagnostics["contacts_stretch_y"]["applied"]
     assert "contacts" not in result.error
