@@ -338,6 +338,14 @@ SQUARE_CENTROID_ERR_D = 0.0025
 RIG_CENTROID_ERR_D = 0.004
 
 
+# The loosest phi a settled bed of beads shows: frictional disks jam no
+# looser than random loose packing, ~0.77 in 2D; the bundled DEM runs and
+# the sample experiment settle at 0.80-0.91. A window this loose has beads
+# missed (a back-lit crystal whose silhouettes hide each other: a quarter of
+# its beads turned down, phi 0.56 against 0.89).
+PHI_LOOSEST = 0.75
+
+
 def phi_uncertainty(x_mm, y_mm, config, window, phi, scale_rel_err, face_err_mm,
                     look_rel_err=0.0, centroid_err_d=None, stretch_rel_err=0.0):
     """One-sigma uncertainty of phi and its parts.
@@ -371,9 +379,10 @@ def phi_uncertainty(x_mm, y_mm, config, window, phi, scale_rel_err, face_err_mm,
     parts : dict
         ``centroids``, ``scale``, ``window``, ``look``, ``surface`` (an
         ambiguous free surface's change of the window's top), and where they
-        apply ``stretch`` and ``count`` (beads found other than
-        ``config.bead_count``, their share of the window as the beads found
-        have it): the terms added in quadrature.
+        apply ``stretch``, ``loose`` (phi short of `PHI_LOOSEST`) and
+        ``count`` (beads found other than ``config.bead_count``, their share
+        of the window as the beads found have it): the terms added in
+        quadrature.
     """
     d = config.bead_d_mm
     xmin, xmax, ymin, ymax = window
@@ -407,6 +416,9 @@ def phi_uncertainty(x_mm, y_mm, config, window, phi, scale_rel_err, face_err_mm,
     if stretch_rel_err > 0:
         # Heights alone: phi x stretch, half what the scale both ways gives.
         parts["stretch"] = phi * stretch_rel_err
+    if phi < PHI_LOOSEST:
+        # At least that much of the bed was not found.
+        parts["loose"] = PHI_LOOSEST - phi
     if config.bead_count is not None and x_mm.size != config.bead_count:
         inside = np.mean((x_mm > xmin) & (x_mm < xmax) & (y_mm > ymin) & (y_mm < ymax))
         parts["count"] = float(abs(x_mm.size - config.bead_count) * inside * math.pi / 4
@@ -541,6 +553,9 @@ def process_image(image, config):
     phi_err, parts = phi_uncertainty(x_mm, y_mm, config, window, phi, scale_rel_err,
                                      face_err_mm, look_rel_err, centroid_err_d,
                                      stretch_rel_err)
+    if "loose" in parts:
+        warnings.append(f"phi {phi:.3f} is looser than a settled bed ({PHI_LOOSEST:g}): beads "
+                        f"were missed ({x_mm.size} found)")
     if "count" in parts:
         warnings.append(f"{x_mm.size} beads found of the {config.bead_count} in the cell "
                         f"(beads.count): phi uncertain by {parts['count']:.1e}")

@@ -18,7 +18,7 @@ from scipy import stats
 
 from imaging import (PhotoError, ProcessConfig, draw_overlay, measurement_window, packing_fraction,
                      process_image, process_photo, synthetic, write_overlay)
-from imaging._pipeline import SQUARE_CENTROID_ERR_D, phi_uncertainty
+from imaging._pipeline import PHI_LOOSEST, SQUARE_CENTROID_ERR_D, phi_uncertainty
 
 CONFIG = ProcessConfig(cell_width_mm=10.0, margin_mm=2.0)
 RMS_D = 0.005
@@ -288,3 +288,25 @@ def test_an_ambiguous_free_surface_enters_phi_err():
     # The top drops a row, 0.9 mm of a window ~8 mm tall: phi by 8e-4 here,
     # above the warning's 5e-4.
     assert parts[4.001]["surface"] > 5e-4
+
+
+def test_a_window_looser_than_any_settled_bed_is_uncertain_by_the_shortfall():
+    # Beads on a square lattice 1.15 d apart cover pi / 4 / 1.15^2 = 0.594
+    # of the window: no settled bed is that loose, so beads were missed and
+    # phi_err takes in at least the shortfall. A hexagonal bed (0.907) has
+    # no such part.
+    config = ProcessConfig(cell_width_mm=12.0, margin_mm=2.0)
+    parts = {}
+    for name, (x, y) in {
+            "square": (np.tile(0.5 + 1.15 * np.arange(10), 12),
+                       np.repeat(0.5 + 1.15 * np.arange(12), 10)),
+            "hexagonal": ((np.arange(11) + 0.5 + 0.5 * (np.arange(16)[:, None] % 2)).ravel(),
+                          np.repeat(0.5 + np.sqrt(3) / 2 * np.arange(16), 11))}.items():
+        window = measurement_window(x, y, 1.0, 12.0, 2.0)
+        phi = packing_fraction(x, y, 1.0, window)
+        phi_err, parts[name] = phi_uncertainty(x, y, config, window, phi, 0.0, 0.0, 0.0, 0.0025)
+        if name == "square":
+            assert phi < PHI_LOOSEST - 0.1
+            assert parts[name]["loose"] == pytest.approx(PHI_LOOSEST - phi)
+            assert phi_err >= PHI_LOOSEST - phi
+    assert "loose" not in parts["hexagonal"]

@@ -259,3 +259,19 @@ def test_lattice_aspect_reads_a_stretch_along_y():
     assert abs(plain) < 2 * sigma
     stretched, sigma, _ = lattice_aspect(x, y * 1.002, 1.0)
     assert abs(stretched - 0.002 - plain) < 2e-4
+
+
+def test_a_back_lit_crystal_whose_beads_the_match_turns_down_is_not_ok():
+    # Back light, turned -2.6 degrees: in a crystalline stretch of this bed
+    # each bead's silhouette is hidden by its six neighbours, and the match
+    # turns a quarter of the bed's beads down. phi in the window, 0.56
+    # against 0.89, is looser than any settled bed: a warning that says so,
+    # its phi_err at least the shortfall (0.19; the phi found is 1.7 of it off).
+    x, y, z = synthetic.dense_packing(260, CELL_MM, seed=119)
+    image, truth = synthetic_rig.render_rig(x, y, 1.0, z, cell_width_mm=CELL_MM, style="back",
+                                            px_per_mm=24.0, rotation_deg=-2.6, seed=126,
+                                            margin_mm=2.0)
+    result = process_image(image, ProcessConfig(cell_width_mm=CELL_MM, margin_mm=2.0))
+    assert result.status == "warning" and "looser than a settled bed" in result.error
+    assert result.n_beads < 0.9 * len(truth["x_mm"])
+    assert abs(result.phi - truth["phi"]) < 2 * result.phi_err
