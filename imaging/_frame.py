@@ -345,13 +345,19 @@ def _envelope(along, across, d_px, side, slope=None):
     inliers = np.abs(res) < 0.1 * d_px
     # A face bounds the bed: no more than one extreme bead beyond it (a
     # crystal's row may stand off a wall, the beads touching it lie further
-    # out). Among such lines, the one most extremes lie on.
+    # out). Among such lines, the one most extremes lie on. Where none is,
+    # one in five beyond: glints in a back-lit wall a bead outside its face
+    # (two or three, linked to the bed through the beads against it) hid
+    # the wall of 3 of 8 back-lit 12 mm cells.
     beyond = (res > 0.15 * d_px).sum(1)
-    score = np.where(beyond <= 1, inliers.sum(1), 0)
-    best = int(np.argmax(score))
-    keep = inliers[best]
-    if score[best] < 4:
+    for allowed in (1, t.size // 5):
+        score = np.where(beyond <= allowed, inliers.sum(1), 0)
+        best = int(np.argmax(score))
+        if score[best] >= 4:
+            break
+    else:
         return None
+    keep = inliers[best]
     if np.ptp(t[keep]) < 0.25 * np.ptp(t) or keep.sum() < 6:
         # Too few or too close together for a slope of their own.
         return (slope[best], float(np.mean(s[keep] - slope[best] * t[keep])), int(keep.sum()),

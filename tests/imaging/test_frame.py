@@ -7,7 +7,8 @@ import pytest
 
 from imaging import (PhotoError, PhotoSetup, ProcessConfig, process_image, synthetic,
                      synthetic_rig)
-from imaging._frame import FABRIC_STRETCH, _bed_lines, distort, lattice_aspect, undistort
+from imaging._frame import (FABRIC_STRETCH, _bed_lines, _envelope, distort, lattice_aspect,
+                            undistort)
 from imaging._load import to_grey
 from imaging._pipeline import _detached, _floating_tops, _touching_none
 
@@ -274,4 +275,42 @@ def test_a_back_lit_crystal_whose_beads_the_match_turns_down_is_not_ok():
     result = process_image(image, ProcessConfig(cell_width_mm=CELL_MM, margin_mm=2.0))
     assert result.status == "warning" and "looser than a settled bed" in result.error
     assert result.n_beads < 0.9 * len(truth["x_mm"])
+    assert abs(result.phi - truth["phi"]) < 2 * result.phi_err
+
+
+def test_a_wall_line_is_found_past_glints_a_bead_outside_it():
+    # The beads against a left wall, one per band a bead tall (their centres
+    # half a bead from the face), the bed's beads inward of them, and three
+    # glints in the wall linked to the bed a bead further out: the line with
+    # three of twenty extremes beyond it is the wall's (with none allowed
+    # beyond but one, no line was found).
+    d = 24.0
+    rng = np.random.default_rng(0)
+    along = np.arange(20) * d + 5.0
+    wall = 0.5 * d + 0.02 * d * rng.standard_normal(20)
+    inner = wall + d + rng.uniform(0.2, 4.0, 20) * d
+    glints = wall[[4, 9, 13]] - 1.07 * d
+    y = np.r_[along, along, along[[4, 9, 13]] + 0.3 * d]
+    x = np.r_[wall, inner, glints]
+    slope, intercept, count, t, s = _envelope(y, x, d, -1)
+    assert count >= 16
+    assert abs(slope) < 0.01 and abs(intercept - 0.5 * d) < 0.1 * d
+
+
+@pytest.mark.parametrize("seed,rotation", [(107, -2.7), (116, -0.6)])
+def test_back_lit_small_cell_with_glints_beside_the_wall_is_measured(seed, rotation):
+    # Back light on a 12 mm cell at 24 px per bead: glints in a wall a bead
+    # outside its face joined the bed, and the wall's line was not found at
+    # the true bead size ("no cell found"). The beads are found and phi
+    # within the window's uncertainty; the back light's look keeps these a
+    # warning (the beads against the walls sit off half a bead from the faces).
+    x, y, z = synthetic.dense_packing(260, CELL_MM, seed=seed)
+    image, truth = synthetic_rig.render_rig(x, y, 1.0, z, cell_width_mm=CELL_MM, style="back",
+                                            px_per_mm=24.0, rotation_deg=rotation,
+                                            seed=seed + 7, margin_mm=2.0)
+    result = process_image(image, ProcessConfig(cell_width_mm=CELL_MM, margin_mm=2.0,
+                                                bead_count=260))
+    score = synthetic_rig.score_rig(result.x_mm, result.y_mm, truth)
+    assert score["recall"] == 1.0 and score["precision"] == 1.0
+    assert score["rms_d"] < 0.005
     assert abs(result.phi - truth["phi"]) < 2 * result.phi_err
