@@ -679,10 +679,17 @@ def _silhouette(t, r_px, fit=True):
     # outliers of a first fit do not vote.
     use = ok & (peak > 0.5 * np.median(peak))
     for _ in range(2):
+        if use.sum() < 3:
+            break
         a, b, rad = _circle(ex[use], ey[use])
         resid = np.hypot(ex - a, ey - b) - rad
         mad = np.median(np.abs(resid[use])) + 1e-6
         use = use & (np.abs(resid) < 4.0 * mad)
+    if use.sum() < 3:
+        # No edge to fit a circle to (a first coarse round of a dim
+        # ring-lit bed at 12 px per bead stacked a mean bead of 0.15
+        # contrast without one): the template's middle, the radius unknown.
+        return 0.0, 0.0, float("nan")
     a, b, _ = _circle(ex[use], ey[use])
     # The apparent radius is read at the peak (the flank's half-height point
     # lies ~1.2 blur sigma beyond the edge).

@@ -27,6 +27,15 @@ def test_sample_is_linear_interpolation(rng):
     assert _beads._sample(t, np.array([-1.0, 10.0]), np.array([5.0, 37.5])).tolist() == [0, 0]
 
 
+def test_a_template_without_an_edge_has_no_silhouette():
+    # A flat mean bead has no edge to fit a circle to: the template's
+    # middle, the radius unknown, and no numpy warning from an empty fit
+    # (the suite turns warnings into errors).
+    t = np.full((69, 69), 0.4)
+    dx, dy, radius = _beads._silhouette(t, 6.0)
+    assert (dx, dy) == (0.0, 0.0) and math.isnan(radius)
+
+
 def test_ring_kernels_do_not_depend_on_the_radius_type_or_call_order():
     # The cache takes 6.5 and np.float64(6.5) for one key: whichever came first
     # made the kernels for both, and a photo's centres then depended, in their
