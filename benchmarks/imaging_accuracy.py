@@ -24,6 +24,8 @@ Run:  python benchmarks/imaging_accuracy.py            (~4 min on one core)
                                                        (rows of it)
       python benchmarks/imaging_accuracy.py --rig --camera
                                                        (through the camera's model)
+      python benchmarks/imaging_accuracy.py --small-cell
+                                                       (~1 min: a 12 mm cell's photos)
 
 The rig table (`--rig`): photos of the paper's whole cell as a rig takes them,
 drawn by `imaging.synthetic_rig` (a second renderer, written apart from the
@@ -433,6 +435,62 @@ def rig_table(sizes, seed, styles=None, effects=None, packings=False, camera=Fal
     return rows
 
 
+# The bundled sample experiment's cell size, as a rig photographs it: a
+# 12 mm cell (window margin 2 mm), 260 beads, 24 px per bead, each photo a
+# packing of its own turned by up to 3 degrees either way.
+SMALL_CELL_MM, SMALL_N_BEADS, SMALL_PX = 12.0, 260, 24.0
+
+
+def small_cell_table(seed, n_photos=8, styles=None):
+    # One row per photo: status, recall, precision, rms, phi - true phi
+    # and phi_err; then how many were measured, ok and wrong, and outside
+    # two phi_err.
+    config = ProcessConfig(cell_width_mm=SMALL_CELL_MM, margin_mm=2.0, bead_count=SMALL_N_BEADS)
+    rng = np.random.default_rng(seed)
+    head = (f"{'style':5} {'seed':>5} {'rot':>5} | {'status':7} {'recall':>6} {'prec':>6} "
+            f"{'rms d':>7} {'phi err':>8} {'phi_err':>7}  what tapbed said")
+    print(f"small cell ({SMALL_CELL_MM:g} mm, {SMALL_N_BEADS} beads, {SMALL_PX:g} px per bead, "
+          "imaging.synthetic_rig; cell coordinates)")
+    print(head)
+    print("-" * len(head))
+    rows = []
+    for k in range(n_photos * len(synthetic_rig.RIG_STYLES)):
+        style = synthetic_rig.RIG_STYLES[k % len(synthetic_rig.RIG_STYLES)]
+        rotation = float(rng.uniform(-3.0, 3.0))
+        if styles and style not in styles:
+            continue
+        photo_seed = 100 * seed + k
+        x, y, z = synthetic.dense_packing(SMALL_N_BEADS, SMALL_CELL_MM, seed=photo_seed)
+        image, truth = synthetic_rig.render_rig(x, y, 1.0, z, cell_width_mm=SMALL_CELL_MM,
+                                                style=style, px_per_mm=SMALL_PX,
+                                                rotation_deg=rotation, seed=photo_seed + 7,
+                                                margin_mm=2.0)
+        try:
+            result = process_image(image, config)
+            status, message = result.status, result.error
+            score = synthetic_rig.score_rig(result.x_mm, result.y_mm, truth)
+            err, sigma = result.phi - truth["phi"], result.phi_err
+        except PhotoError as error:
+            status, message = "error", str(error)
+            score = {"recall": 0.0, "precision": float("nan"), "rms_d": float("nan")}
+            err = sigma = float("nan")
+        rows.append({"status": status, "err": err, "sigma": sigma})
+        print(f"{style:5} {photo_seed:5d} {rotation:+5.1f} | {status:7} {score['recall']:6.3f} "
+              f"{fmt(score['precision'], '6.3f')} {fmt(score['rms_d'], '7.5f')} "
+              f"{fmt(err, '+8.1e')} {fmt(sigma, '7.1e')}  {message[:90]}", flush=True)
+    measured = [r for r in rows if r["status"] != "error"]
+    print()
+    print(f"{len(measured)} of {len(rows)} photos measured "
+          f"({sum(r['status'] == 'ok' for r in rows)} ok); ok but |phi - true phi| > 5e-4: "
+          f"{sum(r['status'] == 'ok' and abs(r['err']) > 5e-4 for r in rows)}; "
+          f"|phi - true phi| > 2 phi_err: {sum(abs(r['err']) > 2 * r['sigma'] for r in measured)}")
+    if measured:
+        err = np.array([r["err"] for r in measured])
+        sig = np.array([r["sigma"] for r in measured])
+        print(f"rms |phi - true phi| {np.sqrt(np.mean(err ** 2)):.1e} against rms phi_err "
+              f"{np.sqrt(np.mean(sig ** 2)):.1e} over the measured photos")
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="26 and 48 px per bead only")
@@ -451,8 +509,14 @@ def main(argv=None):
     parser.add_argument("--camera", action="store_true",
                         help="with --rig: every photo through the renderer's camera model "
                              "(a lab's calibration: focal length and lens)")
+    parser.add_argument("--small-cell", action="store_true",
+                        help="only the small cell's table (the sample experiment's 12 mm cell "
+                             "as a rig takes it: 8 photos a lighting style)")
     args = parser.parse_args(argv)
     cv2.setNumThreads(1)
+    if args.small_cell:
+        small_cell_table(args.seed, styles=args.styles)
+        return
     if args.rig:
         rig_table(tuple(args.sizes), args.seed, args.styles, args.effects, args.packings,
                   args.camera)
