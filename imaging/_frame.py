@@ -309,12 +309,14 @@ def find_bed(grey, d_px):
     return x, y, float(np.median(nn[:, 1])), polarity
 
 
-def _envelope(along, across, d_px, side, slope=None):
+def _envelope(along, across, d_px, side, slope=None, strict=True):
     # The line across = a + b * along through the bed's extreme beads on one
     # side (side -1: least `across`, +1: greatest), one per band a bead wide
     # along the face; bands where no bead touches the face lie inside and
     # are dropped. Returns (slope, intercept, count, along, across of the
-    # beads on the line): np.polyval's order first.
+    # beads on the line): np.polyval's order first. Not `strict`, the line
+    # most extremes lie on with up to one in three beyond it (for a caller
+    # that checks the lines against the cell's width).
     band = np.floor((along - along.min()) / d_px).astype(int)
     order = np.lexsort((side * -across, band))
     first = np.r_[True, band[order][1:] != band[order][:-1]]
@@ -350,7 +352,7 @@ def _envelope(along, across, d_px, side, slope=None):
     # (two or three, linked to the bed through the beads against it) hid
     # the wall of 3 of 8 back-lit 12 mm cells.
     beyond = (res > 0.15 * d_px).sum(1)
-    for allowed in (1, t.size // 5):
+    for allowed in (1, t.size // 5) if strict else (t.size // 3,):
         score = np.where(beyond <= allowed, inliers.sum(1), 0)
         best = int(np.argmax(score))
         if score[best] >= 4:
@@ -495,34 +497,55 @@ def _fit_k1(faces, centre, half):
     return k1, sigma, ssr(kept, k1), ssr(kept, 0.0)
 
 
-def _bed_lines(grey, d_px):
+def _walls(x, y, d_px, strict=True):
+    # The lines through the beads lining the left and right walls (None
+    # where there is none). The walls run nearly parallel (a keystone tilts
+    # them by well under a degree): the wall more beads touch gives both
+    # their slope. The faces' own edges then give each line its exact
+    # direction.
+    left = _envelope(y, x, d_px, -1, strict=strict)
+    right = _envelope(y, x, d_px, +1, strict=strict)
+    if left is not None and right is not None:
+        if left[2] >= right[2]:
+            right = _envelope(y, x, d_px, +1, slope=left[0], strict=strict)
+        else:
+            left = _envelope(y, x, d_px, -1, slope=right[0], strict=strict)
+    return left, right
+
+
+def _width(left, right, y, d_px):
+    # The bed's width in beads between the walls' lines, at its middle.
+    ym = np.median(y)
+    return (np.polyval(right[:2], ym) - np.polyval(left[:2], ym) + d_px) / d_px
+
+
+def _bed_lines(grey, d_px, expected=None, tolerance=0.06):
     # The bed at bead size d_px and the lines through the beads lining its
-    # walls and floor; a string saying what failed otherwise.
+    # walls and floor; a string saying what failed otherwise. A bed whose
+    # walls' lines are not `expected` beads apart (to `tolerance`) may have
+    # a column of glints in a wall a bead outside its face, linked to the
+    # beads against it: the lines most of the bed's extremes lie on are
+    # tried too.
     try:
         x, y, d_nn, polarity = find_bed(grey, d_px)
         if abs(d_nn / d_px - 1.0) > 0.1:
             x, y, d_nn, polarity = find_bed(grey, d_nn)
     except PhotoError as err:
         return str(err)
-    left = _envelope(y, x, d_nn, -1)
-    right = _envelope(y, x, d_nn, +1)
-    # The walls run nearly parallel (a keystone tilts them by well under a
-    # degree): the wall more beads touch gives both their slope, and the
-    # floor runs square to them. The faces' own edges then give each line
-    # its exact direction.
-    if left is not None and right is not None:
-        if left[2] >= right[2]:
-            right = _envelope(y, x, d_nn, +1, slope=left[0])
-        else:
-            left = _envelope(y, x, d_nn, -1, slope=right[0])
+    left, right = _walls(x, y, d_nn)
+    if (expected is not None and left is not None and right is not None
+            and abs(_width(left, right, y, d_nn) / expected - 1.0) > tolerance):
+        wide = _walls(x, y, d_nn, strict=False)
+        if (None not in wide
+                and abs(_width(*wide, y, d_nn) / expected - 1.0) <= tolerance):
+            left, right = wide
+    # The floor runs square to the walls.
     ref = left if left is not None else right
     floor = _envelope(x, y, d_nn, +1, slope=None if ref is None else -ref[0])
     for name, env in (("left wall", left), ("right wall", right), ("floor", floor)):
         if env is None:
             return f"the bed's {x.size} beads of {d_nn:.1f} px do not line up along a {name}"
-    ym = np.median(y)
-    width = (np.polyval(right[:2], ym) - np.polyval(left[:2], ym) + d_nn) / d_nn
-    return x, y, polarity, d_nn, left, right, floor, width
+    return x, y, polarity, d_nn, left, right, floor, _width(left, right, y, d_nn)
 
 
 def find_frame(grey, cell_width_mm, bead_d_mm, guesses=(), k1=None, tolerance=0.06,
@@ -581,7 +604,7 @@ def find_frame(grey, cell_width_mm, bead_d_mm, guesses=(), k1=None, tolerance=0.
         for trial in trials:
             if not (trial >= MIN_D_PX):
                 continue
-            bed = _bed_lines(grey, trial)
+            bed = _bed_lines(grey, trial, expected, tolerance)
             if isinstance(bed, str):
                 seen.append(f"{source}: {bed}")
                 continue

@@ -297,13 +297,15 @@ def test_a_wall_line_is_found_past_glints_a_bead_outside_it():
     assert abs(slope) < 0.01 and abs(intercept - 0.5 * d) < 0.1 * d
 
 
-@pytest.mark.parametrize("seed,rotation", [(107, -2.7), (116, -0.6)])
+@pytest.mark.parametrize("seed,rotation", [(107, -2.7), (116, -0.6), (1101, 0.0), (1113, -1.3)])
 def test_back_lit_small_cell_with_glints_beside_the_wall_is_measured(seed, rotation):
     # Back light on a 12 mm cell at 24 px per bead: glints in a wall a bead
-    # outside its face joined the bed, and the wall's line was not found at
-    # the true bead size ("no cell found"). The beads are found and phi
-    # within the window's uncertainty; the back light's look keeps these a
-    # warning (the beads against the walls sit off half a bead from the faces).
+    # outside its face joined the bed. Two or three hid the wall's line at
+    # the true bead size (seeds 107, 116); a column of five made a line of
+    # their own, 13.2 beads from the other wall in a cell 12 wide (1101,
+    # 1113): "no cell found". The beads are found and phi within the
+    # window's uncertainty; the back light's look keeps these a warning
+    # (the beads against the walls sit off half a bead from the faces).
     x, y, z = synthetic.dense_packing(260, CELL_MM, seed=seed)
     image, truth = synthetic_rig.render_rig(x, y, 1.0, z, cell_width_mm=CELL_MM, style="back",
                                             px_per_mm=24.0, rotation_deg=rotation,
