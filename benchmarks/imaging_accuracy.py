@@ -76,6 +76,17 @@ the least of 3 runs, rig path against the plain path in the same run):
     search on tiles where the photo has no straight outermost edges
     (rotated 3 degrees), and a second bed search where the first size's bed
     does not line up (back light at 48 px, filtered at 12 px per bead).
+  --small-cell (the sample experiment's 12 mm cell, 260 beads at 24 px per
+    bead, each photo a packing of its own turned by up to 3 degrees; seed
+    11): 24 of 24 measured (8 ok, 16 warning), recall = precision = 1 but
+    for two photos (one bead missed each, a warning by the count), none ok
+    and wrong, none off by more than two phi_err; rms phi error 2.4e-4
+    against rms phi_err 1.3e-3. The warnings are the look's part of
+    phi_err: the beads against the walls disagree with the faces by
+    ~3e-4 of the width, as the faces misplace the scale of a cell that
+    narrow (centroid rms up to 0.0072 d, a scale error of ~3e-4 over the
+    bed's height). Before this round 5 of its 8 back-lit photos ended in
+    "no cell found" (glints in a wall a bead outside its face).
   HoughCircles: rms 0.10 d front at 26 px, 0.02-0.05 d elsewhere, recall
     0.58-0.67 under back light at 26 px and 0.00-0.18 under ring light.
 
