@@ -453,6 +453,16 @@ def _fit_line(x, y, iters=3):
     return n, c, rms, keep
 
 
+# The error of a wall's place from its edge points, [px], whatever their
+# number: on 14 of the rig renderer's photos (28 mm cells at 26 and 48 px
+# per bead, 12 mm front-lit cells at 24) the walls came out 0.081 px rms
+# too far or too near apart, 0.057 px a wall (a bead's shadow on the wall
+# beside it; the noise the edge's centroid rectifies toward the brighter
+# side), where the points' scatter gave 0.006-0.015 px. A back-lit 12 mm
+# cell was ok with phi 9e-4 off (its scale 3.6e-4 short) on the scatter
+# alone.
+WALL_EDGE_ERR_PX = 0.057
+
 # The edge points along a face are 1.5 px apart and their errors correlate
 # over the edge profile's width and the plate's texture: the least-squares
 # sigma of k1 from them as if independent is scaled up by this (on the rig
@@ -716,10 +726,11 @@ def find_frame(grey, cell_width_mm, bead_d_mm, guesses=(), k1=None, tolerance=0.
         info["tilt_deg"] = math.degrees(tilt)
         info["tilt_sigma_deg"] = math.degrees(tilt_sigma)
         info["foreshortening_sigma"] = math.sin(tilt) * tilt_sigma + 0.5 * tilt_sigma ** 2
-    # Uncertainty: each face's offset from its points' scatter; the scale
-    # from the two walls'.
+    # Uncertainty: each face's offset from its points' scatter, a wall's no
+    # less than its edge fit's own error; the scale from the two walls'.
     s = frame["px_per_mm"]
-    face_err = {name: info[name]["err_px"] / s for name in lines}
+    face_err = {name: (info[name]["err_px"] if name == "floor"
+                       else max(info[name]["err_px"], WALL_EDGE_ERR_PX)) / s for name in lines}
     scale_rel = math.hypot(face_err["left"], face_err["right"]) / cell_width_mm
     blur = float(np.median([info[name]["blur_px"] for name in ("left", "right")]))
     diagnostics = {"faces": info, "k1": k1, "k1_fitted": k1_fitted, "k1_sigma": k1_sigma,

@@ -66,3 +66,22 @@ def chessboard():
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
+
+
+def _walls_alone_in_doubt(status, error):
+    # ok, or a warning only that phi_err passes 5e-4 by its scale part.
+    return status == "ok" or (status == "warning" and error.startswith("phi uncertain by")
+                              and "(its scale part" in error and ";" not in error)
+
+
+@pytest.fixture
+def walls_alone_in_doubt():
+    """Whether a result is ok but for the walls' edge error.
+
+    A 12 mm cell's rig photo at 24 px per bead has a phi_err of ~5.5e-4 from
+    its walls alone (`imaging._frame.WALL_EDGE_ERR_PX`: 0.057 px a wall over
+    288 px between them put phi's scale part at 4.8e-4), however good its
+    beads: such a photo is a warning that says so. Called with
+    ``(status, error)``.
+    """
+    return _walls_alone_in_doubt

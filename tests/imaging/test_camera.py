@@ -137,7 +137,7 @@ def _model_of(truth, shape):
                                source="camera.toml")
 
 
-def test_rig_photo_through_the_lens_model_is_as_good_as_without_distortion():
+def test_rig_photo_through_the_lens_model_is_as_good_as_without_distortion(walls_alone_in_doubt):
     # The barrel lens, k1 = -0.02 over the half-diagonal, moves the
     # photo's corners by 2%. Processed with the matching camera model, the
     # beads and phi come out at least as close to the renderer's truth as on
@@ -152,7 +152,7 @@ def test_rig_photo_through_the_lens_model_is_as_good_as_without_distortion():
     setup = PhotoSetup(camera=_model_of(truth, image.shape))
     lens = process_image(image, ProcessConfig(cell_width_mm=CELL_MM, margin_mm=2.0,
                                               setup=setup))
-    assert lens.status == "ok", lens.error
+    assert walls_alone_in_doubt(lens.status, lens.error), lens.error
     assert lens.diagnostics["k1"] == 0.0 and not lens.diagnostics["frame"]["k1_fitted"]
     a = synthetic_rig.score_rig(plain.x_mm, plain.y_mm, plain_truth)
     b = synthetic_rig.score_rig(lens.x_mm, lens.y_mm, truth)
@@ -277,7 +277,7 @@ def _rig_run(tmp_path, camera_toml):
     return run, image, truth
 
 
-def test_process_with_the_lab_camera_model(tmp_path, capsys):
+def test_process_with_the_lab_camera_model(tmp_path, capsys, walls_alone_in_doubt):
     from tapbed.cli import main
 
     run, image, truth = _rig_run(tmp_path, "../camera.toml")
@@ -286,7 +286,9 @@ def test_process_with_the_lab_camera_model(tmp_path, capsys):
     out = tmp_path / "out"
     assert main(["process", str(run), "-o", str(out), "--quiet", "--workers", "1"]) == 0
     phi = pd.read_csv(out / "phi.csv")
-    assert list(phi["status"]) == ["ok", "ok"]
+    assert len(phi) == 2
+    assert all(walls_alone_in_doubt(s, e if isinstance(e, str) else "")
+               for s, e in zip(phi["status"], phi["error"]))
     assert np.all(np.abs(phi["phi"] - truth["phi"]) < 5e-4)
     capsys.readouterr()
     # Same model: nothing redone. A new calibration: every photo redone, said why.

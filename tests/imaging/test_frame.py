@@ -7,8 +7,8 @@ import pytest
 
 from imaging import (PhotoError, PhotoSetup, ProcessConfig, process_image, synthetic,
                      synthetic_rig)
-from imaging._frame import (FABRIC_STRETCH, _bed_lines, _envelope, distort, lattice_aspect,
-                            undistort)
+from imaging._frame import (FABRIC_STRETCH, WALL_EDGE_ERR_PX, _bed_lines, _envelope, distort,
+                            lattice_aspect, undistort)
 from imaging._load import to_grey
 from imaging._pipeline import _detached, _floating_tops, _touching_none
 
@@ -27,7 +27,7 @@ def _rig_photo(style, rotation_deg, seed=3, **effects):
 
 
 @pytest.mark.parametrize("style,rotation", [("ring", 3.0), ("front", -2.0)])
-def test_rig_photo_measured_in_the_cell_frame(style, rotation):
+def test_rig_photo_measured_in_the_cell_frame(style, rotation, walls_alone_in_doubt):
     # The rig renderer is written apart from the detector. Rotated by up to
     # 3 degrees, the walls and the floor found, the beads are found in the
     # cell's frame to within the issue's 0.005 d (ring and front light give
@@ -37,8 +37,9 @@ def test_rig_photo_measured_in_the_cell_frame(style, rotation):
     result = process_image(image, ProcessConfig(cell_width_mm=CELL_MM, margin_mm=2.0))
     # A lamp to one side biases every front-lit bead the same way: measured
     # on the beads leaning on the walls, corrected on average and reported.
-    assert result.status == "ok" or (style == "front" and result.status == "warning"
-                                     and "bead look" in result.error), result.error
+    assert walls_alone_in_doubt(result.status, result.error) or (
+        style == "front" and result.status == "warning" and "bead look" in result.error), \
+        result.error
     assert result.diagnostics["geometry"] == "rig"
     score = synthetic_rig.score_rig(result.x_mm, result.y_mm, truth)
     assert score["recall"] == 1.0 and score["precision"] == 1.0
@@ -176,7 +177,7 @@ def test_faces_the_beads_do_not_touch_are_an_error(packing):
         process_image(image, ProcessConfig(cell_width_mm=10.0, margin_mm=2.0))
 
 
-def test_barrel_distortion_fitted_to_the_walls_bow():
+def test_barrel_distortion_fitted_to_the_walls_bow(walls_alone_in_doubt):
     # k1 = -0.02 over the half-diagonal bows each wall by ~2 px in this
     # photo. Fitted to the faces' edge points, it comes out within 1e-3
     # (an edge window centred on a straight line instead of the bowed edge
@@ -186,7 +187,7 @@ def test_barrel_distortion_fitted_to_the_walls_bow():
     result = process_image(image, ProcessConfig(cell_width_mm=CELL_MM, margin_mm=2.0))
     assert result.diagnostics["frame"]["k1_fitted"]
     assert abs(result.diagnostics["k1"] + 0.02) < 1e-3
-    assert result.status == "ok", result.error
+    assert walls_alone_in_doubt(result.status, result.error), result.error
     score = synthetic_rig.score_rig(result.x_mm, result.y_mm, truth)
     assert score["recall"] == 1.0 and score["precision"] == 1.0
     assert score["rms_d"] < 0.005
@@ -315,4 +316,25 @@ def test_back_lit_small_cell_with_glints_beside_the_wall_is_measured(seed, rotat
     score = synthetic_rig.score_rig(result.x_mm, result.y_mm, truth)
     assert score["recall"] == 1.0 and score["precision"] == 1.0
     assert score["rms_d"] < 0.005
+    assert abs(result.phi - truth["phi"]) < 2 * result.phi_err
+
+
+def test_a_small_cells_scale_is_no_surer_than_its_walls_edges():
+    # Back light on a 12 mm cell at 24 px per bead: the walls came out 0.09
+    # px too near apart (phi 8.6e-4 low), and the beads leaning on them,
+    # their silhouettes' centres drawn off the walls, agreed. On the edge
+    # points' scatter alone (0.01 px a wall) the photo was ok. Each wall is
+    # placed no better than WALL_EDGE_ERR_PX: the scale's part of phi_err
+    # is 2 phi sqrt(2) WALL_EDGE_ERR_PX / 288 px, and the photo a warning
+    # whose phi_err covers its error.
+    x, y, z = synthetic.dense_packing(260, CELL_MM, seed=22)
+    image, truth = synthetic_rig.render_rig(x, y, 1.0, z, cell_width_mm=CELL_MM, style="back",
+                                            px_per_mm=24.0, rotation_deg=1.0, seed=29,
+                                            margin_mm=2.0)
+    result = process_image(image, ProcessConfig(cell_width_mm=CELL_MM, margin_mm=2.0,
+                                                bead_count=260))
+    scale = result.diagnostics["phi_err_parts"]["scale"]
+    expected = 2 * result.phi * np.sqrt(2) * WALL_EDGE_ERR_PX / (CELL_MM * result.px_per_mm)
+    assert scale == pytest.approx(expected, rel=0.01)
+    assert result.status == "warning" and "its scale part" in result.error
     assert abs(result.phi - truth["phi"]) < 2 * result.phi_err

@@ -44,7 +44,7 @@ def _config(**setup):
     return ProcessConfig(cell_width_mm=CELL_MM, margin_mm=2.0, setup=PhotoSetup(**setup))
 
 
-def test_clutter_outside_the_region_is_not_looked_at():
+def test_clutter_outside_the_region_is_not_looked_at(walls_alone_in_doubt):
     clutter, truth = _cluttered()
     # Without a region the photo is an error, never the tray measured as the bed.
     # Which wrong bed the message names depends on the size tried: under this
@@ -60,7 +60,7 @@ def test_clutter_outside_the_region_is_not_looked_at():
     for roi in (((0, 0), (w - 1, 0), (w - 1, h - 1), (40, h - 1), (0, h - 60)),
                 ((0, 0), (w - 1, 0), (w - 1, h - 1), (0, h - 1))):
         result = process_image(clutter, _config(roi_px=roi))
-        assert result.status == "ok", result.error
+        assert walls_alone_in_doubt(result.status, result.error), result.error
         score = synthetic_rig.score_rig(result.x_mm, result.y_mm, truth)
         assert score["recall"] == score["precision"] == 1.0 and score["rms_d"] < 0.005
         assert abs(result.phi - truth["phi"]) < 5e-4
