@@ -47,46 +47,52 @@ across", "no cell walls found", "no room for a window").
 Last rig runs (`OMP_NUM_THREADS=1 python benchmarks/imaging_accuracy.py --rig
 [--seed 0] [--camera] [--packings]`, 2 cores, one run at a time; speeds are
 the least of 3 runs, rig path against the plain path in the same run):
-  seed 11: 48 of 48 measured (34 ok, 14 warning), recall = precision = 1 on
+  seed 11: 48 of 48 measured (32 ok, 16 warning), recall = precision = 1 on
     every photo, |phi - true phi| <= 3.4e-4, none ok and wrong; centroid
     rms <= 0.0045 d but for three all-effects photos (0.0055-0.0061 d,
     warnings: the contacts' stretch, good to ~3.3e-4, a packing's own
     anisotropy, sets the heights); rms phi error 1.3e-4 against rms
-    phi_err 3.1e-4 (ok 1.2e-4 against 2.5e-4); speed 1.1x at 26 px per
+    phi_err 3.5e-4 (ok 1.2e-4 against 2.7e-4); speed 1.1x at 26 px per
     bead, 1.6x at 48.
-  seed 0: the same counts but 36 ok, recall = precision = 1, |phi - true
-    phi| <= 4.2e-4, rms <= 0.005 d but one all-effects back-lit photo
-    (0.00503 d, a warning); 1.4e-4 against 3.0e-4; 1.2x and 1.6x.
+  seed 0: 48 measured (35 ok), recall = precision = 1, |phi - true phi|
+    <= 4.2e-4, rms <= 0.005 d but one all-effects back-lit photo (0.00503
+    d, a warning); 1.4e-4 against 3.4e-4; 1.1x and 1.6x.
   --camera (every photo through the renderer's camera as a calibration
     gives it: the keystone's tilt from the walls' convergence and the focal
-    length), seed 11: 48 measured (45 ok, 3 warning: back light at 26 px,
-    phi_err above 5e-4 from the look's contraction), recall = precision = 1,
+    length), seed 11: 48 measured (42 ok, 6 warning: phi_err above 5e-4,
+    back light's look and the walls' edges), recall = precision = 1,
     centroid rms <= 0.00496 d on every photo, |phi - true phi| <= 3.0e-4;
-    1.1e-4 against 2.8e-4; 1.2x and 1.7x.
-  --packings (a packing of its own per photo, seeds 12-59): 46 of 48
-    measured (22 ok, 24 warning), none ok and wrong; two errors (the cell
-    not found: barrel back-lit and all effects ring-lit at 26 px); warnings
-    for beads missed (recall 0.93-0.999), keystone stretches off by up to
-    6e-4 (rms up to 0.014 d) and phi_err above 5e-4.
-  Before this round (commit 94cd096, seed 11): 48 measured (36 ok), one
-    false positive (precision 0.999), speed 1.7x and 2.2x. The rig path's
-    cost at 48 px per bead is in finding the cell: the square path's
+    1.1e-4 against 3.2e-4; 1.1x and 1.6x.
+  phi_err takes each wall's place as good to 0.057 px at best
+    (imaging._frame.WALL_EDGE_ERR_PX, the walls' error on these photos);
+    on the edge points' scatter alone it was 3.1e-4, 3.0e-4 and 2.8e-4 in
+    the three runs above, with 34, 36 and 45 photos ok.
+  --packings (a packing of its own per photo, seeds 12-59; before the
+    walls' floor): 47 of 48 measured (22 ok, 25 warning), none ok and
+    wrong; one error (the cell not found); warnings for beads missed
+    (recall 0.93-0.999), keystone stretches off by up to 6e-4 (rms up to
+    0.014 d) and phi_err above 5e-4.
+  Before the last round (commit 94cd096, seed 11): 48 measured (36 ok),
+    one false positive (precision 0.999), speed 1.7x and 2.2x. The rig
+    path's cost at 48 px per bead is in finding the cell: the square path's
     candidates at the outermost edges' scale (whose spacing gives the first
     bead size), the bed's candidates over the whole photo, the bead-size
     search on tiles where the photo has no straight outermost edges
     (rotated 3 degrees), and a second bed search where the first size's bed
     does not line up (back light at 48 px, filtered at 12 px per bead).
   --small-cell (the sample experiment's 12 mm cell, 260 beads at 24 px per
-    bead, each photo a packing of its own turned by up to 3 degrees; seed
-    11): 24 of 24 measured (8 ok, 16 warning), recall = precision = 1 but
-    for two photos (one bead missed each, a warning by the count), none ok
-    and wrong, none off by more than two phi_err; rms phi error 2.4e-4
-    against rms phi_err 1.3e-3. The warnings are the look's part of
-    phi_err: the beads against the walls disagree with the faces by
-    ~3e-4 of the width, as the faces misplace the scale of a cell that
-    narrow (centroid rms up to 0.0072 d, a scale error of ~3e-4 over the
-    bed's height). Before this round 5 of its 8 back-lit photos ended in
-    "no cell found" (glints in a wall a bead outside its face).
+    bead, each photo a packing of its own turned by up to 3 degrees; seeds
+    11 and 0): 24 and 22 of 24 measured, none ok: each photo's phi_err is
+    above 5e-4 from the walls alone (their 0.057 px each over 288 px put
+    the scale's part at 4.8e-4); recall 1 but for two photos of seed 11
+    (one bead missed each, by the count too), precision 1 but for one of
+    seed 0 (two beads too many, by the count); none off by more than two
+    phi_err; rms phi error 2.4e-4 and 3.6e-4 against rms phi_err 1.4e-3
+    and 1.7e-3. Centroid rms up to 0.0077 d: the walls misplace the scale
+    of a cell that narrow by ~3e-4 over the bed's height. Before this round
+    5 of seed 11's 8 back-lit photos ended in "no cell found" (glints in a
+    wall a bead outside its face), and one back-lit photo of seed 0 was ok
+    with phi 8.6e-4 off.
   HoughCircles: rms 0.10 d front at 26 px, 0.02-0.05 d elsewhere, recall
     0.58-0.67 under back light at 26 px and 0.00-0.18 under ring light.
 
