@@ -82,7 +82,7 @@ the least of 3 runs, rig path against the plain path in the same run):
     does not line up (back light at 48 px, filtered at 12 px per bead).
   --small-cell (the sample experiment's 12 mm cell, 260 beads at 24 px per
     bead, each photo a packing of its own turned by up to 3 degrees; seeds
-    11 and 0): 24 and 22 of 24 measured, none ok: each photo's phi_err is
+    11 and 0): 24 and 23 of 24 measured, none ok: each photo's phi_err is
     above 5e-4 from the walls alone (their 0.057 px each over 288 px put
     the scale's part at 4.8e-4); recall 1 but for two photos of seed 11
     (one bead missed each, by the count too), precision 1 but for one of
@@ -91,8 +91,9 @@ the least of 3 runs, rig path against the plain path in the same run):
     and 1.7e-3. Centroid rms up to 0.0077 d: the walls misplace the scale
     of a cell that narrow by ~3e-4 over the bed's height. Before this round
     5 of seed 11's 8 back-lit photos ended in "no cell found" (glints in a
-    wall a bead outside its face), and one back-lit photo of seed 0 was ok
-    with phi 8.6e-4 off.
+    wall a bead outside its face), one back-lit photo of seed 0 was ok
+    with phi 8.6e-4 off, and a front-lit one an error (a bead size guessed
+    from the outermost edges gave a bed of the gaps).
   HoughCircles: rms 0.10 d front at 26 px, 0.02-0.05 d elsewhere, recall
     0.58-0.67 under back light at 26 px and 0.00-0.18 under ring light.
 

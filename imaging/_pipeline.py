@@ -520,9 +520,11 @@ def process_image(image, config):
         try:
             found = _rig_cell(grey, guesses, config, clock)
         except PhotoError as rig_err:
-            if square_err is None:
-                raise
-            raise PhotoError(f"{rig_err} (as a photo cropped to the cell: {square_err})") from None
+            found = _rig_cell_unguessed(grey, guesses, config, clock)
+            if found is None:
+                if square_err is None:
+                    raise
+                raise PhotoError(f"{rig_err} (as a photo cropped to the cell: {square_err})") from None
         path = "rig"
     (x, y, x_mm, y_mm, quality, scale, diagnostics, scale_rel_err, face_err_mm,
      to_photo) = found
@@ -914,6 +916,21 @@ def _touching_none(x_mm, y_mm, d_mm):
     pts = np.column_stack([x_mm, y_mm])
     nearest, _ = cKDTree(pts).query(pts, 2)
     return (nearest[:, 1] > TOUCH_HI_D * d_mm) & (y_mm > 0.6 * d_mm)
+
+
+def _rig_cell_unguessed(grey, guesses, config, clock):
+    # The rig path again without the first guesses at the bead size, or None.
+    # A guess from the photo's outermost edges may give a bed of the gaps
+    # between the beads that spans the cell (a front-lit 12 mm cell's dark
+    # gaps at 28 px against beads of 24): the beads found in its frame then
+    # fail the checks (no bead within 3.3 d of a wall found). The bead sizes
+    # the photo's own spots give are tried then.
+    if not guesses or config.px_per_mm is not None:
+        return None
+    try:
+        return _rig_cell(grey, [], config, clock)
+    except PhotoError:
+        return None
 
 
 def _rig_cell(grey, guesses, config, clock):

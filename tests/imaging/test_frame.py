@@ -338,3 +338,22 @@ def test_a_small_cells_scale_is_no_surer_than_its_walls_edges():
     assert scale == pytest.approx(expected, rel=0.01)
     assert result.status == "warning" and "its scale part" in result.error
     assert abs(result.phi - truth["phi"]) < 2 * result.phi_err
+
+
+def test_a_bead_size_guessed_from_the_outer_edges_that_fails_the_checks_is_dropped():
+    # Front light on a 12 mm cell at 24 px per bead: the spacing of the
+    # spots within the photo's outermost edges guessed the beads at 28 px,
+    # and at that size the dark gaps between the beads made a bed the cell's
+    # width. The beads found in its frame failed the bead-size check (0.88
+    # mm across). Without that guess, the photo's own spots give the size:
+    # every bead found, phi within its error bar.
+    x, y, z = synthetic.dense_packing(260, CELL_MM, seed=0)
+    image, truth = synthetic_rig.render_rig(x, y, 1.0, z, cell_width_mm=CELL_MM, style="front",
+                                            px_per_mm=24.0, rotation_deg=0.82, seed=7,
+                                            margin_mm=2.0)
+    result = process_image(image, ProcessConfig(cell_width_mm=CELL_MM, margin_mm=2.0,
+                                                bead_count=260))
+    assert result.px_per_mm == pytest.approx(24.0, rel=1e-3)
+    score = synthetic_rig.score_rig(result.x_mm, result.y_mm, truth)
+    assert score["recall"] == 1.0 and score["precision"] == 1.0
+    assert abs(result.phi - truth["phi"]) < 2 * result.phi_err
