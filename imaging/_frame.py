@@ -348,14 +348,18 @@ def _envelope(along, across, d_px, side, slope=None, strict=True):
     # A face bounds the bed: no more than one extreme bead beyond it (a
     # crystal's row may stand off a wall, the beads touching it lie further
     # out). Among such lines, the one most extremes lie on. Where none is,
-    # one in five beyond: glints in a back-lit wall a bead outside its face
+    # one in four beyond: glints in a back-lit wall a bead outside its face
     # (two or three, linked to the bed through the beads against it) hid
-    # the wall of 3 of 8 back-lit 12 mm cells.
+    # the wall of 3 of 8 back-lit 12 mm cells, and the reflections of three
+    # of a ring-lit bed's twelve bottom beads in the floor bar its floor.
+    # A line with more than one beyond it must hold a third of the extremes
+    # (9-13 of 20-22 on those photos; a ring-lit bed of its gaps gave lines
+    # of 4-5 of 28-30, and a cell that was not there).
     beyond = (res > 0.15 * d_px).sum(1)
-    for allowed in (1, t.size // 5) if strict else (t.size // 3,):
+    for allowed in (1, t.size // 4) if strict else (t.size // 3,):
         score = np.where(beyond <= allowed, inliers.sum(1), 0)
         best = int(np.argmax(score))
-        if score[best] >= 4:
+        if score[best] >= (4 if allowed <= 1 else max(4, t.size / 3)):
             break
     else:
         return None

@@ -284,7 +284,9 @@ def test_a_wall_line_is_found_past_glints_a_bead_outside_it():
     # half a bead from the face), the bed's beads inward of them, and three
     # glints in the wall linked to the bed a bead further out: the line with
     # three of twenty extremes beyond it is the wall's (with none allowed
-    # beyond but one, no line was found).
+    # beyond but one, no line was found). So is a ring-lit floor's under the
+    # bottom row of twelve, three of whose beads' reflections in the floor
+    # bar joined the bed a bead below it.
     d = 24.0
     rng = np.random.default_rng(0)
     along = np.arange(20) * d + 5.0
@@ -296,19 +298,29 @@ def test_a_wall_line_is_found_past_glints_a_bead_outside_it():
     slope, intercept, count, t, s = _envelope(y, x, d, -1)
     assert count >= 16
     assert abs(slope) < 0.01 and abs(intercept - 0.5 * d) < 0.1 * d
+    row = np.arange(12) * d + 5.0
+    bottom = 300.0 + 0.02 * d * rng.standard_normal(12)
+    above = bottom - d - rng.uniform(0.2, 4.0, 12) * d
+    seen = np.r_[bottom, above, bottom[[2, 7, 8]] + 1.0 * d]
+    along = np.r_[row, row, row[[2, 7, 8]] + 0.3 * d]
+    slope, intercept, count, t, s = _envelope(along, seen, d, +1, slope=0.0)
+    assert count >= 8 and abs(intercept - 300.0) < 0.1 * d
 
 
-@pytest.mark.parametrize("seed,rotation", [(107, -2.7), (116, -0.6), (1101, 0.0), (1113, -1.3)])
-def test_back_lit_small_cell_with_glints_beside_the_wall_is_measured(seed, rotation):
-    # Back light on a 12 mm cell at 24 px per bead: glints in a wall a bead
+@pytest.mark.parametrize("seed,rotation,style", [(107, -2.7, "back"), (116, -0.6, "back"),
+                                                 (1101, 0.0, "back"), (1113, -1.3, "back"),
+                                                 (2, -2.7542, "ring")])
+def test_small_cell_with_glints_beside_the_faces_is_measured(seed, rotation, style):
+    # A 12 mm cell at 24 px per bead. Back light: glints in a wall a bead
     # outside its face joined the bed. Two or three hid the wall's line at
     # the true bead size (seeds 107, 116); a column of five made a line of
     # their own, 13.2 beads from the other wall in a cell 12 wide (1101,
-    # 1113): "no cell found". The beads are found and phi within the
-    # window's uncertainty; the back light's look keeps these a warning
-    # (the beads against the walls sit off half a bead from the faces).
+    # 1113). Ring light: three bottom beads' reflections in the floor bar,
+    # a bead below them, hid the floor (2; within 1e-3 degrees of that turn
+    # they stay out of the bed). Each was "no cell found". The beads are
+    # found and phi within the photo's uncertainty.
     x, y, z = synthetic.dense_packing(260, CELL_MM, seed=seed)
-    image, truth = synthetic_rig.render_rig(x, y, 1.0, z, cell_width_mm=CELL_MM, style="back",
+    image, truth = synthetic_rig.render_rig(x, y, 1.0, z, cell_width_mm=CELL_MM, style=style,
                                             px_per_mm=24.0, rotation_deg=rotation,
                                             seed=seed + 7, margin_mm=2.0)
     result = process_image(image, ProcessConfig(cell_width_mm=CELL_MM, margin_mm=2.0,
@@ -357,3 +369,24 @@ def test_a_bead_size_guessed_from_the_outer_edges_that_fails_the_checks_is_dropp
     score = synthetic_rig.score_rig(result.x_mm, result.y_mm, truth)
     assert score["recall"] == 1.0 and score["precision"] == 1.0
     assert abs(result.phi - truth["phi"]) < 2 * result.phi_err
+
+
+def test_faces_few_beads_lie_along_give_no_cell_rather_than_a_wrong_one():
+    # Ring light, 26 px per bead, every effect at once, a packing of its
+    # own: the bed the bead size gave lined up along the walls and floor
+    # only through 4-5 of its 28-30 extremes, with several beyond, and the
+    # cell found from those lines was not the cell (recall 0.08, a warning).
+    # A line with more than one beyond it must hold a third of the
+    # extremes: no cell, or the right one.
+    x, y, z = synthetic.dense_packing(900, 28.0, seed=51)
+    d = 1.0 + 0.01 * np.random.default_rng(51).standard_normal(900)
+    image, truth = synthetic_rig.render_rig(x, y, d, z, cell_width_mm=28.0, style="ring",
+                                            px_per_mm=26.0, seed=1051, rotation_deg=3.0,
+                                            keystone_deg=2.0, k1=-0.02, jpeg_quality=60)
+    try:
+        result = process_image(image, ProcessConfig(cell_width_mm=28.0, bead_count=900))
+    except PhotoError as err:
+        assert "no cell found" in str(err)
+        return
+    score = synthetic_rig.score_rig(result.x_mm, result.y_mm, truth)
+    assert score["recall"] > 0.99 and score["precision"] > 0.99
