@@ -67,11 +67,11 @@ the least of 3 runs, rig path against the plain path in the same run):
     (imaging._frame.WALL_EDGE_ERR_PX, the walls' error on these photos);
     on the edge points' scatter alone it was 3.1e-4, 3.0e-4 and 2.8e-4 in
     the three runs above, with 34, 36 and 45 photos ok.
-  --packings (a packing of its own per photo, seeds 12-59; before the
-    walls' floor): 47 of 48 measured (22 ok, 25 warning), none ok and
-    wrong; one error (the cell not found); warnings for beads missed
-    (recall 0.93-0.999), keystone stretches off by up to 6e-4 (rms up to
-    0.014 d) and phi_err above 5e-4.
+  --packings (a packing of its own per photo, seeds 12-59): 46 of 48
+    measured (22 ok, 24 warning), none ok and wrong; two errors (the cell
+    not found: barrel back-lit and all effects ring-lit at 26 px);
+    warnings for beads missed (recall 0.93-0.999), keystone stretches off
+    by up to 6e-4 (rms up to 0.014 d) and phi_err above 5e-4.
   Before the last round (commit 94cd096, seed 11): 48 measured (36 ok),
     one false positive (precision 0.999), speed 1.7x and 2.2x. The rig
     path's cost at 48 px per bead is in finding the cell: the square path's
@@ -82,18 +82,19 @@ the least of 3 runs, rig path against the plain path in the same run):
     does not line up (back light at 48 px, filtered at 12 px per bead).
   --small-cell (the sample experiment's 12 mm cell, 260 beads at 24 px per
     bead, each photo a packing of its own turned by up to 3 degrees; seeds
-    11 and 0): 24 and 23 of 24 measured, none ok: each photo's phi_err is
+    11 and 0): 24 of 24 measured on both, none ok: each photo's phi_err is
     above 5e-4 from the walls alone (their 0.057 px each over 288 px put
     the scale's part at 4.8e-4); recall 1 but for two photos of seed 11
     (one bead missed each, by the count too), precision 1 but for one of
     seed 0 (two beads too many, by the count); none off by more than two
-    phi_err; rms phi error 2.4e-4 and 3.6e-4 against rms phi_err 1.4e-3
-    and 1.7e-3. Centroid rms up to 0.0077 d: the walls misplace the scale
+    phi_err; rms phi error 2.4e-4 and 3.5e-4 against rms phi_err 1.4e-3
+    and 1.6e-3. Centroid rms up to 0.0077 d: the walls misplace the scale
     of a cell that narrow by ~3e-4 over the bed's height. Before this round
     5 of seed 11's 8 back-lit photos ended in "no cell found" (glints in a
     wall a bead outside its face), one back-lit photo of seed 0 was ok
-    with phi 8.6e-4 off, and a front-lit one an error (a bead size guessed
-    from the outermost edges gave a bed of the gaps).
+    with phi 8.6e-4 off, a front-lit one an error (a bead size guessed
+    from the outermost edges gave a bed of the gaps) and a ring-lit one
+    (its bottom beads' reflections in the floor bar hid the floor).
   HoughCircles: rms 0.10 d front at 26 px, 0.02-0.05 d elsewhere, recall
     0.58-0.67 under back light at 26 px and 0.00-0.18 under ring light.
 
