@@ -24,7 +24,7 @@ Run:  python benchmarks/imaging_accuracy.py            (~4 min on one core)
                                                        (rows of it)
       python benchmarks/imaging_accuracy.py --rig --camera
                                                        (through the camera's model)
-      python benchmarks/imaging_accuracy.py --small-cell
+      python benchmarks/imaging_accuracy.py --small-cell [--sizes 48]
                                                        (~1 min: a 12 mm cell's photos)
 
 The rig table (`--rig`): photos of the paper's whole cell as a rig takes them,
@@ -95,6 +95,11 @@ the least of 3 runs, rig path against the plain path in the same run):
     with phi 8.6e-4 off, a front-lit one an error (a bead size guessed
     from the outermost edges gave a bed of the gaps) and a ring-lit one
     (its bottom beads' reflections in the floor bar hid the floor).
+  --small-cell --sizes 48 (seed 11): 24 of 24 measured (8 ok), but one
+    front-lit photo ok with phi 5.1e-4 off (phi_err 4.1e-4): front-lit
+    photos at 48 px per bead come out 3-5.4e-4 high, their walls ~0.09 px
+    too far apart (the edge's centroid rectifies the noise toward the
+    brighter wall), more than the walls' 0.057 px floor in phi_err.
   HoughCircles: rms 0.10 d front at 26 px, 0.02-0.05 d elsewhere, recall
     0.58-0.67 under back light at 26 px and 0.00-0.18 under ring light.
 
@@ -455,12 +460,12 @@ def rig_table(sizes, seed, styles=None, effects=None, packings=False, camera=Fal
 
 
 # The bundled sample experiment's cell size, as a rig photographs it: a
-# 12 mm cell (window margin 2 mm), 260 beads, 24 px per bead, each photo a
-# packing of its own turned by up to 3 degrees either way.
-SMALL_CELL_MM, SMALL_N_BEADS, SMALL_PX = 12.0, 260, 24.0
+# 12 mm cell (window margin 2 mm), 260 beads (24 px per bead unless told),
+# each photo a packing of its own turned by up to 3 degrees either way.
+SMALL_CELL_MM, SMALL_N_BEADS = 12.0, 260
 
 
-def small_cell_table(seed, n_photos=8, styles=None):
+def small_cell_table(seed, px_per_bead=24.0, n_photos=8, styles=None):
     # One row per photo: status, recall, precision, rms, phi - true phi
     # and phi_err; then how many were measured, ok and wrong, and outside
     # two phi_err.
@@ -468,7 +473,7 @@ def small_cell_table(seed, n_photos=8, styles=None):
     rng = np.random.default_rng(seed)
     head = (f"{'style':5} {'seed':>5} {'rot':>5} | {'status':7} {'recall':>6} {'prec':>6} "
             f"{'rms d':>7} {'phi err':>8} {'phi_err':>7}  what tapbed said")
-    print(f"small cell ({SMALL_CELL_MM:g} mm, {SMALL_N_BEADS} beads, {SMALL_PX:g} px per bead, "
+    print(f"small cell ({SMALL_CELL_MM:g} mm, {SMALL_N_BEADS} beads, {px_per_bead:g} px per bead, "
           "imaging.synthetic_rig; cell coordinates)")
     print(head)
     print("-" * len(head))
@@ -481,7 +486,7 @@ def small_cell_table(seed, n_photos=8, styles=None):
         photo_seed = 100 * seed + k
         x, y, z = synthetic.dense_packing(SMALL_N_BEADS, SMALL_CELL_MM, seed=photo_seed)
         image, truth = synthetic_rig.render_rig(x, y, 1.0, z, cell_width_mm=SMALL_CELL_MM,
-                                                style=style, px_per_mm=SMALL_PX,
+                                                style=style, px_per_mm=px_per_bead,
                                                 rotation_deg=rotation, seed=photo_seed + 7,
                                                 margin_mm=2.0)
         try:
@@ -522,7 +527,8 @@ def main(argv=None):
     parser.add_argument("--effects", nargs="+", choices=list(RIG_EFFECTS),
                         help="with --rig: only these effects")
     parser.add_argument("--sizes", nargs="+", type=float, default=[26.0, 48.0],
-                        help="with --rig: px per bead (default 26 48)")
+                        help="with --rig: px per bead (default 26 48); with --small-cell: the "
+                             "first (default 24)")
     parser.add_argument("--packings", action="store_true",
                         help="with --rig: a packing of its own for every photo")
     parser.add_argument("--camera", action="store_true",
@@ -534,7 +540,8 @@ def main(argv=None):
     args = parser.parse_args(argv)
     cv2.setNumThreads(1)
     if args.small_cell:
-        small_cell_table(args.seed, styles=args.styles)
+        small_cell_table(args.seed, args.sizes[0] if args.sizes != [26.0, 48.0] else 24.0,
+                         styles=args.styles)
         return
     if args.rig:
         rig_table(tuple(args.sizes), args.seed, args.styles, args.effects, args.packings,
