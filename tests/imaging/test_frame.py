@@ -26,6 +26,15 @@ def _rig_photo(style, rotation_deg, seed=3, **effects):
                                     margin_mm=2.0, **effects)
 
 
+def _paper_rig_photo(style, seed, **effects):
+    # The paper's cell, 28 mm and 900 beads of sd 1%, at 26 px per bead, as
+    # the rig benchmark draws it (benchmarks/imaging_accuracy.py).
+    x, y, z = synthetic.dense_packing(900, 28.0, seed=seed)
+    d = 1.0 + 0.01 * np.random.default_rng(seed).standard_normal(900)
+    return synthetic_rig.render_rig(x, y, d, z, cell_width_mm=28.0, style=style, px_per_mm=26.0,
+                                    seed=seed + 1000, **effects)
+
+
 @pytest.mark.parametrize("style,rotation", [("ring", 3.0), ("front", -2.0)])
 def test_rig_photo_measured_in_the_cell_frame(style, rotation, walls_alone_in_doubt):
     # The rig renderer is written apart from the detector. Rotated by up to
@@ -80,10 +89,7 @@ def test_the_bed_at_the_true_size_lines_up_along_both_walls():
     # of the next column only, their own column's more than a bead apart.
     # The bed's 3-core peeled them off at the true size, and the right wall
     # was not found there.
-    x, y, z = synthetic.dense_packing(900, 28.0, seed=11)
-    d = 1.0 + 0.01 * np.random.default_rng(11).standard_normal(900)
-    image, _ = synthetic_rig.render_rig(x, y, d, z, cell_width_mm=28.0, style="back",
-                                        px_per_mm=26.0, seed=1011)
+    image, _ = _paper_rig_photo("back", 11)
     bed = _bed_lines(to_grey(image), 26.0)
     assert not isinstance(bed, str), bed
     # The bed's width between the lines through the beads lining the walls,
@@ -269,10 +275,7 @@ def test_a_back_lit_crystal_whose_beads_the_match_turns_down_is_not_ok():
     # turns a quarter of the bed's beads down. phi in the window, 0.56
     # against 0.89, is looser than any settled bed: a warning that says so,
     # its phi_err at least the shortfall (0.19; the phi found is 1.7 of it off).
-    x, y, z = synthetic.dense_packing(260, CELL_MM, seed=119)
-    image, truth = synthetic_rig.render_rig(x, y, 1.0, z, cell_width_mm=CELL_MM, style="back",
-                                            px_per_mm=24.0, rotation_deg=-2.6, seed=126,
-                                            margin_mm=2.0)
+    image, truth = _rig_photo("back", -2.6, seed=119)
     result = process_image(image, ProcessConfig(cell_width_mm=CELL_MM, margin_mm=2.0))
     assert result.status == "warning" and "looser than a settled bed" in result.error
     assert result.n_beads < 0.9 * len(truth["x_mm"])
@@ -319,10 +322,7 @@ def test_small_cell_with_glints_beside_the_faces_is_measured(seed, rotation, sty
     # a bead below them, hid the floor (2; within 1e-3 degrees of that turn
     # they stay out of the bed). Each was "no cell found". The beads are
     # found and phi within the photo's uncertainty.
-    x, y, z = synthetic.dense_packing(260, CELL_MM, seed=seed)
-    image, truth = synthetic_rig.render_rig(x, y, 1.0, z, cell_width_mm=CELL_MM, style=style,
-                                            px_per_mm=24.0, rotation_deg=rotation,
-                                            seed=seed + 7, margin_mm=2.0)
+    image, truth = _rig_photo(style, rotation, seed=seed)
     result = process_image(image, ProcessConfig(cell_width_mm=CELL_MM, margin_mm=2.0,
                                                 bead_count=260))
     score = synthetic_rig.score_rig(result.x_mm, result.y_mm, truth)
@@ -339,10 +339,7 @@ def test_a_small_cells_scale_is_no_surer_than_its_walls_edges():
     # placed no better than WALL_EDGE_ERR_PX: the scale's part of phi_err
     # is 2 phi sqrt(2) WALL_EDGE_ERR_PX / 288 px, and the photo a warning
     # whose phi_err covers its error.
-    x, y, z = synthetic.dense_packing(260, CELL_MM, seed=22)
-    image, truth = synthetic_rig.render_rig(x, y, 1.0, z, cell_width_mm=CELL_MM, style="back",
-                                            px_per_mm=24.0, rotation_deg=1.0, seed=29,
-                                            margin_mm=2.0)
+    image, truth = _rig_photo("back", 1.0, seed=22)
     result = process_image(image, ProcessConfig(cell_width_mm=CELL_MM, margin_mm=2.0,
                                                 bead_count=260))
     scale = result.diagnostics["phi_err_parts"]["scale"]
@@ -359,10 +356,7 @@ def test_a_bead_size_guessed_from_the_outer_edges_that_fails_the_checks_is_dropp
     # width. The beads found in its frame failed the bead-size check (0.88
     # mm across). Without that guess, the photo's own spots give the size:
     # every bead found, phi within its error bar.
-    x, y, z = synthetic.dense_packing(260, CELL_MM, seed=0)
-    image, truth = synthetic_rig.render_rig(x, y, 1.0, z, cell_width_mm=CELL_MM, style="front",
-                                            px_per_mm=24.0, rotation_deg=0.82, seed=7,
-                                            margin_mm=2.0)
+    image, truth = _rig_photo("front", 0.82, seed=0)
     result = process_image(image, ProcessConfig(cell_width_mm=CELL_MM, margin_mm=2.0,
                                                 bead_count=260))
     assert result.px_per_mm == pytest.approx(24.0, rel=1e-3)
@@ -378,11 +372,8 @@ def test_faces_few_beads_lie_along_give_no_cell_rather_than_a_wrong_one():
     # cell found from those lines was not the cell (recall 0.08, a warning).
     # A line with more than one beyond it must hold a third of the
     # extremes: no cell, or the right one.
-    x, y, z = synthetic.dense_packing(900, 28.0, seed=51)
-    d = 1.0 + 0.01 * np.random.default_rng(51).standard_normal(900)
-    image, truth = synthetic_rig.render_rig(x, y, d, z, cell_width_mm=28.0, style="ring",
-                                            px_per_mm=26.0, seed=1051, rotation_deg=3.0,
-                                            keystone_deg=2.0, k1=-0.02, jpeg_quality=60)
+    image, truth = _paper_rig_photo("ring", 51, rotation_deg=3.0, keystone_deg=2.0, k1=-0.02,
+                                    jpeg_quality=60)
     try:
         result = process_image(image, ProcessConfig(cell_width_mm=28.0, bead_count=900))
     except PhotoError as err:
