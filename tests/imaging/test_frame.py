@@ -299,7 +299,9 @@ def test_a_wall_line_is_found_past_glints_a_bead_outside_it():
     y = np.r_[along, along, along[[4, 9, 13]] + 0.3 * d]
     x = np.r_[wall, inner, glints]
     slope, intercept, count, t, s = _envelope(y, x, d, -1)
-    assert count >= 16
+    # The 17 bands whose extreme is a wall bead, every one within the
+    # inliers' 0.1 d (their scatter is 0.02 d).
+    assert count == 17
     assert abs(slope) < 0.01 and abs(intercept - 0.5 * d) < 0.1 * d
     row = np.arange(12) * d + 5.0
     bottom = 300.0 + 0.02 * d * rng.standard_normal(12)
@@ -307,7 +309,8 @@ def test_a_wall_line_is_found_past_glints_a_bead_outside_it():
     seen = np.r_[bottom, above, bottom[[2, 7, 8]] + 1.0 * d]
     along = np.r_[row, row, row[[2, 7, 8]] + 0.3 * d]
     slope, intercept, count, t, s = _envelope(along, seen, d, +1, slope=0.0)
-    assert count >= 8 and abs(intercept - 300.0) < 0.1 * d
+    # The 9 bands whose extreme is a bottom bead.
+    assert count == 9 and abs(intercept - 300.0) < 0.1 * d
 
 
 @pytest.mark.parametrize("seed,rotation,style", [(107, -2.7, "back"), (116, -0.6, "back"),
@@ -344,7 +347,8 @@ def test_a_small_cells_scale_is_no_surer_than_its_walls_edges():
                                                 bead_count=260))
     scale = result.diagnostics["phi_err_parts"]["scale"]
     expected = 2 * result.phi * np.sqrt(2) * WALL_EDGE_ERR_PX / (CELL_MM * result.px_per_mm)
-    assert scale == pytest.approx(expected, rel=0.01)
+    # Both walls at the floor: the same arithmetic, to its rounding.
+    assert scale == pytest.approx(expected, rel=1e-12)
     assert result.status == "warning" and "its scale part" in result.error
     assert abs(result.phi - truth["phi"]) < 2 * result.phi_err
 
@@ -359,6 +363,8 @@ def test_a_bead_size_guessed_from_the_outer_edges_that_fails_the_checks_is_dropp
     image, truth = _rig_photo("front", 0.82, seed=0)
     result = process_image(image, ProcessConfig(cell_width_mm=CELL_MM, margin_mm=2.0,
                                                 bead_count=260))
+    # The walls place the scale to ~3e-4 (WALL_EDGE_ERR_PX over 288 px); the
+    # guess was 17% off.
     assert result.px_per_mm == pytest.approx(24.0, rel=1e-3)
     score = synthetic_rig.score_rig(result.x_mm, result.y_mm, truth)
     assert score["recall"] == 1.0 and score["precision"] == 1.0
