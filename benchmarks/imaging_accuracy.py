@@ -526,7 +526,7 @@ def main(argv=None):
                         help="with --rig: only these lighting styles")
     parser.add_argument("--effects", nargs="+", choices=list(RIG_EFFECTS),
                         help="with --rig: only these effects")
-    parser.add_argument("--sizes", nargs="+", type=float, default=[26.0, 48.0],
+    parser.add_argument("--sizes", nargs="+", type=float,
                         help="with --rig: px per bead (default 26 48); with --small-cell: the "
                              "first (default 24)")
     parser.add_argument("--packings", action="store_true",
@@ -540,12 +540,11 @@ def main(argv=None):
     args = parser.parse_args(argv)
     cv2.setNumThreads(1)
     if args.small_cell:
-        small_cell_table(args.seed, args.sizes[0] if args.sizes != [26.0, 48.0] else 24.0,
-                         styles=args.styles)
+        small_cell_table(args.seed, (args.sizes or [24.0])[0], styles=args.styles)
         return
     if args.rig:
-        rig_table(tuple(args.sizes), args.seed, args.styles, args.effects, args.packings,
-                  args.camera)
+        rig_table(tuple(args.sizes or (26.0, 48.0)), args.seed, args.styles, args.effects,
+                  args.packings, args.camera)
         return
     sizes = (26.0, 48.0) if args.quick else (26.0, 48.0, 88.0)
     cases = [(style, px, 1.15) for px in sizes for style in synthetic.STYLES]
