@@ -356,10 +356,13 @@ def _envelope(along, across, d_px, side, slope=None, strict=True):
     # (9-13 of 20-22 on those photos; a ring-lit bed of its gaps gave lines
     # of 4-5 of 28-30, and a cell that was not there).
     beyond = (res > 0.15 * d_px).sum(1)
-    for allowed in (1, t.size // 4) if strict else (t.size // 3,):
+    # (extremes allowed beyond, extremes the line must hold), in turn.
+    held = max(4, t.size / 3)
+    rules = ((1, 4), (t.size // 4, held)) if strict else ((t.size // 3, held),)
+    for allowed, needed in rules:
         score = np.where(beyond <= allowed, inliers.sum(1), 0)
         best = int(np.argmax(score))
-        if score[best] >= (4 if allowed <= 1 else max(4, t.size / 3)):
+        if score[best] >= needed:
             break
     else:
         return None
