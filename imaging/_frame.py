@@ -376,11 +376,14 @@ def _envelope(along, across, d_px, side, slope=None, strict=True):
 
 
 def _sample_face(grey, line, t_lo, t_hi, inward, x_bed, y_bed, r_px, blur, step=1.5,
-                 reach_d=(FACE_SEARCH_D, 0.1)):
+                 reach_d=(FACE_SEARCH_D, 0.1), polarity=None):
     # Edge points of one face near the predicted line. `line` is (p0, e):
     # a point and the unit vector along it; `inward` the unit normal into
     # the cell. Returns the points (x, y), the per-point contrast sign, and
-    # the mean profile's blur.
+    # the mean profile's blur. With the beads' `polarity` (+1 dark, -1
+    # bright), profiles with a bead across them beyond their edge are left
+    # out (`_bead_across`): for a line placed to a px, whose edges then lie
+    # well inside the profiles.
     p0, e = line
     t = np.arange(t_lo, t_hi, step)
     pts = p0[None, :] + t[:, None] * e[None, :]
@@ -403,10 +406,18 @@ def _sample_face(grey, line, t_lo, t_hi, inward, x_bed, y_bed, r_px, blur, step=
                                    order=1, mode="nearest").reshape(coords.shape[:2])
     g = np.diff(prof, axis=1)
     sg = 0.5 * (s[1:] + s[:-1])
-    mean = g.mean(0)
     search = (sg >= -out_px) & (sg <= in_px)
-    k = int(np.argmax(np.where(search, np.abs(mean), 0.0)))
-    sign = np.sign(mean[k])
+    mean, k, sign, peak = _edge_peaks(g, sg, search)
+    if polarity is not None:
+        # The level beyond each profile's own edge: a lens bows a face by a
+        # few px about the line the profiles are laid across.
+        beyond = s[None, :] >= peak[:, None] + half + 0.5
+        level = (prof * beyond).sum(1) / np.maximum(beyond.sum(1), 1)
+        unseen = _bead_across(level, (pts - p0[None, :]) @ e, polarity) & beyond.any(1)
+        if (~unseen).sum() < 20:
+            return None
+        pts, g = pts[~unseen], g[~unseen]
+        mean, k, sign, peak = _edge_peaks(g, sg, search)
     # The mean edge's width gives the blur (the gradient of a blurred step;
     # 0.5 px samples).
     win = np.abs(sg - sg[k]) <= half
@@ -423,7 +434,6 @@ def _sample_face(grey, line, t_lo, t_hi, inward, x_bed, y_bed, r_px, blur, step=
     # toward the window's centre: about a line, a barrel lens's bow came out
     # 20% short).
     t_pts = (pts - p0[None, :]) @ e
-    peak = sg[np.argmax(np.where(search[None, :], sign * g, -np.inf), axis=1)]
     keep = np.ones(peak.size, dtype=bool)
     for _ in range(4):
         coef = np.polyfit(t_pts[keep], peak[keep], 2)
@@ -439,6 +449,47 @@ def _sample_face(grey, line, t_lo, t_hi, inward, x_bed, y_bed, r_px, blur, step=
     edge = pts[ok] + off[ok, None] * inward[None, :]
     contrast = float(sign * mean[win].sum())
     return edge, contrast, blur_fit
+
+
+def _edge_peaks(g, sg, search):
+    # Of profiles' gradients `g` at `sg` [px]: their mean, the index of its
+    # strongest edge within `search` and that edge's sign, and each
+    # profile's strongest edge of that sign there [px].
+    mean = g.mean(0)
+    k = int(np.argmax(np.where(search, np.abs(mean), 0.0)))
+    sign = np.sign(mean[k])
+    return mean, k, sign, sg[np.argmax(np.where(search[None, :], sign * g, -np.inf), axis=1)]
+
+
+# The finest noise of the plate's level beside a face, [grey]: 8 bits'
+# quantisation (1/255, sd 1.1e-3), a few samples averaged.
+PLATE_LEVEL_FLOOR = 1e-3
+
+
+def _bead_across(level, t, polarity, sigmas=5.0):
+    # Which profiles have a bead across them inside the cell, from their
+    # level beyond the face's edge (`level`, at `t` along the face;
+    # `polarity` +1 for dark beads, -1 for bright): there the plate is one
+    # level, varying slowly along the face with the light, and a bead's
+    # limb across a profile takes it toward the beads' side. The candidates
+    # that decide which profiles are clean miss beads at the walls (a column
+    # of them leaning on a 12 mm cell's wall, its bottom corner): beside
+    # them the edge points lie up to a px outward. The plate's level, a
+    # line along the face, is fitted first to the half of the levels away
+    # from the beads' side (beads may be most of the rest), then to those
+    # within 3 of its sigmas; a quadratic, fitted where the plate shows
+    # (often above the bed alone), strayed from it below. Only the beads'
+    # side is told: the other holds the beads' shadows on the plate and a
+    # back light's glints, beside which a face's edge is found as well as
+    # anywhere.
+    z = -polarity * level
+    keep = z <= np.median(z)
+    for _ in range(4):
+        coef = np.polyfit(t[keep], z[keep], 1)
+        res = z - np.polyval(coef, t)
+        sigma = max(1.4826 * float(np.median(np.abs(res[keep]))), PLATE_LEVEL_FLOOR)
+        keep = np.abs(res) <= 3.0 * sigma
+    return res > sigmas * sigma
 
 
 def _fit_line(x, y, iters=3):
@@ -681,7 +732,7 @@ def find_frame(grey, cell_width_mm, bead_d_mm, guesses=(), k1=None, tolerance=0.
         q0 = np.array(c * n)
         t2 = (p0 + t_lo * e - q0) @ e2, (p0 + t_hi * e - q0) @ e2
         again = _sample_face(grey, (q0, e2), t2[0], t2[1], inward, x, y, r, got[2],
-                             reach_d=(0.12, 0.12))
+                             reach_d=(0.12, 0.12), polarity=polarity)
         got = again if again is not None else got
         faces[name], contrast, blur_fit = got
         info[name] = {"points": int(len(faces[name])), "contrast": contrast,

@@ -17,6 +17,7 @@ import acquisition
 from acquisition import CameraModel, InputError, read_camera_model, write_camera_model
 from imaging import (PhotoError, PhotoSetup, ProcessConfig, calibrate_camera, distort_points,
                      process_image, synthetic, synthetic_rig, undistort_points)
+from imaging._frame import WALL_EDGE_ERR_PX
 
 
 @pytest.fixture(scope="module")
@@ -159,9 +160,17 @@ def test_rig_photo_through_the_lens_model_is_as_good_as_without_distortion(walls
     assert b["recall"] == b["precision"] == 1.0
     # An rms over N beads has a relative standard error of 1 / sqrt(2 N); two
     # photos of the same beads, sampled by other pixels, differ by up to three
-    # of the difference's sd, 3 / sqrt(N). Beyond that the lens model left bias.
+    # of the difference's sd, 3 / sqrt(N). Beyond that the lens model left
+    # errors that vary across the photo: the rms about the mean offset. The
+    # offset of every bead alike is the frame's, each wall placed to
+    # WALL_EDGE_ERR_PX (24 px per bead).
     n = len(lens.x_mm)
-    assert b["rms_d"] <= a["rms_d"] * (1.0 + 3.0 / np.sqrt(n)) and b["rms_d"] < 0.005
+
+    def scatter(score):
+        return np.sqrt(score["rms_d"] ** 2 - np.sum(np.square(score["bias_d"])))
+
+    assert scatter(b) <= scatter(a) * (1.0 + 3.0 / np.sqrt(n)) and b["rms_d"] < 0.005
+    assert np.all(np.abs(b["bias_d"]) < WALL_EDGE_ERR_PX / 24.0)
     # The phi accuracy, and within the photo's own error bar.
     dphi = abs(lens.phi - truth["phi"])
     assert dphi <= 5e-4 and dphi <= 2.0 * lens.phi_err

@@ -1,14 +1,15 @@
 """The cell found in photos of the whole rig (imaging._frame and the rig path)."""
 
 import functools
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from imaging import (PhotoError, PhotoSetup, ProcessConfig, process_image, synthetic,
                      synthetic_rig)
-from imaging._frame import (FABRIC_STRETCH, WALL_EDGE_ERR_PX, _bed_lines, _envelope, distort,
-                            lattice_aspect, undistort)
+from imaging._frame import (FABRIC_STRETCH, WALL_EDGE_ERR_PX, _bead_across, _bed_lines,
+                            _envelope, distort, lattice_aspect, undistort)
 from imaging._load import to_grey
 from imaging._pipeline import _detached, _floating_tops, _touching_none
 
@@ -332,6 +333,54 @@ def test_small_cell_with_glints_beside_the_faces_is_measured(seed, rotation, sty
     assert score["recall"] == 1.0 and score["precision"] == 1.0
     assert score["rms_d"] < 0.005
     assert abs(result.phi - truth["phi"]) < 2 * result.phi_err
+
+
+@pytest.mark.parametrize("polarity,plate,beads", [(-1, 0.06, (0.2, 0.47)),
+                                                  (+1, 0.80, (0.05, 0.45))])
+def test_profiles_with_a_bead_across_their_inner_end_are_told_from_the_plate(polarity, plate,
+                                                                             beads):
+    # Inner-end levels along a face 550 px long, 1.5 px apart: the plate
+    # with a slow trend of the light (sd 2e-3 of noise), a column of beads
+    # leaning on the wall across 40% of the profiles (bright beads under
+    # front light, dark under back light), and a few of their shadows on the
+    # plate, 0.025 to its other side. Every bead is told, and at 5 sigmas of
+    # noise no plate profile (2.9e-7 of them by chance), shadows kept.
+    rng = np.random.default_rng(4)
+    t = np.arange(0.0, 550.0, 1.5)
+    level = plate + 0.01 * (t / 550.0) + 0.002 * rng.standard_normal(t.size)
+    across = (t > 200.0) & (t < 420.0)
+    level[across] = rng.uniform(*beads, across.sum())
+    level[np.flatnonzero(~across)[::40]] = plate + polarity * 0.025
+    assert np.array_equal(_bead_across(level, t, polarity), across)
+
+
+def test_a_wall_lined_by_beads_the_candidates_miss_is_placed_beside_them():
+    # The bundled sample's cell (12 mm, 180 beads, 26 px per mm) as a rig
+    # photographs it (`tapbed synth --renderer rig`: the photo's seed is the
+    # one it draws for tap 27 of the run of seed 12), from the DEM's bed of
+    # tap 27 of nu50hz_g10.0: a column of eight beads leaning on the left
+    # wall that the bed's candidates miss. The edge points beside them, taken
+    # as clean, lay a px outward and placed the left face 0.75 px out at the
+    # floor (the scale 2.5e-3 high, phi 2.3e-3). Told by the plate's level
+    # beyond the edge, they are left out: the face 0.20 px out at the floor,
+    # where the bed hides most of it, and 0.07 px at the bed's top; phi
+    # 7.6e-4 high. Bounds: 0.3 px, what extrapolating the face over the bed's
+    # height from the points above it leaves (their 0.13 px of scatter
+    # correlates over a bead's length), and the paper's resolution of phi
+    # from images, 1e-3.
+    root = Path(__file__).resolve().parents[2] / "sample_data" / "experiment" / "nu50hz_g10.0"
+    with np.load(root / "truth" / "sim" / "snapshots" / "tap_000027.npz") as snap:
+        x, y, d = snap["x"], snap["y"], snap["d"]
+    image, truth = synthetic_rig.render_rig(x, y, d, cell_width_mm=CELL_MM, style="front",
+                                            px_per_mm=26.0, seed=3144988546, margin_mm=2.0,
+                                            gap_mm=1.15)
+    result = process_image(image, ProcessConfig(cell_width_mm=CELL_MM, margin_mm=2.0,
+                                                bead_count=180, px_per_mm=26.0))
+    h = np.asarray(result.diagnostics["homography"])
+    corner = h @ [0.0, 0.0, 1.0]
+    true_left = np.asarray(truth["corners_px"])[0, 0]
+    assert abs(corner[0] / corner[2] - true_left) < 0.3
+    assert abs(result.phi - truth["phi"]) < 1e-3
 
 
 def test_a_small_cells_scale_is_no_surer_than_its_walls_edges():
