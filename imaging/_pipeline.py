@@ -1036,9 +1036,9 @@ def _rig_cell(grey, guesses, config, clock):
     # hand-given corners).
     foreshortening_sigma = faces.get("foreshortening_sigma")
     stretch, stretch_err, contacts = lattice_aspect(x_mm, y_mm, config.bead_d_mm)
+    keystone = converge > KEYSTONE_WARN_DEG and foreshortening_sigma is None
     applied = (math.isfinite(stretch_err)
-               and ((converge > KEYSTONE_WARN_DEG and foreshortening_sigma is None)
-                    or abs(stretch) > STRETCH_SIGNIFICANT * stretch_err))
+               and (keystone or abs(stretch) > STRETCH_SIGNIFICANT * stretch_err))
     diagnostics["contacts_stretch_y"] = {"value": stretch, "sigma": stretch_err,
                                          "contacts": contacts, "applied": bool(applied)}
     to_photo = frame.to_photo
@@ -1088,7 +1088,13 @@ def _rig_cell(grey, guesses, config, clock):
     diagnostics["warnings"] = warnings
     face_err = max(frame.face_err_mm.values())
     if applied:
-        diagnostics["stretch_rel_err"] = min(stretch_err, 1.0)
+        # Applied on its significance alone, the stretch may be the packing's
+        # own, at 3 sigmas about one photo in 400: a chance one undone costs
+        # phi all of it. Half the correction, the two readings' half
+        # difference, is taken in (a ring-lit 12 mm cell's packing read
+        # -2.0e-3 at 3.1 sigmas, phi 1.9e-3 off: 2.4 phi_err without it).
+        fluke = 0.0 if keystone else 0.5 * abs(stretch)
+        diagnostics["stretch_rel_err"] = min(math.hypot(stretch_err, fluke), 1.0)
     elif foreshortening_sigma is not None:
         diagnostics["stretch_rel_err"] = foreshortening_sigma
     return (x_px, y_px, x_mm, y_mm, quality, s, diagnostics, frame.scale_rel_err, face_err,

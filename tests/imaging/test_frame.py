@@ -11,7 +11,8 @@ from imaging import (PhotoError, PhotoSetup, ProcessConfig, process_image, synth
 from imaging._frame import (FABRIC_STRETCH, WALL_EDGE_ERR_PX, _bead_across, _bed_lines,
                             _envelope, distort, lattice_aspect, undistort)
 from imaging._load import to_grey
-from imaging._pipeline import _detached, _floating_tops, _touching_none
+from imaging import _pipeline
+from imaging._pipeline import KEYSTONE_WARN_DEG, _detached, _floating_tops, _touching_none
 
 CELL_MM = 12.0
 
@@ -381,6 +382,28 @@ def test_a_wall_lined_by_beads_the_candidates_miss_is_placed_beside_them():
     true_left = np.asarray(truth["corners_px"])[0, 0]
     assert abs(corner[0] / corner[2] - true_left) < 0.3
     assert abs(result.phi - truth["phi"]) < 1e-3
+
+
+def test_a_stretch_applied_on_its_significance_alone_is_uncertain_by_half_of_it(monkeypatch):
+    # A ring-lit 12 mm cell at 24 px per bead, square to the camera: its
+    # packing's contacts read a stretch along y of -1.9e-3 at 2.99 sigmas.
+    # Let a stretch count from 2.5 sigmas: applied, phi comes out 1.8e-3 low,
+    # 2.3 phi_err were the stretch's part its sigma alone (at 3.1 sigmas,
+    # the walls placed a little otherwise, it was 2.4). A fluke undone costs
+    # phi the whole stretch: half of it is taken in, and phi is within two
+    # phi_err.
+    monkeypatch.setattr(_pipeline, "STRETCH_SIGNIFICANT", 2.5)
+    image, truth = _rig_photo("ring", 0.24876732149455005, seed=17)
+    result = process_image(image, ProcessConfig(cell_width_mm=CELL_MM, margin_mm=2.0,
+                                                bead_count=260))
+    stretch = result.diagnostics["contacts_stretch_y"]
+    assert result.diagnostics["frame"]["faces"]["walls_converge_deg"] < KEYSTONE_WARN_DEG
+    assert stretch["applied"] and abs(stretch["value"]) > 2.5 * stretch["sigma"]
+    part = result.diagnostics["phi_err_parts"]["stretch"]
+    # The same arithmetic, to its rounding.
+    assert part == pytest.approx(result.phi * np.hypot(stretch["sigma"], 0.5 * stretch["value"]),
+                                 rel=1e-12)
+    assert abs(result.phi - truth["phi"]) < 2 * result.phi_err
 
 
 def test_a_small_cells_scale_is_no_surer_than_its_walls_edges():
