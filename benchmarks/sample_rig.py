@@ -1,0 +1,94 @@
+"""The bundled sample experiment as a rig photographs it: phi against the truth, per run.
+
+    python benchmarks/sample_rig.py [RUN ...]
+
+Every photographed tap of each run of ``sample_data/experiment`` (all ten unless named)
+is drawn again from its DEM snapshot (``truth/sim/snapshots``) with the whole rig in view
+(`imaging.synthetic_rig.render_rig`, what ``tapbed synth --renderer rig`` makes of it:
+the same settings and photo seed), processed as ``tapbed process`` does with the run's
+``run.toml``, and scored against the renderer's truth. The bundled photos themselves
+are cropped to the cell (``--renderer plain``); this is the sample's cell, 12 mm at
+26 px per mm, as a lab's camera sees it. Nothing is written.
+
+Prints per run: photos, how many ok, warning and error, the mean and rms of
+phi - true phi and the rms phi_err; then over all photos the median, 90th percentile
+and largest abs(phi - true phi), those ok and off by more than 5e-4, and those off by
+more than two phi_err. ~2 minutes on one core.
+"""
+
+import argparse
+import json
+import sys
+import tomllib
+from pathlib import Path
+
+import numpy as np
+
+from imaging import PhotoError, ProcessConfig, process_image, synthetic_rig
+from imaging._batch import PHOTO_SETTINGS
+from tapbed.synth import _PHOTO, _seed_int
+
+SAMPLE = Path(__file__).resolve().parents[1] / "sample_data" / "experiment"
+
+
+def run_config(run):
+    """The run's `ProcessConfig` from its ``run.toml``, as ``tapbed process`` builds it."""
+    toml = tomllib.loads((run / "run.toml").read_text())
+    return ProcessConfig(**{name: toml[key.split(".")[0]][key.split(".")[1]]
+                            for key, name in PHOTO_SETTINGS.items()}), toml
+
+
+def photos(run):
+    """(tap, image, truth) of every photographed tap of ``run``, drawn with the rig in view."""
+    _, toml = run_config(run)
+    settings = json.loads((run / "truth" / "synth.json").read_text())["settings"]
+    d = toml["beads"]["diameter_mm"]
+    for snap_path in sorted((run / "truth" / "sim" / "snapshots").glob("tap_*.npz")):
+        tap = int(snap_path.stem.split("_")[1])
+        with np.load(snap_path) as snap:
+            x, y, dd = snap["x"], snap["y"], snap["d"]
+        image, truth = synthetic_rig.render_rig(
+            x * d, y * d, dd * d, cell_width_mm=toml["cell"]["width_mm"],
+            style=settings["style"], px_per_mm=toml["camera"]["px_per_mm"],
+            seed=_seed_int(settings["seed"], tap, _PHOTO), margin_mm=toml["window"]["margin_mm"],
+            nominal_d_mm=d, gap_mm=toml["cell"]["gap_mm"])
+        yield tap, image, truth
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("runs", nargs="*", help="run folders' names (default: all)")
+    args = parser.parse_args(argv)
+    runs = [SAMPLE / name for name in args.runs] or sorted(SAMPLE.glob("nu*"))
+    print(f"{'run':14} {'photos':>6} {'ok':>3} {'warn':>4} {'err':>3} {'mean dphi':>10} "
+          f"{'rms dphi':>9} {'rms phi_err':>11}")
+    err, sigma, status = [], [], []
+    for run in runs:
+        config, _ = run_config(run)
+        e, s, st = [], [], []
+        for tap, image, truth in photos(run):
+            try:
+                result = process_image(image, config)
+            except PhotoError:
+                st.append("error")
+                continue
+            st.append(result.status)
+            e.append(result.phi - truth["phi"])
+            s.append(result.phi_err)
+        e, s = np.array(e), np.array(s)
+        print(f"{run.name:14} {len(st):6d} {st.count('ok'):3d} {st.count('warning'):4d} "
+              f"{st.count('error'):3d} {np.mean(e):+10.1e} {np.sqrt(np.mean(e ** 2)):9.1e} "
+              f"{np.sqrt(np.mean(s ** 2)):11.1e}", flush=True)
+        err.extend(e)
+        sigma.extend(s)
+        status.extend(x for x in st if x != "error")
+    err, sigma, status = np.abs(err), np.array(sigma), np.array(status)
+    print(f"\n{len(err)} photos measured: abs(phi - true phi) median {np.median(err):.1e}, 90th "
+          f"percentile {np.percentile(err, 90):.1e}, largest {err.max():.1e}; "
+          f"ok and off by more than 5e-4: {int(np.sum((status == 'ok') & (err > 5e-4)))}; "
+          f"off by more than 2 phi_err: {int(np.sum(err > 2 * sigma))}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
