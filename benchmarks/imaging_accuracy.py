@@ -47,31 +47,39 @@ across", "no cell walls found", "no room for a window").
 Last rig runs (`OMP_NUM_THREADS=1 python benchmarks/imaging_accuracy.py --rig
 [--seed 0] [--camera] [--packings]`, 2 cores, one run at a time; speeds are
 the least of 3 runs, rig path against the plain path in the same run):
-  seed 11: 48 of 48 measured (32 ok, 16 warning), recall = precision = 1 on
-    every photo, |phi - true phi| <= 3.4e-4, none ok and wrong; centroid
-    rms <= 0.0045 d but for three all-effects photos (0.0055-0.0061 d,
+  seed 11: 48 of 48 measured (34 ok, 14 warning), recall = precision = 1 on
+    every photo, |phi - true phi| <= 3.1e-4, none ok and wrong; centroid
+    rms <= 0.0045 d but for three all-effects photos (0.0057-0.0064 d,
     warnings: the contacts' stretch, good to ~3.3e-4, a packing's own
-    anisotropy, sets the heights); rms phi error 1.3e-4 against rms
-    phi_err 3.5e-4 (ok 1.2e-4 against 2.7e-4); speed 1.1x at 26 px per
+    anisotropy, sets the heights); rms phi error 1.2e-4 against rms
+    phi_err 3.3e-4 (ok 1.1e-4 against 2.7e-4); speed 1.2x at 26 px per
     bead, 1.6x at 48.
-  seed 0: 48 measured (35 ok), recall = precision = 1, |phi - true phi|
-    <= 4.2e-4, rms <= 0.005 d but one all-effects back-lit photo (0.00503
-    d, a warning); 1.4e-4 against 3.4e-4; 1.1x and 1.6x.
+  seed 0: 48 measured (36 ok), recall = precision = 1, |phi - true phi|
+    <= 3.2e-4 but one all-effects back-lit photo (6.0e-4, a warning whose
+    phi_err is 5.5e-4), rms <= 0.005 d but that photo (0.0060 d); 1.5e-4
+    against 3.2e-4 (2.1x); 1.2x and 1.5x.
   --camera (every photo through the renderer's camera as a calibration
     gives it: the keystone's tilt from the walls' convergence and the focal
-    length), seed 11: 48 measured (42 ok, 6 warning: phi_err above 5e-4,
+    length), seed 11: 48 measured (45 ok, 3 warning: phi_err above 5e-4,
     back light's look and the walls' edges), recall = precision = 1,
-    centroid rms <= 0.00496 d on every photo, |phi - true phi| <= 3.0e-4;
-    1.1e-4 against 3.2e-4; 1.1x and 1.6x.
+    centroid rms <= 0.0045 d on every photo, |phi - true phi| <= 2.7e-4;
+    1.1e-4 against 3.0e-4; 1.1x and 1.5x.
   phi_err takes each wall's place as good to 0.057 px at best
     (imaging._frame.WALL_EDGE_ERR_PX, the walls' error on these photos);
     on the edge points' scatter alone it was 3.1e-4, 3.0e-4 and 2.8e-4 in
-    the three runs above, with 34, 36 and 45 photos ok.
+    the three runs above (commit bba0d3a), with 34, 36 and 45 photos ok.
+  The faces' edge points beside a bead the bed's candidates missed (a
+    column of them leaning on a wall, a bottom corner) lay up to a px
+    outward; now such profiles are told by the plate's level beyond the
+    edge and left out. Before (commit bba0d3a): seed 11 32 ok, 1.3e-4
+    against 3.5e-4; seed 0 35 ok, |phi - true phi| <= 4.2e-4, 1.4e-4
+    against 3.4e-4; --camera 42 ok, rms <= 0.00496 d.
   --packings (a packing of its own per photo, seeds 12-59): 46 of 48
-    measured (22 ok, 24 warning), none ok and wrong; two errors (the cell
+    measured (23 ok, 23 warning), none ok and wrong; two errors (the cell
     not found: barrel back-lit and all effects ring-lit at 26 px);
     warnings for beads missed (recall 0.93-0.999), keystone stretches off
-    by up to 6e-4 (rms up to 0.014 d) and phi_err above 5e-4.
+    by up to 6e-4 (rms up to 0.019 d) and phi_err above 5e-4; ok 1.4e-4
+    against 2.7e-4.
   Before the last round (commit 94cd096, seed 11): 48 measured (36 ok),
     one false positive (precision 0.999), speed 1.7x and 2.2x. The rig
     path's cost at 48 px per bead is in finding the cell: the square path's
@@ -87,19 +95,25 @@ the least of 3 runs, rig path against the plain path in the same run):
     the scale's part at 4.8e-4); recall 1 but for two photos of seed 11
     (one bead missed each, by the count too), precision 1 but for one of
     seed 0 (two beads too many, by the count); none off by more than two
-    phi_err; rms phi error 2.4e-4 and 3.5e-4 against rms phi_err 1.4e-3
-    and 1.6e-3. Centroid rms up to 0.0077 d: the walls misplace the scale
-    of a cell that narrow by ~3e-4 over the bed's height. Before this round
-    5 of seed 11's 8 back-lit photos ended in "no cell found" (glints in a
-    wall a bead outside its face), one back-lit photo of seed 0 was ok
-    with phi 8.6e-4 off, a front-lit one an error (a bead size guessed
-    from the outermost edges gave a bed of the gaps) and a ring-lit one
-    (its bottom beads' reflections in the floor bar hid the floor).
-  --small-cell --sizes 48 (seed 11): 24 of 24 measured (8 ok), but one
-    front-lit photo ok with phi 5.1e-4 off (phi_err 4.1e-4): front-lit
-    photos at 48 px per bead come out 3-5.4e-4 high, their walls ~0.09 px
+    phi_err; rms phi error 1.4e-4 and 3.3e-4 against rms phi_err 1.4e-3
+    and 1.6e-3 (2.1e-4 and 3.5e-4 before the plate's level told the
+    profiles across missed beads). Centroid rms up to 0.0067 d: the walls
+    misplace the scale of a cell that narrow by ~3e-4 over the bed's
+    height. Before the round of commit bba0d3a 5 of seed 11's 8 back-lit
+    photos ended in "no cell found" (glints in a wall a bead outside its
+    face), one back-lit photo of seed 0 was ok with phi 8.6e-4 off, a
+    front-lit one an error (a bead size guessed from the outermost edges
+    gave a bed of the gaps) and a ring-lit one (its bottom beads'
+    reflections in the floor bar hid the floor).
+  --small-cell --sizes 48 (seed 11): 24 of 24 measured (10 ok), none off
+    by more than two phi_err, none ok and wrong, but by a hair: front-lit
+    photos at 48 px per bead come out 2.5-4.6e-4 high, their walls ~0.09 px
     too far apart (the edge's centroid rectifies the noise toward the
-    brighter wall), more than the walls' 0.057 px floor in phi_err.
+    brighter wall), more than the walls' 0.057 px floor in phi_err; photo
+    1109 is ok with phi 4.6e-4 off (phi_err 4.0e-4), 5.1e-4 at commit
+    bba0d3a, where it was ok and wrong.
+  The bundled sample as a rig photographs it (benchmarks/sample_rig.py):
+    see that script.
   HoughCircles: rms 0.10 d front at 26 px, 0.02-0.05 d elsewhere, recall
     0.58-0.67 under back light at 26 px and 0.00-0.18 under ring light.
 

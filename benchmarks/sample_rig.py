@@ -14,6 +14,18 @@ Prints per run: photos, how many ok, warning and error, the mean and rms of
 phi - true phi and the rms phi_err; then over all photos the median, 90th percentile
 and largest abs(phi - true phi), those ok and off by more than 5e-4, and those off by
 more than two phi_err. ~2 minutes on one core.
+
+Last run (`OMP_NUM_THREADS=1 python benchmarks/sample_rig.py`, 2 shared cores): 144 of
+150 photos measured, 6 errors (no cell found: the bed 11.1-11.2 beads wide, or its
+beads not lined up along a wall; a floor or a wall found a bead off the face the beads
+touch), 3 ok and 141 warnings (phi_err above 5e-4, the walls' part alone is 4.2e-4 in a
+12 mm cell at 26 px per mm; the contacts' stretch; a bead too many or too few); mean
+phi - true phi +0.8e-4 to +6.5e-4 per run; abs(phi - true phi) median 3.2e-4, 90th
+percentile 8.1e-4, largest 3.8e-3; none ok and off by more than 5e-4, none off by more
+than two phi_err. At commit bba0d3a, before the faces' profiles across beads the bed's
+candidates missed were left out: the same 144, 0 ok, median 6.3e-4, 90th percentile
+1.9e-3, largest 4.9e-3, every run's mean +1e-5 to +1.2e-3. The bundled photos, cropped
+to the cell, give a median of 8.3e-5 (sample_data/experiment/README.md).
 """
 
 import argparse
