@@ -978,6 +978,11 @@ def _rig_cell(grey, guesses, config, clock):
     diagnostics["rejected"]["floating"] = int(floating.sum())
     xr, yr, quality = xr[~floating], yr[~floating], quality[~floating]
     x_mm, y_mm = x_mm[~floating], y_mm[~floating]
+    if x_mm.size < 3:
+        # A frame from a wrong bead size can leave nothing that rests on the
+        # bed: an error, so the next size is tried.
+        raise PhotoError(f"no beads found in the cell's frame: {int(alone.sum())} matches apart "
+                         f"from the bed, {int(floating.sum())} resting on nothing")
     x_px, y_px = frame.to_photo(x_mm, y_mm)
     # The floor from the beads resting on it, refined: their centres (to
     # ~0.003 d) lie half a bead above it.

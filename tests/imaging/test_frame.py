@@ -116,6 +116,17 @@ def test_matches_resting_on_nothing_are_peeled_off_the_top():
     assert floating.tolist() == [False] * (x.size + 1) + [True, True]
 
 
+def test_a_frame_whose_matches_all_rest_on_nothing_is_an_error(monkeypatch):
+    # Beads found in the cell's frame that all rest on nothing (a frame from a
+    # wrong bead size) leave no bed to place the floor by: the rig path says
+    # so as a PhotoError, not a crash on an empty array, and the photo then
+    # fails with that line.
+    monkeypatch.setattr(_pipeline, "_floating_tops", lambda x, y, d: np.ones(x.size, dtype=bool))
+    image, _ = _rig_photo("front", 1.0)
+    with pytest.raises(PhotoError, match="resting on nothing"):
+        process_image(image, ProcessConfig(cell_width_mm=CELL_MM, margin_mm=2.0))
+
+
 def test_matches_touching_no_bead_are_none():
     # A bead at rest touches a bead or the floor. On a hexagonal bed with a
     # vacancy whose six neighbours stand 0.1 d back (a gap 1.1 d from each),
