@@ -31,40 +31,26 @@ to the cell, give a median of 8.3e-5 (sample_data/experiment/README.md).
 import argparse
 import json
 import sys
-import tomllib
 from pathlib import Path
 
 import numpy as np
 
-from imaging import PhotoError, ProcessConfig, process_image, synthetic_rig
-from imaging._batch import PHOTO_SETTINGS
-from tapbed.synth import _PHOTO, _seed_int
+from acquisition import read_run_config
+from imaging import PhotoError, process_image
+from imaging._batch import _photo_settings, _process_config
+from tapbed.synth import render_photo
 
 SAMPLE = Path(__file__).resolve().parents[1] / "sample_data" / "experiment"
 
 
-def run_config(run):
-    """The run's `ProcessConfig` from its ``run.toml``, as ``tapbed process`` builds it."""
-    toml = tomllib.loads((run / "run.toml").read_text())
-    return ProcessConfig(**{name: toml[key.split(".")[0]][key.split(".")[1]]
-                            for key, name in PHOTO_SETTINGS.items()}), toml
-
-
 def photos(run):
-    """(tap, image, truth) of every photographed tap of ``run``, drawn with the rig in view."""
-    _, toml = run_config(run)
-    settings = json.loads((run / "truth" / "synth.json").read_text())["settings"]
-    d = toml["beads"]["diameter_mm"]
-    for snap_path in sorted((run / "truth" / "sim" / "snapshots").glob("tap_*.npz")):
-        tap = int(snap_path.stem.split("_")[1])
-        with np.load(snap_path) as snap:
-            x, y, dd = snap["x"], snap["y"], snap["d"]
-        image, truth = synthetic_rig.render_rig(
-            x * d, y * d, dd * d, cell_width_mm=toml["cell"]["width_mm"],
-            style=settings["style"], px_per_mm=toml["camera"]["px_per_mm"],
-            seed=_seed_int(settings["seed"], tap, _PHOTO), margin_mm=toml["window"]["margin_mm"],
-            nominal_d_mm=d, gap_mm=toml["cell"]["gap_mm"])
-        yield tap, image, truth
+    """(image, truth) of every photographed tap of ``run``, drawn with the rig in view."""
+    config = read_run_config(run / "run.toml")
+    settings = {**json.loads((run / "truth" / "synth.json").read_text())["settings"],
+                "renderer": "rig"}
+    sim = run / "truth" / "sim"
+    for snap in sorted((sim / "snapshots").glob("tap_*.npz")):
+        yield render_photo(sim, config, settings, int(snap.stem.split("_")[1]))
 
 
 def main(argv=None):
@@ -76,9 +62,10 @@ def main(argv=None):
           f"{'rms dphi':>9} {'rms phi_err':>11}")
     err, sigma, status = [], [], []
     for run in runs:
-        config, _ = run_config(run)
+        # As tapbed process takes the run's run.toml.
+        config = _process_config(_photo_settings(read_run_config(run / "run.toml")))
         e, s, st = [], [], []
-        for tap, image, truth in photos(run):
+        for image, truth in photos(run):
             try:
                 result = process_image(image, config)
             except PhotoError:

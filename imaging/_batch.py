@@ -125,6 +125,12 @@ def _photo_settings(config, camera_sha256=None):
             "tapbed": acquisition.package_version(), "code": _code_digest()}
 
 
+def _process_config(settings, setup=None):
+    """The `imaging.ProcessConfig` of a photo's settings (`_photo_settings`)."""
+    return imaging.ProcessConfig(**{name: settings["run.toml"][key]
+                                    for key, name in PHOTO_SETTINGS.items()}, setup=setup)
+
+
 def _run_setup(run):
     """A run's `PhotoSetup` (None when run.toml asks for none) and its camera file's digest.
 
@@ -256,8 +262,7 @@ def _process_one(task):
     import imaging
 
     image_path, settings, paths, want_overlay, source, setup = task
-    config = imaging.ProcessConfig(**{name: settings["run.toml"][key]
-                                      for key, name in PHOTO_SETTINGS.items()}, setup=setup)
+    config = _process_config(settings, setup)
     start = time.perf_counter()
     try:
         result = imaging.process_photo(image_path, config)

@@ -389,13 +389,13 @@ def _tap_done(out, tap):
                     "trace_sha256": _sha256(trace)}
 
 
-def _render_tap(out, sim_dir, config, settings, tap, gamma):
-    """Photo, its truth and the accelerometer trace of one tap, each written atomically.
+def render_photo(sim_dir, config, settings, tap):
+    """The photo of tap ``tap`` and its truth, drawn from the DEM's snapshot in ``sim_dir``.
 
-    The truth goes last, with the digests `_tap_done` checks: a tap cut short
-    anywhere before it is made again on resume.
+    ``config`` is the run's `acquisition.RunConfig`, ``settings`` the run's
+    ``truth/synth.json`` settings (seed, style, renderer). Returns
+    ``(image, truth)`` as the renderer gives them, nothing written.
     """
-    photo, trace, truth_json = _paths(out, tap)
     with np.load(sim_dir / "snapshots" / f"tap_{tap:06d}.npz") as snap:
         x, y, d = snap["x"], snap["y"], snap["d"]
     scale = config.beads.diameter_mm
@@ -411,6 +411,17 @@ def _render_tap(out, sim_dir, config, settings, tap, gamma):
             cell_height_mm=config.cell.height_mm, style=settings["style"],
             px_per_mm=config.camera.px_per_mm, seed=seed,
             margin_mm=config.window.margin_mm, nominal_d_mm=scale)
+    return image, truth
+
+
+def _render_tap(out, sim_dir, config, settings, tap, gamma):
+    """Photo, its truth and the accelerometer trace of one tap, each written atomically.
+
+    The truth goes last, with the digests `_tap_done` checks: a tap cut short
+    anywhere before it is made again on resume.
+    """
+    photo, trace, truth_json = _paths(out, tap)
+    image, truth = render_photo(sim_dir, config, settings, tap)
     truth["tap"] = tap
     nu_hz = config.pulse.nu_hz
     pre_s, recoil_stretch = 0.05, 2.0
