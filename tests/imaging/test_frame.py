@@ -349,9 +349,9 @@ def test_small_cell_with_glints_beside_the_faces_is_measured(seed, rotation, sty
 
 @pytest.mark.parametrize("polarity,plate,beads", [(-1, 0.06, (0.2, 0.47)),
                                                   (+1, 0.80, (0.05, 0.45))])
-def test_profiles_with_a_bead_across_their_inner_end_are_told_from_the_plate(polarity, plate,
-                                                                             beads):
-    # Inner-end levels along a face 550 px long, 1.5 px apart: the plate
+def test_profiles_with_a_bead_across_them_are_told_from_the_plates_level(polarity, plate,
+                                                                          beads):
+    # Levels beyond the edge along a face 550 px long, 1.5 px apart: the plate
     # with a slow trend of the light (sd 2e-3 of noise), a column of beads
     # leaning on the wall across 40% of the profiles (bright beads under
     # front light, dark under back light), and a few of their shadows on the
@@ -376,10 +376,12 @@ def test_a_wall_lined_by_beads_the_candidates_miss_is_placed_beside_them():
     # floor (the scale 2.5e-3 high, phi 2.3e-3). Told by the plate's level
     # beyond the edge, they are left out: the face 0.20 px out at the floor,
     # where the bed hides most of it, and 0.07 px at the bed's top; phi
-    # 7.6e-4 high. Bounds: 0.3 px, what extrapolating the face over the bed's
-    # height from the points above it leaves (their 0.13 px of scatter
-    # correlates over a bead's length), and the paper's resolution of phi
-    # from images, 1e-3.
+    # 7.6e-4 high. Bounds: 0.3 px, one sigma of the face's extrapolation to
+    # the floor (its ~130 points span the 200 px above the bed with 0.13 px
+    # of scatter that correlates over a bead's 26 px: ~8 independent ones,
+    # a slope good to 0.13 / sqrt(8) / (200 / sqrt(12)) = 8e-4, over the
+    # ~400 px down to the floor 0.3 px); the 0.75 px before is 2.5 of them.
+    # phi: the paper's resolution of phi from images, 1e-3.
     root = Path(__file__).resolve().parents[2] / "sample_data" / "experiment" / "nu50hz_g10.0"
     with np.load(root / "truth" / "sim" / "snapshots" / "tap_000027.npz") as snap:
         x, y, d = snap["x"], snap["y"], snap["d"]
