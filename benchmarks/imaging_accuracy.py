@@ -114,6 +114,14 @@ the least of 3 runs, rig path against the plain path in the same run):
     bba0d3a, where it was ok and wrong.
   The bundled sample as a rig photographs it (benchmarks/sample_rig.py):
     see that script.
+  Each rig and small-cell table ends with the walls' error over its photos
+    square to the camera (the scale found against the true one over the
+    cell's width; no keystone): --rig 0.065 px a wall (seed 11) and 0.063
+    (seed 0), 36 photos each; --small-cell 0.035 and 0.048 px at 24 px per
+    bead, 0.088 and 0.082 at 48 (--sizes 48; seeds 11 and 0, 24 photos
+    each). phi_err takes 0.057 px a wall (WALL_EDGE_ERR_PX, set on 14
+    photos): below what the walls show at 48 px per bead, where front-lit
+    walls come out too far apart. No photo of these sets is ok and wrong.
   HoughCircles: rms 0.10 d front at 26 px, 0.02-0.05 d elsewhere, recall
     0.58-0.67 under back light at 26 px and 0.00-0.18 under ring light.
 
@@ -163,6 +171,7 @@ from scipy.spatial import cKDTree
 
 from imaging import (PhotoError, PhotoSetup, ProcessConfig, measurement_window, packing_fraction,
                      process_image, synthetic, synthetic_rig)
+from imaging._frame import WALL_EDGE_ERR_PX
 
 CELL_MM = 28.0
 N_BEADS = 900
@@ -365,6 +374,24 @@ def rig_hough(image, truth, params):
 SPEED_PASSES = 3
 
 
+def width_error_px(result, truth, width_mm):
+    # How much further apart than the true faces the walls were found, [px]:
+    # the scale's error over the cell's width (a photo square to the camera,
+    # whose scale is one number).
+    return (result.px_per_mm / truth["px_per_mm"] - 1.0) * width_mm * truth["px_per_mm"]
+
+
+def print_walls(width_err_px):
+    # The walls' error over the photos square to the camera, against the one
+    # phi_err takes for each wall (imaging._frame.WALL_EDGE_ERR_PX).
+    w = np.array([v for v in width_err_px if np.isfinite(v)])
+    if w.size:
+        rms = float(np.sqrt(np.mean(w ** 2)))
+        print(f"walls found {np.mean(w):+.3f} px further apart than the true faces on average "
+              f"over the {w.size} photos square to the camera, rms {rms:.3f} px: "
+              f"{rms / np.sqrt(2):.3f} px a wall, where phi_err takes {WALL_EDGE_ERR_PX} px")
+
+
 def rig_table(sizes, seed, styles=None, effects=None, packings=False, camera=False):
     # One row per style, size and effect: tapbed.imaging and HoughCircles
     # (tuned on a clean rig photo of another seed) scored in the cell's
@@ -406,10 +433,13 @@ def rig_table(sizes, seed, styles=None, effects=None, packings=False, camera=Fal
                     ours = synthetic_rig.score_rig(result.x_mm, result.y_mm, truth)
                     ours["phi_err"] = result.phi - truth["phi"]
                     ours["phi_sigma"] = result.phi_err
+                    ours["width_err_px"] = (width_error_px(result, truth, CELL_MM)
+                                            if truth["keystone_deg"] == 0 else float("nan"))
                 except PhotoError as err:
                     status, message = "error", str(err)
                     ours = {"recall": 0.0, "precision": float("nan"), "rms_d": float("nan"),
                             "phi_err": float("nan"), "phi_sigma": float("nan"),
+                            "width_err_px": float("nan"),
                             "bias_d": [float("nan")] * 2}
                 seconds = time.process_time() - start
                 _, _, hx_mm, hy_mm = rig_hough(image, truth, params)
@@ -452,6 +482,7 @@ def rig_table(sizes, seed, styles=None, effects=None, packings=False, camera=Fal
                 g = np.array([r["ours"]["phi_sigma"] for r in part])
                 print(f"  {status}: rms |phi - true phi| {np.sqrt(np.mean(e ** 2)):.1e}, rms "
                       f"phi_err {np.sqrt(np.mean(g ** 2)):.1e}")
+        print_walls([r["ours"]["width_err_px"] for r in measured])
     # Speed, both paths timed alike in the same run: every rig photo and a
     # photo of `imaging.synthetic` (cropped to the cell) of each size, the
     # least of SPEED_PASSES runs, the runs of one photo a pass over all apart
@@ -508,11 +539,12 @@ def small_cell_table(seed, px_per_bead=24.0, n_photos=8, styles=None):
             status, message = result.status, result.error
             score = synthetic_rig.score_rig(result.x_mm, result.y_mm, truth)
             err, sigma = result.phi - truth["phi"], result.phi_err
+            width = width_error_px(result, truth, SMALL_CELL_MM)
         except PhotoError as error:
             status, message = "error", str(error)
             score = {"recall": 0.0, "precision": float("nan"), "rms_d": float("nan")}
-            err = sigma = float("nan")
-        rows.append({"status": status, "err": err, "sigma": sigma})
+            err = sigma = width = float("nan")
+        rows.append({"status": status, "err": err, "sigma": sigma, "width": width})
         print(f"{style:5} {photo_seed:5d} {rotation:+5.1f} | {status:7} {score['recall']:6.3f} "
               f"{fmt(score['precision'], '6.3f')} {fmt(score['rms_d'], '7.5f')} "
               f"{fmt(err, '+8.1e')} {fmt(sigma, '7.1e')}  {message[:90]}", flush=True)
@@ -527,6 +559,7 @@ def small_cell_table(seed, px_per_bead=24.0, n_photos=8, styles=None):
         sig = np.array([r["sigma"] for r in measured])
         print(f"rms |phi - true phi| {np.sqrt(np.mean(err ** 2)):.1e} against rms phi_err "
               f"{np.sqrt(np.mean(sig ** 2)):.1e} over the measured photos")
+        print_walls([r["width"] for r in measured])
 
 
 def main(argv=None):
