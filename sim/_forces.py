@@ -177,17 +177,22 @@ def compute_forces(p, c, law, box, step, y_floor, v_box, record):
             r2 = dx * dx + dy * dy
             dij = 0.5 * (di + d[j])
             if r2 < dij * dij:
+                # 1 / r as r / r2 with the division beside the square root, not after it,
+                # and the relative velocity projected on dx, dy rather than on n: the force
+                # waits on the slower of the two alone. A contact's work is one chain of
+                # dependent operations, so its length, not their count, sets the pace.
+                inv_r2 = 1.0 / r2
                 r = math.sqrt(r2)
                 xi = dij - r
                 if xi > max_overlap * dij:
                     return changed, i
-                inv_r = 1.0 / r
-                nx = dx * inv_r
-                ny = dy * inv_r
                 dvx = vxi - vx[j]
                 dvy = vyi - vy[j]
-                v_n = dvx * nx + dvy * ny
-                v_t = dvx * ny - dvy * nx + 0.5 * (di * wi + d[j] * w[j])
+                inv_r = r * inv_r2
+                nx = dx * inv_r
+                ny = dy * inv_r
+                v_n = (dvx * dx + dvy * dy) * inv_r
+                v_t = (dvx * dy - dvy * dx) * inv_r + 0.5 * (di * wi + d[j] * w[j])
                 f_n, f_t, z = contact_force(xi, v_n, v_t, nb_zeta[i, k], dt, law)
                 nb_zeta[i, k] = z
                 if nb_touch[i, k] == 0:

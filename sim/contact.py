@@ -67,8 +67,9 @@ def contact_force(xi, v_n, v_t, zeta, dt, law):
     """
     k_n, gamma_n, k_s, gamma_s, mu, truncated = law
     f_n = k_n * xi - gamma_n * v_n
+    # Eq. 3 at the updated zeta, written so that f_s need not wait for zeta's update.
+    f_s = -k_s * zeta - (gamma_s + k_s * dt) * v_t
     zeta = zeta + v_t * dt
-    f_s = -k_s * zeta - gamma_s * v_t
     f_max = mu * abs(f_n)
     if truncated:
         if abs(f_s) > f_max:
