@@ -122,6 +122,16 @@ the least of 3 runs, rig path against the plain path in the same run):
     each). phi_err takes 0.057 px a wall (WALL_EDGE_ERR_PX, set on 14
     photos): below what the walls show at 48 px per bead, where front-lit
     walls come out too far apart. No photo of these sets is ok and wrong.
+  Before the walls' line each table gives the rms of each of phi_err's
+    parts over its measured photos: --rig (seed 11) look 2.5e-4, scale
+    1.5e-4, stretch 1.4e-4, centroids 7.0e-5, window 1.3e-5, against
+    1.2e-4 of phi error in all. The look's part (a contraction across
+    read from the beads leaning on the walls, which show up to 3x the
+    bulk's) reaches 3-5.6e-4 on the back-lit 26 px photos, whose phi is
+    0.3-2.1e-4 off; without it phi_err would be 1.7x the error, with no
+    photo off by more than two. --small-cell (seed 11): count 9.7e-4
+    (one bead in 260 not found), look 8.8e-4, scale 4.8e-4, against
+    1.4e-4.
   HoughCircles: rms 0.10 d front at 26 px, 0.02-0.05 d elsewhere, recall
     0.58-0.67 under back light at 26 px and 0.00-0.18 under ring light.
 
@@ -392,6 +402,16 @@ def print_walls(width_err_px):
               f"{rms / np.sqrt(2):.3f} px a wall, where phi_err takes {WALL_EDGE_ERR_PX} px")
 
 
+def print_parts(parts):
+    # Which of phi_err's parts (imaging._pipeline.phi_uncertainty) make it,
+    # as rms over the photos (0 where a part does not apply).
+    names = sorted({name for p in parts for name in p})
+    if names:
+        print("phi_err's parts, rms over the measured photos: " + ", ".join(
+            f"{name} {np.sqrt(np.mean([p.get(name, 0.0) ** 2 for p in parts])):.1e}"
+            for name in names))
+
+
 def rig_table(sizes, seed, styles=None, effects=None, packings=False, camera=False):
     # One row per style, size and effect: tapbed.imaging and HoughCircles
     # (tuned on a clean rig photo of another seed) scored in the cell's
@@ -433,6 +453,7 @@ def rig_table(sizes, seed, styles=None, effects=None, packings=False, camera=Fal
                     ours = synthetic_rig.score_rig(result.x_mm, result.y_mm, truth)
                     ours["phi_err"] = result.phi - truth["phi"]
                     ours["phi_sigma"] = result.phi_err
+                    ours["phi_err_parts"] = result.diagnostics.get("phi_err_parts", {})
                     ours["width_err_px"] = (width_error_px(result, truth, CELL_MM)
                                             if truth["keystone_deg"] == 0 else float("nan"))
                 except PhotoError as err:
@@ -482,6 +503,7 @@ def rig_table(sizes, seed, styles=None, effects=None, packings=False, camera=Fal
                 g = np.array([r["ours"]["phi_sigma"] for r in part])
                 print(f"  {status}: rms |phi - true phi| {np.sqrt(np.mean(e ** 2)):.1e}, rms "
                       f"phi_err {np.sqrt(np.mean(g ** 2)):.1e}")
+        print_parts([r["ours"].get("phi_err_parts", {}) for r in measured])
         print_walls([r["ours"]["width_err_px"] for r in measured])
     # Speed, both paths timed alike in the same run: every rig photo and a
     # photo of `imaging.synthetic` (cropped to the cell) of each size, the
@@ -540,11 +562,14 @@ def small_cell_table(seed, px_per_bead=24.0, n_photos=8, styles=None):
             score = synthetic_rig.score_rig(result.x_mm, result.y_mm, truth)
             err, sigma = result.phi - truth["phi"], result.phi_err
             width = width_error_px(result, truth, SMALL_CELL_MM)
+            parts = result.diagnostics.get("phi_err_parts", {})
         except PhotoError as error:
             status, message = "error", str(error)
             score = {"recall": 0.0, "precision": float("nan"), "rms_d": float("nan")}
             err = sigma = width = float("nan")
-        rows.append({"status": status, "err": err, "sigma": sigma, "width": width})
+            parts = {}
+        rows.append({"status": status, "err": err, "sigma": sigma, "width": width,
+                     "parts": parts})
         print(f"{style:5} {photo_seed:5d} {rotation:+5.1f} | {status:7} {score['recall']:6.3f} "
               f"{fmt(score['precision'], '6.3f')} {fmt(score['rms_d'], '7.5f')} "
               f"{fmt(err, '+8.1e')} {fmt(sigma, '7.1e')}  {message[:90]}", flush=True)
@@ -559,6 +584,7 @@ def small_cell_table(seed, px_per_bead=24.0, n_photos=8, styles=None):
         sig = np.array([r["sigma"] for r in measured])
         print(f"rms |phi - true phi| {np.sqrt(np.mean(err ** 2)):.1e} against rms phi_err "
               f"{np.sqrt(np.mean(sig ** 2)):.1e} over the measured photos")
+        print_parts([r["parts"] for r in measured])
         print_walls([r["width"] for r in measured])
 
 
