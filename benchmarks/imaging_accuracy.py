@@ -105,6 +105,28 @@ the least of 3 runs, rig path against the plain path in the same run):
     front-lit one an error (a bead size guessed from the outermost edges
     gave a bed of the gaps) and a ring-lit one (its bottom beads'
     reflections in the floor bar hid the floor).
+  --rig --seed 23 (a packing none of the constants was set on): 48 of 48
+    measured (34 ok), none ok and wrong, rms phi error 2.8e-4 against
+    3.7e-4 of phi_err; but its twelve keystone photos read the
+    foreshortening 4-10e-4 too strong (the packing's own contacts read
+    -2.6e-4 in their true places), so their heights come out 0.006-0.016 d
+    high (rms up to 0.018 d) and phi 2.3-8.5e-4 low, warnings, one 2.2
+    phi_err off. Over seeds 30-37 (42 keystone photos) the stretch's
+    error is 3.2e-4 rms against 3.2e-4 of its sigma, 1.8e-4 of it the
+    detection's own and a mean of +1.8e-4 the packings' (their contacts
+    read -1.9e-4 on average over seeds 11-40, true places): none of them
+    off by more than two phi_err. Back-lit crystals: five of those 16
+    back-lit photos (seeds 31, 32, 33, 37) lost beads, phi 6e-3 to 6e-2
+    low (seed 33, 26 px: 842 of 900 found), warnings whose phi_err (the
+    count's part) covers it, and one (seed 32, 26 px) is an error. The ring
+    filter puts one candidate in the gap between two touching beads
+    instead of one on each; their neighbours' fits, pulled toward the
+    unexplained beads, fail min_quality in patches of ~20, and the hole
+    search fills one pit per patch.
+  --small-cell --seed 23: 23 of 24 measured, none ok and wrong, none off
+    by more than two phi_err; a ring-lit photo (2320) read the packing's
+    own -2.0e-3 as a stretch and undid it (rms 0.026 d, phi 1.9e-3 low,
+    phi_err 1.2e-3).
   --small-cell --sizes 48 (seed 11): 24 of 24 measured (10 ok), none off
     by more than two phi_err, none ok and wrong, but by a hair: front-lit
     photos at 48 px per bead come out 2.5-4.6e-4 high, their walls ~0.09 px
