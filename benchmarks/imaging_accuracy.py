@@ -413,15 +413,18 @@ def width_error_px(result, truth, width_mm):
     return (result.px_per_mm / truth["px_per_mm"] - 1.0) * width_mm * truth["px_per_mm"]
 
 
+def rms(values):
+    return float(np.sqrt(np.mean(np.square(values))))
+
+
 def print_walls(width_err_px):
     # The walls' error over the photos square to the camera, against the one
     # phi_err takes for each wall (imaging._frame.WALL_EDGE_ERR_PX).
     w = np.array([v for v in width_err_px if np.isfinite(v)])
     if w.size:
-        rms = float(np.sqrt(np.mean(w ** 2)))
         print(f"walls found {np.mean(w):+.3f} px further apart than the true faces on average "
-              f"over the {w.size} photos square to the camera, rms {rms:.3f} px: "
-              f"{rms / np.sqrt(2):.3f} px a wall, where phi_err takes {WALL_EDGE_ERR_PX} px")
+              f"over the {w.size} photos square to the camera, rms {rms(w):.3f} px: "
+              f"{rms(w) / np.sqrt(2):.3f} px a wall, where phi_err takes {WALL_EDGE_ERR_PX} px")
 
 
 def print_parts(parts):
@@ -430,7 +433,7 @@ def print_parts(parts):
     names = sorted({name for p in parts for name in p})
     if names:
         print("phi_err's parts, rms over the measured photos: " + ", ".join(
-            f"{name} {np.sqrt(np.mean([p.get(name, 0.0) ** 2 for p in parts])):.1e}"
+            f"{name} {rms([p.get(name, 0.0) for p in parts]):.1e}"
             for name in names))
 
 
@@ -514,18 +517,16 @@ def rig_table(sizes, seed, styles=None, effects=None, packings=False, camera=Fal
     print(f"ok but |phi - true phi| > 5e-4: {len(wrong_ok)} "
           + " ".join(f"({r['effect']} {r['style']} {r['px']:.0f})" for r in wrong_ok))
     if measured:
-        err = np.array([r["ours"]["phi_err"] for r in measured])
-        sig = np.array([r["ours"]["phi_sigma"] for r in measured])
-        print(f"rms |phi - true phi| {np.sqrt(np.mean(err ** 2)):.1e} against rms phi_err "
-              f"{np.sqrt(np.mean(sig ** 2)):.1e} over the measured photos")
+        print(f"rms |phi - true phi| {rms([r['ours']['phi_err'] for r in measured]):.1e} against "
+              f"rms phi_err {rms([r['ours']['phi_sigma'] for r in measured]):.1e} over the "
+              "measured photos")
         for status in ("ok", "warning"):
             part = [r for r in measured if r["status"] == status]
             if part:
-                e = np.array([r["ours"]["phi_err"] for r in part])
-                g = np.array([r["ours"]["phi_sigma"] for r in part])
-                print(f"  {status}: rms |phi - true phi| {np.sqrt(np.mean(e ** 2)):.1e}, rms "
-                      f"phi_err {np.sqrt(np.mean(g ** 2)):.1e}")
-        print_parts([r["ours"].get("phi_err_parts", {}) for r in measured])
+                print(f"  {status}: rms |phi - true phi| "
+                      f"{rms([r['ours']['phi_err'] for r in part]):.1e}, rms phi_err "
+                      f"{rms([r['ours']['phi_sigma'] for r in part]):.1e}")
+        print_parts([r["ours"]["phi_err_parts"] for r in measured])
         print_walls([r["ours"]["width_err_px"] for r in measured])
     # Speed, both paths timed alike in the same run: every rig photo and a
     # photo of `imaging.synthetic` (cropped to the cell) of each size, the
@@ -602,10 +603,8 @@ def small_cell_table(seed, px_per_bead=24.0, n_photos=8, styles=None):
           f"{sum(r['status'] == 'ok' and abs(r['err']) > 5e-4 for r in rows)}; "
           f"|phi - true phi| > 2 phi_err: {sum(abs(r['err']) > 2 * r['sigma'] for r in measured)}")
     if measured:
-        err = np.array([r["err"] for r in measured])
-        sig = np.array([r["sigma"] for r in measured])
-        print(f"rms |phi - true phi| {np.sqrt(np.mean(err ** 2)):.1e} against rms phi_err "
-              f"{np.sqrt(np.mean(sig ** 2)):.1e} over the measured photos")
+        print(f"rms |phi - true phi| {rms([r['err'] for r in measured]):.1e} against rms "
+              f"phi_err {rms([r['sigma'] for r in measured]):.1e} over the measured photos")
         print_parts([r["parts"] for r in measured])
         print_walls([r["width"] for r in measured])
 
