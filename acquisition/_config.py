@@ -6,7 +6,7 @@ A run folder's ``run.toml`` (DESIGN section 4) has these tables::
     [beads]          diameter_mm, count
     [pulse]          nu_hz, gamma, shape = "half-sine"
     [camera]         px_per_mm, model                (optional table and keys)
-    [window]         margin_mm = 4                   (optional)
+    [window]         margin_mm = 4, phi_err_max = 5e-4  (optional)
     [accelerometer]  units = "g" | "m/s2" | "V", sensitivity_mv_per_g (for "V")
     [video]          settle_s, offset_s              (optional)
     [roi]            rect or polygon, corners, corners_height_mm, corners_err_px
@@ -81,6 +81,8 @@ _SPEC = {
     },
     "window": {
         "margin_mm": (lambda v: check_number(v, "mm", 0), False, 4.0),
+        "phi_err_max": (lambda v: check_number(v, "", 0, lo_open=True, hi=1,
+                                               what="an uncertainty of phi"), False, 5e-4),
     },
     "accelerometer": {
         "units": (lambda v: check_choice(v, ACCEL_UNITS), False, "g"),
@@ -276,9 +278,16 @@ class CameraConfig:
 
 @dataclass(frozen=True)
 class WindowConfig:
-    """The measuring window: ``margin_mm`` (>= 0, mm) inside walls, floor and free surface."""
+    """The measuring window and how sure its phi must be.
+
+    ``margin_mm`` (>= 0, mm): the window's distance inside walls, floor and
+    free surface. ``phi_err_max`` (> 0): the largest one-sigma uncertainty
+    of a photo's phi that is still ``ok``; a photo past it is a ``warning``
+    (default 5e-4; the paper states phi to +-0.001).
+    """
 
     margin_mm: float = 4.0
+    phi_err_max: float = 5e-4
 
     def __post_init__(self):
         _validate("window", self)

@@ -22,11 +22,13 @@ Detection
     (`imaging._frame`), and is measured on the photo resampled onto that frame.
 ``ProcessConfig(cell_width_mm, bead_d_mm=1.0, margin_mm=4.0, px_per_mm=None,
 scale_tolerance=0.01, bead_size_tolerance=0.06, min_quality=0.5,
-centroid_err_d=None, touch_tolerance_d=0.15, setup=None, bead_count=None)``
+centroid_err_d=None, touch_tolerance_d=0.15, setup=None, bead_count=None,
+phi_err_max=5e-4)``
     The cell and the tolerances of the scale checks; ``setup`` the rig's
     camera model, region of interest and corners (`PhotoSetup`);
     ``bead_count`` the beads in the cell (run.toml ``beads.count``), any other
-    number found a warning.
+    number found a warning; ``phi_err_max`` the largest ``phi_err`` of a
+    photo marked ok (run.toml ``window.phi_err_max``).
 ``PhotoSetup(camera=None, roi_px=None, corners_px=None, corners_height_mm=None,
 corners_err_px=1.0)``, ``ProcessConfig(..., setup=PhotoSetup(...))``
     A calibrated lens (`acquisition.CameraModel`, applied to points), a

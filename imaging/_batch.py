@@ -80,7 +80,7 @@ __all__ = ["PHOTO_SETTINGS", "process_run", "process_runs"]
 # photo's result depends on, and so part of the key its record is valid for.
 PHOTO_SETTINGS = {"cell.width_mm": "cell_width_mm", "beads.diameter_mm": "bead_d_mm",
                   "window.margin_mm": "margin_mm", "camera.px_per_mm": "px_per_mm",
-                  "beads.count": "bead_count"}
+                  "beads.count": "bead_count", "window.phi_err_max": "phi_err_max"}
 # run.toml keys that make a run's `imaging._setup.PhotoSetup`: part of the
 # key too (the camera model as its file's digest, beside its path).
 SETUP_SETTINGS = ("camera.model", "roi.rect", "roi.polygon", "roi.corners",

@@ -67,6 +67,11 @@ class ProcessConfig:
         A photo on which another number is found is a warning, and phi_err
         counts the difference's share of the window (each bead in a 20 mm
         window of the lab's cell is ~1.6e-3 of phi). None: not checked.
+    phi_err_max : float
+        The largest ``phi_err`` (one sigma) of a photo marked ok; above it,
+        and where an ambiguous free surface alone moves phi by more, the
+        photo is a warning. Default 5e-4; the paper states its phi to
+        +-0.001.
     """
 
     cell_width_mm: float
@@ -80,6 +85,7 @@ class ProcessConfig:
     touch_tolerance_d: float = 0.15
     setup: PhotoSetup | None = None
     bead_count: int | None = None
+    phi_err_max: float = 5e-4
 
     def __post_init__(self):
         if self.bead_count is not None and not (isinstance(self.bead_count, int)
@@ -101,7 +107,7 @@ class ProcessConfig:
                 raise ValueError(f"{name} must lie in (0, 1), got {getattr(self, name)!r}")
         if not 0 <= self.min_quality < 1:
             raise ValueError(f"min_quality must lie in [0, 1), got {self.min_quality!r}")
-        for name in ("centroid_err_d", "touch_tolerance_d"):
+        for name in ("centroid_err_d", "touch_tolerance_d", "phi_err_max"):
             if name == "centroid_err_d" and self.centroid_err_d is None:
                 continue
             if not (math.isfinite(getattr(self, name)) and getattr(self, name) > 0):
@@ -426,14 +432,6 @@ def phi_uncertainty(x_mm, y_mm, config, window, phi, scale_rel_err, face_err_mm,
     return float(np.sqrt(sum(v * v for v in parts.values()))), parts
 
 
-# Change of phi with an ambiguous free surface above which a photo is a
-# warning (the issue's accuracy of phi).
-SURFACE_WARN_PHI = 5e-4
-# A photo's phi_err above which its phi is of low confidence: the issue's
-# accuracy of phi. (A 10 mm cell's rig photo marked ok with phi 2.5e-3 off
-# had a phi_err of 2.5e-3, mostly the look's contraction between the walls,
-# short of that warning's own threshold.)
-PHI_ERR_WARN = 5e-4
 # Centroid sigmas a bead may be off across a free-surface column's edge and
 # still be taken as lying on either side of it.
 SURFACE_SHIFT_SIGMA = 3.0
@@ -562,14 +560,18 @@ def process_image(image, config):
         warnings.append(f"{x_mm.size} beads found of the {config.bead_count} in the cell "
                         f"(beads.count): phi uncertain by {parts['count']:.1e}")
     diagnostics["phi_err_parts"] = parts
-    if parts["surface"] > SURFACE_WARN_PHI:
+    # A phi_err past the run's phi_err_max is a warning whatever its part:
+    # a 10 mm cell's rig photo was once marked ok with phi 2.5e-3 off and a
+    # phi_err of 2.5e-3, mostly the look's contraction between the walls,
+    # which had no warning of its own.
+    if parts["surface"] > config.phi_err_max:
         warnings.append(f"the bed's free surface is ambiguous: a bead at the edge of a "
                         f"{SURFACE_COLUMN_D:g} d column moves the window's top and phi by "
                         f"{parts['surface']:.1e}")
-    if phi_err > PHI_ERR_WARN and not warnings:
+    if phi_err > config.phi_err_max and not warnings:
         main = max(parts, key=parts.get)
         warnings.append(f"phi uncertain by {phi_err:.1e} (its {main} part {parts[main]:.1e}), "
-                        f"more than {PHI_ERR_WARN:g}")
+                        f"more than {config.phi_err_max:g} (window.phi_err_max)")
     diagnostics["outline_px"] = _outlines(to_photo, window, config.cell_width_mm,
                                           float(y_mm.max()) + config.bead_d_mm)
     clock["end"] = time.perf_counter()

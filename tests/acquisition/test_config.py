@@ -46,6 +46,8 @@ BAD_FIELDS = [
     ("camera", "px_per_mm", 0.0, "camera.px_per_mm", "expected a number > 0 px/mm"),
     ("window", "margin_mm", -1.0, "window.margin_mm", "expected a number >= 0 mm"),
     ("window", "margin_mm", 14.0, "window.margin_mm", "a margin < half the cell width (14 mm)"),
+    ("window", "phi_err_max", 0.0, "window.phi_err_max",
+     "expected an uncertainty of phi > 0 and <= 1, got 0"),
     ("accelerometer", "units", "G", "accelerometer.units", "(did you mean 'g'?)"),
     ("accelerometer", "units", "V", "accelerometer.sensitivity_mv_per_g",
      'missing; expected a number > 0 mV/g when units = "V"'),

@@ -1,5 +1,6 @@
 """The cell found in photos of the whole rig (imaging._frame and the rig path)."""
 
+import dataclasses
 import functools
 from pathlib import Path
 
@@ -211,6 +212,24 @@ def test_barrel_distortion_fitted_to_the_walls_bow(walls_alone_in_doubt):
     assert score["recall"] == 1.0 and score["precision"] == 1.0
     assert score["rms_d"] < 0.005
     assert abs(result.phi - truth["phi"]) < 5e-4
+
+
+def test_phi_err_max_is_how_sure_an_ok_photo_must_be(walls_alone_in_doubt):
+    # run.toml's window.phi_err_max changes a photo's status, never what is
+    # measured: a photo doubtful for its phi_err alone is ok with a limit
+    # above it, and a warning naming the key with one below.
+    image, _ = _rig_photo("ring", 3.0)
+    base = ProcessConfig(cell_width_mm=CELL_MM, margin_mm=2.0)
+    result = process_image(image, base)
+    assert walls_alone_in_doubt(result.status, result.error), result.error
+    for factor, status in ((2.0, "ok"), (0.5, "warning")):
+        config = dataclasses.replace(base, phi_err_max=factor * result.phi_err)
+        again = process_image(image, config)
+        assert again.status == status, again.error
+        assert (again.phi, again.phi_err) == (result.phi, result.phi_err)
+    assert again.error.startswith("phi uncertain by") and "window.phi_err_max" in again.error
+    with pytest.raises(ValueError, match="phi_err_max must be > 0"):
+        ProcessConfig(cell_width_mm=CELL_MM, phi_err_max=0.0)
 
 
 def test_back_lit_beads_centred_on_their_silhouettes():
