@@ -262,7 +262,7 @@ def find_bed(grey, d_px):
     # of all clear spots.
     if clear.any():
         clear &= strength >= 0.8 * np.percentile(strength[clear], 75)
-    x, y = x[clear], y[clear]
+    x, y, strength = x[clear], y[clear], strength[clear]
     if x.size < 10:
         raise PhotoError(f"no bead bed found: {x.size} clear bead-like spots of {d_px:.1f} px")
     pairs = cKDTree(np.column_stack([x, y])).query_pairs(LINK_D * d_px, output_type="ndarray")
@@ -296,6 +296,26 @@ def find_bed(grey, d_px):
     rim = (good[pairs[:, 0]] != good[pairs[:, 1]]) & (dist < RIM_LINK_D * d_px)
     outer = np.where(good[pairs[rim, 0]], pairs[rim, 1], pairs[rim, 0])
     good |= np.bincount(outer, minlength=x.size) >= 2
+    # A row of beads resting on the floor in square stacking touches the bed
+    # with one bead each and its own row with two: three in all, and the
+    # peeling unravels it from its ends (a 12 mm crystalline bed's bottom row
+    # lost, its floor found a bead high and the bed a bead low). Peeled spots
+    # below a bead of the core that touches them are the bed's when they
+    # touch two of the bed or of each other and ring as clearly as its beads
+    # do (the reflections on the floor bar ring less, 0.41-0.44 against
+    # >= 0.54). Only below: a top bead let in beside the core raised the
+    # bed's top, and two glare spots over the free surface were taken for
+    # beads.
+    rim = (good[pairs[:, 0]] != good[pairs[:, 1]]) & (dist < RIM_LINK_D * d_px)
+    inner = np.where(good[pairs[rim, 0]], pairs[rim, 0], pairs[rim, 1])
+    outer = np.where(good[pairs[rim, 0]], pairs[rim, 1], pairs[rim, 0])
+    held = outer[y[outer] - y[inner] > 0.5 * d_px]
+    chain = ((np.bincount(held, minlength=x.size) >= 1) & ~good
+             & (strength >= np.percentile(strength[good], 25)))
+    linked = good | chain
+    degree = np.bincount(pairs[linked[pairs[:, 0]] & linked[pairs[:, 1]]].ravel(),
+                         minlength=x.size)
+    good |= chain & (degree >= 2)
     pairs = pairs[good[pairs[:, 0]] & good[pairs[:, 1]]]
     label = pieces(pairs, x.size)
     label[~good] = -1

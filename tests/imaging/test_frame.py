@@ -214,6 +214,27 @@ def test_barrel_distortion_fitted_to_the_walls_bow(walls_alone_in_doubt):
     assert abs(result.phi - truth["phi"]) < 5e-4
 
 
+def test_a_bottom_row_stacked_square_is_the_beds():
+    # Two rows of 12 beads stacked square on the floor of a 12 mm cell, a
+    # triangular crystal above: each bead of the bottom row touches one
+    # bead above and two beside, three in all, so peeling the bed's spots
+    # to those touching three unravelled the row from its ends; the floor
+    # was then found along the second row and every bead placed a row low
+    # (12 of 162 matched), a warning by the count alone.
+    x = np.r_[np.tile(0.5 + np.arange(12), 2), np.concatenate(
+        [(1.0 if k % 2 == 0 else 0.5) + np.arange(11 if k % 2 == 0 else 12) for k in range(12)])]
+    y = np.r_[np.repeat([0.5, 1.5], 12), np.concatenate(
+        [np.full(11 if k % 2 == 0 else 12, 1.5 + (k + 1) * np.sqrt(3) / 2) for k in range(12)])]
+    image, truth = synthetic_rig.render_rig(x, y, 1.0, cell_width_mm=CELL_MM, style="front",
+                                            px_per_mm=26.0, seed=5, margin_mm=2.0)
+    result = process_image(image, ProcessConfig(cell_width_mm=CELL_MM, margin_mm=2.0,
+                                                bead_count=x.size))
+    score = synthetic_rig.score_rig(result.x_mm, result.y_mm, truth)
+    # Matched within d/4: a bed placed a row low matches none of its beads.
+    assert score["recall"] == 1.0 and score["precision"] == 1.0
+    assert abs(result.phi - truth["phi"]) < 5e-4  # the accuracy of phi
+
+
 def test_phi_err_max_is_how_sure_an_ok_photo_must_be(walls_alone_in_doubt):
     # run.toml's window.phi_err_max changes a photo's status, never what is
     # measured: a photo doubtful for its phi_err alone is ok with a limit
