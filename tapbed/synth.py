@@ -11,7 +11,7 @@ ground truth kept apart in ``truth/``::
 
     RUN/
       run.toml                   write_run_config
-      images/tap_NNNNNN.png      one photo per measured tap
+      images/tap_NNNNNN.png      one photo per measured tap (.jpg with a JPEG quality)
       accel/tap_NNNNNN.csv       one trace per measured tap (t_s [s], a [g])
       truth/
         synth.json               settings, versions, timings
@@ -45,9 +45,13 @@ initial state; per tap, the photo's and the trace's noise from
 ``SeedSequence([seed, tap, k])``), so a rerun gives the same files. Every
 file is written atomically; with ``resume=True`` the DEM continues from its
 checkpoint and the taps whose photo and trace are whole and made by today's
-renderer are kept; the rest are made again.
+renderer with today's photo settings are kept; the rest are made again.
+The photo settings (`PHOTO_KEYS`: renderer, style, scale, JPEG quality,
+window) may change on a resume, the DEM's may not: a finished run is
+photographed again from its snapshots without running the DEM.
 """
 
+import dataclasses
 import functools
 import hashlib
 import json
@@ -88,7 +92,7 @@ from acquisition import (
     write_run_config,
 )
 
-__all__ = ["TRUTH_PHI_COLUMNS", "synth_run"]
+__all__ = ["PHOTO_KEYS", "TRUTH_PHI_COLUMNS", "synth_run"]
 
 TRUTH_PHI_COLUMNS = ("tap", "image", "gamma", "nu_hz", "phi", "phi_sim", "n_beads",
                      "settled", "settle_time")
@@ -106,6 +110,10 @@ RENDERERS = ("plain", "rig")
 cropped to the cell's inner faces, square to the camera); ``"rig"``,
 `imaging.synthetic_rig.render_rig` (the whole rig in view: walls with their
 outer faces, frame, clamps, table, glare and specks; square to the camera)."""
+
+PHOTO_KEYS = ("renderer", "style", "px_per_mm", "jpeg_quality", "margin_mm", "phi_err_max")
+"""`synth_run` settings only the photos and their run.toml depend on, not the DEM:
+they may change on a resume, and a photo made with others is made again."""
 
 
 def _seed_int(seed, tap, stream):
@@ -153,8 +161,7 @@ def _trace_duration_s(nu_hz, pre_s, recoil_stretch):
 def synth_run(out_dir, *, gamma, nu_hz, taps, photos=None, seed=1, width_mm=12.0, count=180,
               diameter_mm=1.0, gap_mm=1.15, height_mm=None, margin_mm=4.0, px_per_mm=26.0,
               style="front", tangential="paper", jitter=0.0, noise=0.02, resume=False,
-              renderer="plain",
-              progress=True):
+              renderer="plain", jpeg_quality=None, phi_err_max=5e-4, progress=True):
     """Build a run folder from a DEM simulation of the experiment.
 
     Parameters
@@ -187,6 +194,12 @@ def synth_run(out_dir, *, gamma, nu_hz, taps, photos=None, seed=1, width_mm=12.0
         Margin of the measuring window inside walls, floor and free surface [mm].
     px_per_mm : float
         Camera scale [px/mm].
+    jpeg_quality : int or None
+        Save the photos as JPEG at this quality (1-100), as a lab camera
+        does; PNG (lossless) when None.
+    phi_err_max : float
+        run.toml's ``window.phi_err_max``: the largest phi_err of a photo
+        marked ok (`acquisition.WindowConfig`).
     style : {"front", "back", "ring"}
         Bead appearance (`imaging.synthetic.STYLES`).
     renderer : {"plain", "rig"}
@@ -199,9 +212,10 @@ def synth_run(out_dir, *, gamma, nu_hz, taps, photos=None, seed=1, width_mm=12.0
     noise : float
         White noise of the traces, as a fraction of Gamma (>= 0).
     resume : bool
-        Continue a run folder made with the same settings: the DEM resumes from
-        its checkpoint; photos and traces that are whole and made by today's
-        renderer are kept, the others made again.
+        Continue a run folder made with the same DEM settings: the DEM resumes
+        from its checkpoint; photos and traces that are whole and made by
+        today's renderer with these photo settings (`PHOTO_KEYS`) are kept,
+        the others made again.
     progress : bool
         Show progress bars.
 
@@ -217,7 +231,7 @@ def synth_run(out_dir, *, gamma, nu_hz, taps, photos=None, seed=1, width_mm=12.0
     ------
     acquisition.InputError
         For a bad setting, a folder that holds something else, or a resume
-        with settings that differ from the folder's.
+        with DEM settings that differ from the folder's.
     """
     require(check_integer(taps, lo=1), "--taps", None)
     if photos is not None:
@@ -238,6 +252,9 @@ def synth_run(out_dir, *, gamma, nu_hz, taps, photos=None, seed=1, width_mm=12.0
     require(check_number(width_mm, "[mm]", lo=0, lo_open=True, what="a width"), "--width-mm",
             None)
     require(check_integer(count, lo=1), "--count", None)
+    if jpeg_quality is not None:
+        require(check_integer(jpeg_quality, lo=1, hi=100, what="a JPEG quality"),
+                "--jpeg-quality", None)
     if height_mm is None:
         bed_mm = count * math.pi / 4 * diameter_mm ** 2 / (_PHI_GUESS * width_mm)
         height_mm = 10.0 * math.ceil(3.0 * bed_mm / 10.0)
@@ -247,7 +264,7 @@ def synth_run(out_dir, *, gamma, nu_hz, taps, photos=None, seed=1, width_mm=12.0
         beads=BeadsConfig(diameter_mm=float(diameter_mm), count=count),
         pulse=PulseConfig(nu_hz=float(nu_hz), gamma=float(gamma)),
         camera=CameraConfig(px_per_mm=float(px_per_mm)),
-        window=WindowConfig(margin_mm=float(margin_mm)),
+        window=WindowConfig(margin_mm=float(margin_mm), phi_err_max=float(phi_err_max)),
         accelerometer=AccelerometerConfig(units="g"))
     settings = {"gamma": float(gamma), "nu_hz": float(nu_hz), "taps": taps, "photos": photos,
                 "seed": seed, "width_mm": float(width_mm), "count": count,
@@ -255,10 +272,13 @@ def synth_run(out_dir, *, gamma, nu_hz, taps, photos=None, seed=1, width_mm=12.0
                 "height_mm": float(height_mm), "margin_mm": float(margin_mm),
                 "px_per_mm": float(px_per_mm), "style": style, "tangential": tangential,
                 "jitter": float(jitter), "noise": float(noise)}
-    if renderer != "plain":
-        # Absent for the plain renderer, as in the folders made before there
-        # was a choice, so those still resume.
-        settings["renderer"] = renderer
+    # Absent at their defaults, as in the folders made before there was a
+    # choice, so those still resume.
+    for key, value, default in (("renderer", renderer, "plain"),
+                                ("jpeg_quality", jpeg_quality, None),
+                                ("phi_err_max", float(phi_err_max), 5e-4)):
+        if value != default:
+            settings[key] = value
 
     out = Path(out_dir)
     truth = out / "truth"
@@ -303,8 +323,8 @@ def synth_run(out_dir, *, gamma, nu_hz, taps, photos=None, seed=1, width_mm=12.0
 
     started = time.perf_counter()
     rendered = 0
-    todo = [tap for tap in sorted(wanted) if not _tap_done(out, tap)]
-    remade = sum(_paths(out, tap)[2].is_file() for tap in todo)
+    todo = [tap for tap in sorted(wanted) if not _tap_done(out, tap, settings)]
+    remade = sum(_paths(out, tap, settings)[2].is_file() for tap in todo)
     bar = tqdm(total=len(wanted), initial=len(wanted) - len(todo), unit="photo",
                desc=f"{out.name or 'synth'} photos", disable=not progress, dynamic_ncols=True)
     try:
@@ -316,7 +336,7 @@ def synth_run(out_dir, *, gamma, nu_hz, taps, photos=None, seed=1, width_mm=12.0
         bar.close()
     meta["seconds"]["render"] += time.perf_counter() - started
     meta["seconds"]["simulate"] = json.loads((sim_dir / "run.json").read_text())["wall_seconds"]
-    phi = _truth_phi(out, table, sorted(wanted), pulses)
+    phi = _truth_phi(out, table, sorted(wanted), pulses, settings)
     atomic_write(truth / "phi.csv", phi.to_csv(index=False, lineterminator="\n"))
     meta["status"] = "finished"
     atomic_write(meta_path, json.dumps(meta, indent=2) + "\n")
@@ -344,15 +364,21 @@ def _open_folder(out, meta_path, settings, config, resume):
         old = json.loads(meta_path.read_text())
         diff = sorted(k for k in settings.keys() | old["settings"].keys()
                       if old["settings"].get(k) != settings.get(k))
-        if diff:
-            raise InputError(meta_path, ", ".join(diff),
+        dem = [k for k in diff if k not in PHOTO_KEYS]
+        if dem:
+            raise InputError(meta_path, ", ".join(dem),
                              "differs from the settings of the run in this folder; resume with "
                              "the same settings or choose another output folder")
-        if read_run_config(out / "run.toml") != config:
+        found = read_run_config(out / "run.toml")
+        if diff:
+            # New photo settings: the tables they write may change, no other.
+            found = dataclasses.replace(found, camera=config.camera, window=config.window)
+        if found != config:
             raise InputError(out / "run.toml", None, "differs from the settings of this run; "
                                                      "it was edited by hand: restore it or start "
                                                      "a new folder")
         old["versions"] = _versions()
+        old["settings"] = settings
         return old
     if out.exists() and any(out.iterdir()):
         raise InputError(out, None, "is not empty and holds no synth run; expected a new or "
@@ -365,28 +391,42 @@ def _open_folder(out, meta_path, settings, config, resume):
     return meta
 
 
-def _paths(out, tap):
+def _photo_suffix(settings):
+    return ".png" if settings.get("jpeg_quality") is None else ".jpg"
+
+
+def _photo_made(settings):
+    """The settings a photo is made with, as its truth records them."""
+    return {key: settings.get(key) for key in PHOTO_KEYS}
+
+
+def _paths(out, tap, settings):
     name = f"tap_{tap:06d}"
-    return (out / "images" / f"{name}.png", out / "accel" / f"{name}.csv",
+    return (out / "images" / f"{name}{_photo_suffix(settings)}", out / "accel" / f"{name}.csv",
             out / "truth" / "photos" / f"{name}.json")
 
 
-def _tap_done(out, tap):
+def _tap_done(out, tap, settings):
     """Whether tap ``tap``'s photo and trace are whole and made by today's renderer.
 
-    The truth file is written last and names the code and the bytes of the
-    photo and trace it belongs to, so a file emptied, replaced or left from
-    other code is seen and the tap made again.
+    The truth file is written last and names the code, the photo settings
+    and the bytes of the photo and trace it belongs to, so a file emptied,
+    replaced or left from other code or settings is seen and the tap made
+    again.
     """
-    photo, trace, truth_json = _paths(out, tap)
+    photo, trace, truth_json = _paths(out, tap, settings)
     if not (photo.is_file() and trace.is_file() and truth_json.is_file()):
         return False
     try:
         made = json.loads(truth_json.read_text()).get("made", {})
     except (ValueError, UnicodeDecodeError):
         return False
-    return made == {"code": _renderer_code(), "photo_sha256": _sha256(photo),
-                    "trace_sha256": _sha256(trace)}
+    return made == _made(photo, trace, settings)
+
+
+def _made(photo, trace, settings):
+    return {"code": _renderer_code(), "photo": _photo_made(settings),
+            "photo_sha256": _sha256(photo), "trace_sha256": _sha256(trace)}
 
 
 def render_photo(sim_dir, config, settings, tap):
@@ -420,8 +460,11 @@ def _render_tap(out, sim_dir, config, settings, tap, gamma):
     The truth goes last, with the digests `_tap_done` checks: a tap cut short
     anywhere before it is made again on resume.
     """
-    photo, trace, truth_json = _paths(out, tap)
+    photo, trace, truth_json = _paths(out, tap, settings)
     image, truth = render_photo(sim_dir, config, settings, tap)
+    if settings.get("jpeg_quality") is not None:
+        # Compressed once, on writing, as a camera does.
+        truth["jpeg_quality"] = settings["jpeg_quality"]
     truth["tap"] = tap
     nu_hz = config.pulse.nu_hz
     pre_s, recoil_stretch = 0.05, 2.0
@@ -437,18 +480,22 @@ def _render_tap(out, sim_dir, config, settings, tap, gamma):
     tmp_truth = truth_json.with_name(f".{truth_json.name}.tmp")
     imaging.synthetic.write_photo(tmp_photo, image, truth, truth_path=tmp_truth)
     os.replace(tmp_photo, photo)
+    for other in photo.parent.glob(f"{photo.stem}.*"):
+        # The tap's photo in a format it is no longer made in: two photos of
+        # one tap would both be read.
+        if other != photo:
+            other.unlink()
     truth = json.loads(tmp_truth.read_text())
-    truth["made"] = {"code": _renderer_code(), "photo_sha256": _sha256(photo),
-                     "trace_sha256": _sha256(trace)}
+    truth["made"] = _made(photo, trace, settings)
     tmp_truth.unlink()
     atomic_write(truth_json, json.dumps(truth))
 
 
-def _truth_phi(out, table, photo_taps, pulses):
+def _truth_phi(out, table, photo_taps, pulses, settings):
     sim_rows = table.set_index("tap")
     rows = []
     for tap in photo_taps:
-        photo, _, truth_json = _paths(out, tap)
+        photo, _, truth_json = _paths(out, tap, settings)
         truth = json.loads(truth_json.read_text())
         rows.append({"tap": tap, "image": photo.name,
                      "gamma": float(pulses["gamma"].iloc[tap - 1]),

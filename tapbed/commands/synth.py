@@ -59,6 +59,12 @@ def register(sub):
                    help="photos cropped to the cell's inner faces (plain, default) or of the "
                         "whole rig: walls with their outer faces, frame, clamps, table, glare "
                         "(rig, imaging.synthetic_rig)")
+    p.add_argument("--jpeg-quality", type=int, metavar="Q",
+                   help="save the photos as JPEG at quality Q (1-100), as a lab camera "
+                        "does (default: PNG, lossless)")
+    p.add_argument("--phi-err-max", type=float, default=5e-4,
+                   help="run.toml's window.phi_err_max: the largest phi_err of a photo "
+                        "marked ok (default %(default)s)")
     p.add_argument("--tangential", choices=("paper", "truncated"), default="paper",
                    help="DEM tangential law: the paper's Eq. 2 (default) or the "
                         "Cundall-Strack cap, which settles faster")
@@ -68,7 +74,8 @@ def register(sub):
                    help="trace white noise as a fraction of Gamma (default %(default)s)")
     p.add_argument("--resume", action="store_true",
                    help="continue the run in -o: the DEM from its checkpoint, keeping "
-                        "photos and traces that exist")
+                        "photos and traces that exist; new photo settings (renderer, style, "
+                        "scale, JPEG quality, window) photograph it again")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
     p.add_argument("-o", "--out", type=Path, required=True, metavar="RUN", help="run folder")
     p.set_defaults(func=run)
@@ -85,7 +92,8 @@ def run(args):
             height_mm=args.height_mm, margin_mm=args.margin_mm, px_per_mm=args.px_per_mm,
             style=args.style, tangential=args.tangential, jitter=args.jitter,
             noise=args.noise, resume=args.resume, progress=not args.quiet,
-            renderer=args.renderer)
+            renderer=args.renderer, jpeg_quality=args.jpeg_quality,
+            phi_err_max=args.phi_err_max)
     except BlowUpError as err:
         print(f"tapbed synth: the simulation blew up at {err}; its last good checkpoint is "
               f"kept in {args.out / 'truth' / 'sim'}")
@@ -93,7 +101,7 @@ def run(args):
     sec = summary["seconds"]
     if summary["remade"]:
         print(f"tapbed synth: {summary['remade']} photo(s) made again: damaged, or made by "
-              "other code than today's renderer", file=sys.stderr)
+              "other code than today's renderer or with other photo settings", file=sys.stderr)
     print(f"tapbed synth: {summary['taps']} taps, {summary['photos']} photos "
           f"({summary['rendered']} rendered now) -> {args.out} "
           f"[DEM {sec['simulate']:.0f} s, render {sec['render']:.0f} s]")

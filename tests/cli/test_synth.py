@@ -3,6 +3,7 @@
 import json
 import shutil
 
+import cv2
 import numpy as np
 import pandas as pd
 import pytest
@@ -121,6 +122,37 @@ def test_photos_of_a_finished_dem_run_are_made_again_without_it(small_run, tmp_p
     assert again["rendered"] == 2
     assert photo.read_bytes() == before
     assert (folder / "truth" / "sim" / "taps.csv").read_bytes() == taps
+
+
+def test_new_photo_settings_photograph_a_finished_run_again(small_run, tmp_path):
+    # JPEG at quality 90 and another phi_err_max on a resume: the same DEM
+    # run photographed again, the PNGs replaced (two photos of one tap would
+    # both be read), run.toml carrying the new limit; a DEM setting still may
+    # not change.
+    folder = tmp_path / "run"
+    shutil.copytree(small_run, folder)
+    taps = (folder / "truth" / "sim" / "taps.csv").read_bytes()
+    png = cv2.imread(str(folder / "images" / "tap_000003.png"), cv2.IMREAD_GRAYSCALE)
+    settings = json.loads((folder / "truth" / "synth.json").read_text())["settings"]
+    again = synth_run(folder, resume=True, progress=False,
+                      **{**settings, "jpeg_quality": 90, "phi_err_max": 1e-3})
+    assert (again["rendered"], again["remade"]) == (2, 2)
+    assert sorted(p.name for p in (folder / "images").iterdir()) == \
+           ["tap_000002.jpg", "tap_000003.jpg"]
+    run = acquisition.load_run(folder)
+    assert run.problems == [] and run.config.window.phi_err_max == 1e-3
+    assert (folder / "truth" / "sim" / "taps.csv").read_bytes() == taps
+    assert pd.read_csv(folder / "truth" / "phi.csv").image.tolist() == \
+           ["tap_000002.jpg", "tap_000003.jpg"]
+    # The same scene, compressed once: JPEG 90 moves a grey level by ~1 on
+    # average (noise and edges), a different photo by tens.
+    jpg = cv2.imread(str(folder / "images" / "tap_000003.jpg"), cv2.IMREAD_GRAYSCALE)
+    assert np.mean(np.abs(jpg.astype(float) - png)) < 3.0
+    new = json.loads((folder / "truth" / "synth.json").read_text())["settings"]
+    assert new["jpeg_quality"] == 90 and new["phi_err_max"] == 1e-3
+    assert synth_run(folder, resume=True, progress=False, **new)["rendered"] == 0
+    with pytest.raises(InputError, match="synth.json: count: differs"):
+        synth_run(folder, resume=True, progress=False, **{**new, "count": 91})
 
 
 @pytest.mark.parametrize("harm", ["emptied photo", "replaced trace", "other renderer"])
