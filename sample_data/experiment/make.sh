@@ -15,5 +15,6 @@ for spec in "50 5 11" "25 4 21" "50 10 12" "25 7 22" "50 3 13" "25 2 23" \
     [ -f "$run/truth/synth.json" ] && resume="--resume"
     $TAPBED synth --nu-hz "$1" --gamma "$2" --seed "$3" --taps 30 --photos 15 \
         --width-mm 12 --count 180 --margin-mm 2 --px-per-mm 26 --style front \
-        --tangential truncated --jitter 0.01 --noise 0.02 --quiet $resume -o "$run"
+        --tangential truncated --jitter 0.01 --noise 0.02 --renderer rig \
+        --jpeg-quality 90 --phi-err-max 1e-3 --quiet $resume -o "$run"
 done

@@ -9,6 +9,8 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
+from acquisition import read_run_config
+
 ROOT = Path(__file__).resolve().parents[2]
 
 
@@ -25,8 +27,19 @@ def test_demo_writes_the_report(tmp_path):
     # Every figure the page shows exists beside it.
     for src in re.findall(r'<img[^>]+src="([^"]+)"', page):
         assert (index.parent / src).is_file(), src
+    # The sample's photos show the whole rig; each run asks for phi to its
+    # window.phi_err_max. None is ok and further off its truth than that,
+    # every other says why, and each run keeps most of its photos ok (its
+    # steady state is the report's).
     phi = pd.read_csv(out / "experiment" / "phi.csv")
-    assert (phi["status"] == "ok").mean() > 0.95
+    sample = ROOT / "sample_data" / "experiment"
+    for run, rows in phi.groupby("run"):
+        truth = pd.read_csv(sample / run / "truth" / "phi.csv").set_index("tap")["phi"]
+        limit = read_run_config(sample / run / "run.toml").window.phi_err_max
+        ok = rows[rows["status"] == "ok"]
+        assert (abs(ok["phi"] - truth[ok["tap"]].to_numpy()) <= limit).all(), run
+        assert rows.loc[rows["status"] != "ok", "error"].str.len().gt(0).all(), run
+        assert len(ok) > len(rows) / 2, run
     # One overlay per run, each of its own run, though every run has photos
     # of the same names.
     thumbs = sorted((out / "report" / "thumbnails").glob("*.png"))

@@ -27,8 +27,9 @@ def _rig(run, taps, period=0.5):
     """
     for tap in taps:
         start = time.monotonic()
-        data = (SAMPLE / "images" / f"tap_{tap:06d}.png").read_bytes()
-        with open(run / "images" / f"tap_{tap:06d}.png", "wb") as fh:
+        (photo,) = (SAMPLE / "images").glob(f"tap_{tap:06d}.*")
+        data = photo.read_bytes()
+        with open(run / "images" / photo.name, "wb") as fh:
             fh.write(data[: len(data) // 2])
             fh.flush()
             time.sleep(0.05)
@@ -66,7 +67,7 @@ def test_watch_follows_a_rig_and_writes_what_process_writes(tmp_path):
     (run / "images").mkdir(parents=True)
     (run / "accel").mkdir()
     shutil.copy(SAMPLE / "run.toml", run)
-    taps = sorted(int(p.stem.split("_")[1]) for p in (SAMPLE / "images").glob("*.png"))
+    taps = sorted(int(p.stem.split("_")[1]) for p in (SAMPLE / "images").glob("tap_*"))
 
     first = _watch(run, out, "--target-taps", "4")
     time.sleep(2.0)  # watch is up and sees an empty folder first

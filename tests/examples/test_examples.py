@@ -20,7 +20,8 @@ def test_steady_state_example_runs(tmp_path, taps):
     (run / "images").mkdir(parents=True)
     shutil.copy(SAMPLE / "run.toml", run)
     for tap in taps:
-        shutil.copy(SAMPLE / "images" / f"tap_{tap:06d}.png", run / "images")
+        (photo,) = (SAMPLE / "images").glob(f"tap_{tap:06d}.*")
+        shutil.copy(photo, run / "images")
     out = tmp_path / "out"
     env = {"TAPBED_RUN": str(run), "TAPBED_OUT": str(out), "MPLBACKEND": "Agg",
            "PATH": "/usr/bin:/bin", "PYTHONPATH": str(ROOT), "HOME": str(tmp_path)}
