@@ -134,8 +134,8 @@ the least of 3 runs, rig path against the plain path in the same run):
     brighter wall), more than the walls' 0.057 px floor in phi_err; photo
     1109 is ok with phi 4.6e-4 off (phi_err 4.0e-4), 5.1e-4 at commit
     bba0d3a, where it was ok and wrong.
-  The bundled sample as a rig photographs it (benchmarks/sample_rig.py):
-    see that script.
+  The bundled sample experiment, whose photos show the whole rig
+    (benchmarks/sample_accuracy.py): see that script.
   Each rig and small-cell table ends with the walls' error over its photos
     square to the camera (the scale found against the true one over the
     cell's width; no keystone): --rig 0.065 px a wall (seed 11) and 0.063
