@@ -115,14 +115,18 @@ the least of 3 runs, rig path against the plain path in the same run):
     error is 3.2e-4 rms against 3.2e-4 of its sigma, 1.8e-4 of it the
     detection's own and a mean of +1.8e-4 the packings' (their contacts
     read -1.9e-4 on average over seeds 11-40, true places): none of them
-    off by more than two phi_err. Back-lit crystals: five of those 16
+    off by more than two phi_err. Back-lit crystals: the ring filter puts a
+    candidate on the interstice between three beads (0.58 d from each, as
+    strong as they are) and none on them; their neighbours' fits, pulled
+    toward the unexplained beads, fail min_quality in patches of ~20. With
+    one hole search that filled one pit per patch, five of those 16
     back-lit photos (seeds 31, 32, 33, 37) lost beads, phi 6e-3 to 6e-2
-    low (seed 33, 26 px: 842 of 900 found), warnings whose phi_err (the
-    count's part) covers it, and one (seed 32, 26 px) is an error. The ring
-    filter puts one candidate in the gap between two touching beads
-    instead of one on each; their neighbours' fits, pulled toward the
-    unexplained beads, fail min_quality in patches of ~20, and the hole
-    search fills one pit per patch.
+    low (seed 33, 26 px: 842 of 900 found), and one (seed 32, 26 px) was
+    an error. The hole search now takes every ring peak around a hole down
+    to 0.45 d apart, those touching two beads found, round after round:
+    13 of the 16 have recall and precision 1 (seed 33: 900), seeds 31 and
+    37 at 48 px still lose half the bed (a frame misplaced; warnings with a
+    phi_err of 0.6-0.75), seed 32 at 26 px is still an error.
   --small-cell --seed 23: 23 of 24 measured, none ok and wrong, none off
     by more than two phi_err; a ring-lit photo (2320) read the packing's
     own -2.0e-3 as a stretch and undid it (rms 0.026 d, phi 1.9e-3 low,

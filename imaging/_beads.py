@@ -53,7 +53,8 @@ SYMMETRIC_BELOW = 0.05
 CANDIDATE_SIGMA = 3.0
 
 
-def find_candidates(grey, d_px, bounds, polarity=None, judge=None, px_per_bead=12):
+def find_candidates(grey, d_px, bounds, polarity=None, judge=None, px_per_bead=12,
+                    separation_d=0.6):
     """Candidate bead centres, to about 0.05 d, down to the noise.
 
     Parameters
@@ -74,6 +75,11 @@ def find_candidates(grey, d_px, bounds, polarity=None, judge=None, px_per_bead=1
     px_per_bead : int, [px]
         Beads larger than this are filtered on a copy shrunk by whole
         blocks to about this many px across (12: candidates to ~0.05 d).
+    separation_d : float, [d]
+        Closest two candidates may lie, the weaker dropped: 0.6 d keeps one
+        per bead (two touching beads are 1 d apart); less keeps peaks a
+        stronger one hides, such as the beads around a crystal's interstice
+        (0.58 d from each) where it rings more strongly than they do.
 
     Returns
     -------
@@ -134,7 +140,7 @@ def find_candidates(grey, d_px, bounds, polarity=None, judge=None, px_per_bead=1
     # vacancies ring as strongly as the beads) nor the count of clear peaks
     # (a disordered bed has as many bright gaps as beads) tells them apart.
     clear = CANDIDATE_SIGMA * noise
-    found = {sign: _peaks(coherence, mask, sign, (r0, c0), f, 0.6 * d_px)
+    found = {sign: _peaks(coherence, mask, sign, (r0, c0), f, separation_d * d_px)
              for sign, mask in ((1, peaks_hi), (-1, peaks_lo))}
     jl, jr, jt, jb = bounds if judge is None else judge
     totals = {sign: v[(v > clear) & (px >= jl) & (px <= jr) & (py >= jt) & (py <= jb)].sum()

@@ -221,17 +221,16 @@ def _refine(grey, x0, y0, strength, d_px, bounds, min_quality, min_px, **kw):
     return (x + 0.5) * b - 0.5, (y + 0.5) * b - 0.5, quality, anchor
 
 
-def _hole_candidates(x, y, hx, hy, d_px, centre_bounds):
-    # Beads the first rounds missed (dim ones under low-contrast light) leave
-    # a bead-sized hole in the bed. Candidates for them: any ring response
-    # (hx, hy: every peak, however faint) that falls in such a hole below
-    # the top of the bed, and where the ring finds no peak at all, the
-    # deepest points of the hole itself.
-    if x.size < 10:
-        return np.empty(0), np.empty(0)
-    tree = cKDTree(np.column_stack([x, y]))
-    # The deepest points of the distance to the beads found: the local
-    # maxima of that distance within 0.6 d (on a 0.1 d grid).
+def _holes(x, y, d_px, centre_bounds):
+    """The bed's bead-sized holes: where they are and their depth, and what finds them.
+
+    The deepest points of the distance to the beads found (its local maxima
+    within 0.6 d, on a 0.1 d grid) more than 0.9 d from every bead, below
+    the bed's top (the least y: y runs down, as in a photo). Returns
+    ``(pit_x, pit_y, pit_depth)`` in the units of x and y, and ``(depth,
+    rows, cols, nearest)``: the distance map, its grid and the grid index
+    of a coordinate.
+    """
     step = 0.1 * d_px
     cols = np.arange(centre_bounds[0], centre_bounds[1], step)
     rows = np.arange(y.min(), centre_bounds[3], step)
@@ -248,26 +247,98 @@ def _hole_candidates(x, y, hx, hy, d_px, centre_bounds):
     depth = cv2.distanceTransform(seeds, cv2.DIST_L2, cv2.DIST_MASK_PRECISE) * np.float32(step)
     disc = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (13, 13))
     pit_row, pit_col = np.nonzero((depth > 0.9 * d_px) & (depth == cv2.dilate(depth, disc)))
-    # Most ring peaks sit on beads found: the depth at a peak's grid point
-    # (within 0.14 d of its distance to the beads: both ends snapped to the
-    # grid) sets those aside before the exact distance is asked.
-    maybe = depth[nearest(hy, rows), nearest(hx, cols)] > 0.6 * d_px
-    hx = np.r_[hx[maybe], cols[pit_col]]
-    hy = np.r_[hy[maybe], rows[pit_row]]
-    if hx.size == 0:
-        return hx, hy
-    dist, _ = tree.query(np.column_stack([hx, hy]))
-    far = (dist > 0.8 * d_px) & (hy > y.min())
-    hx, hy = hx[far], hy[far]
-    # A hole in the bed has beads around it (a settled bead rests on at
-    # least two and touches more): an empty stretch of cell does not.
-    around = tree.query_ball_point(np.column_stack([hx, hy]), 1.3 * d_px, return_length=True)
-    hx, hy = hx[around >= 2], hy[around >= 2]
-    # A ring peak and a pit in one hole are one candidate.
+    return ((cols[pit_col], rows[pit_row], depth[pit_row, pit_col].astype(float)),
+            (depth, rows, cols, nearest))
+
+
+def _hole_candidates(x, y, hx, hy, d_px, centre_bounds, peaks_near=None):
+    # Beads the first rounds missed (dim ones under low-contrast light) leave
+    # a bead-sized hole in the bed. Candidates for them: any ring response
+    # (hx, hy: every peak, however faint) that falls in such a hole below
+    # the top of the bed, and where the ring finds no peak at all, the
+    # deepest points of the hole itself. `peaks_near(x, y)` gives the ring's
+    # peaks around the holes' deepest points that a stronger peak within
+    # 0.6 d hid (hx, hy keep one per 0.6 d): a crystal's interstice, 0.58 d
+    # from three beads, may ring as they do and hide all three.
+    if x.size < 10:
+        return np.empty(0), np.empty(0)
+    tree = cKDTree(np.column_stack([x, y]))
+    (pit_x, pit_y, _), (depth, rows, cols, nearest) = _holes(x, y, d_px, centre_bounds)
+    # The candidates and the distance within which a bead found must touch
+    # two of them, [d]: a hole in the bed has beads around it (a settled bead
+    # rests on at least two and touches more), an empty stretch of cell does
+    # not. The peaks a stronger one hid must touch two found beads (<= 1.1
+    # d; touching beads are 0.99-1.01 d apart in projection): a crystal's
+    # interstice whose three beads are all missed has none nearer than 1.15
+    # d and was taken for a bead (a back-lit 12 mm crystal: 2 false beads
+    # at 0.55 d from true ones, phi 0.037 low with a phi_err of 0.002).
+    sources = [(hx, hy, 1.3), (pit_x, pit_y, 1.3)]
+    if peaks_near is not None and pit_x.size:
+        sources.insert(1, (*peaks_near(pit_x, pit_y), 1.1))
+    kept_x, kept_y = [], []
+    for cx, cy, touch_d in sources:
+        # Most ring peaks sit on beads found: the depth at a peak's grid
+        # point (within 0.14 d of its distance to the beads: both ends
+        # snapped to the grid) sets those aside before the exact distance
+        # is asked.
+        maybe = depth[nearest(cy, rows), nearest(cx, cols)] > 0.6 * d_px
+        cx, cy = cx[maybe], cy[maybe]
+        if cx.size == 0:
+            continue
+        dist, _ = tree.query(np.column_stack([cx, cy]))
+        far = (dist > 0.8 * d_px) & (cy > y.min())
+        cx, cy = cx[far], cy[far]
+        around = tree.query_ball_point(np.column_stack([cx, cy]), touch_d * d_px,
+                                       return_length=True)
+        kept_x.append(cx[around >= 2])
+        kept_y.append(cy[around >= 2])
+    if not kept_x:
+        return np.empty(0), np.empty(0)
+    hx, hy = np.concatenate(kept_x), np.concatenate(kept_y)
+    # A ring peak and a pit in one hole are one candidate, the peak first.
     keep = suppress_close(hx, hy, 0.3 * d_px)
     return hx[keep], hy[keep]
 
 
+def _missed_in_holes(x_mm, y_mm, config):
+    # The holes the beads found leave in the bed that are deeper than one
+    # bead, with beads around them (as the hole search's candidates must
+    # have), and the beads each may hold. A hole whose deepest point lies
+    # ~d from the beads around holds one bead, or none: a crystal's vacancy
+    # (the benchmark's packings have 2%) looks the same, and is not counted.
+    # A deeper one is a cluster of beads missed, about 2.3 (depth / d)^2 of
+    # them on a triangular lattice (3 around an interstice 1.15 d deep, 7
+    # around a bead 1.73 d deep), which no settled bed leaves empty.
+    # Returns [[x, y, beads], ...] [mm].
+    d = config.bead_d_mm
+    if x_mm.size < 10:
+        return []
+    # Where a bead's centre may lie, in the frame `_holes` takes (y down
+    # from the bed's top: y = -y_mm).
+    bounds = (0.5 * d, config.cell_width_mm - 0.5 * d, -np.inf, -0.5 * d)
+    (px, py, depth), _ = _holes(x_mm, -y_mm, d, bounds)
+    if px.size == 0:
+        return []
+    # One per hole: a flat-bottomed hole has several deepest points.
+    order = np.argsort(-depth, kind="stable")
+    one = order[suppress_close(px[order], py[order], 0.6 * d)]
+    px, py, depth = px[one], py[one], depth[one]
+    around = cKDTree(np.column_stack([x_mm, -y_mm])).query_ball_point(
+        np.column_stack([px, py]), 1.3 * d, return_length=True)
+    depth_d = depth / d
+    return [[float(a), float(-b), int(np.rint(2.3 * k ** 2))]
+            for a, b, k, m in zip(px, py, depth_d, around) if k >= 1.1 and m >= 2]
+
+
+# Closest two ring peaks may lie in the hole search, [d]: below the 0.58 d
+# between a crystal's interstice and the three beads around it (at 0.45 d
+# every bead of a back-lit crystalline bed that lost 56 of its 900 beads
+# has a peak within 0.15 d, at 0.6 d 28 of those 56 have none).
+HOLE_SEPARATION_D = 0.45
+# Rounds of the hole search: each recovers the beads at the edges of a patch
+# the first match turned down (a back-lit 12 mm crystal: 35, 17, 13, 11, 7
+# and 5 beads in turn); it stops at the first round that recovers none.
+HOLE_ROUNDS = 12
 # Smallest contrast, relative to the typical bead's, of a bead recovered in a
 # hole. On the benchmark's photos (5 seeds, every style, 26 and 48 px per
 # bead: 433 hole candidates) an empty hole fits a gain within 0.06 of zero
@@ -353,7 +424,7 @@ PHI_LOOSEST = 0.75
 
 
 def phi_uncertainty(x_mm, y_mm, config, window, phi, scale_rel_err, face_err_mm,
-                    look_rel_err=0.0, centroid_err_d=None, stretch_rel_err=0.0):
+                    look_rel_err=0.0, centroid_err_d=None, stretch_rel_err=0.0, holes_mm=()):
     """One-sigma uncertainty of phi and its parts.
 
     Parameters
@@ -378,6 +449,9 @@ def phi_uncertainty(x_mm, y_mm, config, window, phi, scale_rel_err, face_err_mm,
     stretch_rel_err : float
         Relative one-sigma uncertainty of a stretch along y applied to the
         heights (a keystone's foreshortening from the contacts; 0 for none).
+    holes_mm : sequence of (x, y, beads), [mm]
+        Bead-sized holes in the bed where no bead matched, and the beads
+        each may hold (`_missed_in_holes`).
 
     Returns
     -------
@@ -385,10 +459,10 @@ def phi_uncertainty(x_mm, y_mm, config, window, phi, scale_rel_err, face_err_mm,
     parts : dict
         ``centroids``, ``scale``, ``window``, ``look``, ``surface`` (an
         ambiguous free surface's change of the window's top), and where they
-        apply ``stretch``, ``loose`` (phi short of `PHI_LOOSEST`) and
+        apply ``stretch``, ``loose`` (phi short of `PHI_LOOSEST`),
         ``count`` (beads found other than ``config.bead_count``, their share
-        of the window as the beads found have it): the terms added in
-        quadrature.
+        of the window as the beads found have it) and ``holes`` (the beads
+        the holes in the window may hold): the terms added in quadrature.
     """
     d = config.bead_d_mm
     xmin, xmax, ymin, ymax = window
@@ -425,6 +499,9 @@ def phi_uncertainty(x_mm, y_mm, config, window, phi, scale_rel_err, face_err_mm,
     if phi < PHI_LOOSEST:
         # At least that much of the bed was not found.
         parts["loose"] = PHI_LOOSEST - phi
+    missed = sum(n for hx, hy, n in holes_mm if xmin < hx < xmax and ymin < hy < ymax)
+    if missed:
+        parts["holes"] = missed * math.pi / 4 * d * d / area
     if config.bead_count is not None and x_mm.size != config.bead_count:
         inside = np.mean((x_mm > xmin) & (x_mm < xmax) & (y_mm > ymin) & (y_mm < ymax))
         parts["count"] = float(abs(x_mm.size - config.bead_count) * inside * math.pi / 4
@@ -550,12 +627,19 @@ def process_image(image, config):
     centroid_err_d = config.centroid_err_d
     if centroid_err_d is None:
         centroid_err_d = SQUARE_CENTROID_ERR_D if path == "square" else RIG_CENTROID_ERR_D
+    holes = _missed_in_holes(x_mm, y_mm, config)
+    diagnostics["holes_mm"] = holes
     phi_err, parts = phi_uncertainty(x_mm, y_mm, config, window, phi, scale_rel_err,
                                      face_err_mm, look_rel_err, centroid_err_d,
-                                     stretch_rel_err)
+                                     stretch_rel_err, holes)
     if "loose" in parts:
         warnings.append(f"phi {phi:.3f} is looser than a settled bed ({PHI_LOOSEST:g}): beads "
                         f"were missed ({x_mm.size} found)")
+    if "holes" in parts:
+        inside = sum(1 for hx, hy, _ in holes
+                     if window[0] < hx < window[1] and window[2] < hy < window[3])
+        warnings.append(f"{inside} hole(s) in the window deeper than a bead, where no bead "
+                        f"matched: phi uncertain by {parts['holes']:.1e}")
     if "count" in parts:
         warnings.append(f"{x_mm.size} beads found of the {config.bead_count} in the cell "
                         f"(beads.count): phi uncertain by {parts['count']:.1e}")
@@ -688,10 +772,39 @@ def _detect(grey, cell, d_px, config, clock, spacing_check=False, interior_r=Non
     if x.size < 3:
         raise PhotoError(f"no beads found in the cell ({x0.size} candidates, none matched "
                          "the mean bead)")
-    hx, hy = _hole_candidates(x, y, x_ring, y_ring, d_px, centre_bounds)
-    x, y, quality, anchor, recovered = _last_round(grey, x, y, hx, hy, d_px, bounds,
-                                                   config.min_quality, coarse["light"],
-                                                   interior_r)
+
+    def peaks_near(px, py):
+        # Every peak within a bead and a half of each point, kept down to
+        # HOLE_SEPARATION_D apart.
+        xs, ys = [np.empty(0)], [np.empty(0)]
+        reach = 1.5 * d_px
+        for cx, cy in zip(px, py):
+            box = (max(centre_bounds[0], cx - reach), min(centre_bounds[1], cx + reach),
+                   max(centre_bounds[2], cy - reach), min(centre_bounds[3], cy + reach))
+            near = find_candidates(grey, d_px, box, polarity=polarity,
+                                   separation_d=HOLE_SEPARATION_D)
+            xs.append(near[0])
+            ys.append(near[1])
+        return np.concatenate(xs), np.concatenate(ys)
+
+    # The first round tries the ring's peaks and the holes' deepest points;
+    # only where it finds beads do the next ones look closer, until one
+    # finds none (whose refit is not kept).
+    recovered = 0
+    for round_ in range(HOLE_ROUNDS):
+        hx, hy = _hole_candidates(x, y, x_ring, y_ring, d_px, centre_bounds,
+                                  peaks_near if round_ else None)
+        if round_ and hx.size == 0:
+            break
+        again = _last_round(grey, x, y, hx, hy, d_px, bounds, config.min_quality,
+                            coarse["light"], interior_r)
+        if round_ and again[-1] == 0:
+            # Nothing more found: the beads as the round before left them.
+            break
+        x, y, quality, anchor, found = again
+        recovered += found
+        if found == 0:
+            break
     # Refined, two matches closer than beads can be: keep the better.
     apart = _reject_duplicates(x, y, quality, MIN_SPACING_D * d_px)
     rejected["overlapping"] = int((~apart).sum())

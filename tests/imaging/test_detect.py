@@ -18,7 +18,8 @@ from scipy import stats
 
 from imaging import (PhotoError, ProcessConfig, draw_overlay, measurement_window, packing_fraction,
                      process_image, process_photo, synthetic, write_overlay)
-from imaging._pipeline import PHI_LOOSEST, SQUARE_CENTROID_ERR_D, phi_uncertainty
+from imaging._pipeline import (PHI_LOOSEST, SQUARE_CENTROID_ERR_D, _missed_in_holes,
+                               phi_uncertainty)
 
 CONFIG = ProcessConfig(cell_width_mm=10.0, margin_mm=2.0)
 RMS_D = 0.005
@@ -288,6 +289,41 @@ def test_an_ambiguous_free_surface_enters_phi_err():
     # The top drops a row, 0.9 mm of a window ~8 mm tall: phi by 8e-4 here,
     # above the warning's 5e-4.
     assert parts[4.001]["surface"] > 5e-4
+
+
+def test_beads_missed_in_holes_are_counted_in_phi_err():
+    # A hexagonal bed of 1 mm beads in a 12 mm cell (rows of 12 and 11 in
+    # turn: no room for a bead at the walls), three beads missed around an
+    # interstice and, apart from them, one alone: the cluster's hole is
+    # found where it is, with three beads, and phi_err takes in their area
+    # over the window's. The lone bead's hole is one a vacancy leaves too,
+    # and a whole bed has none: no part.
+    rows = [np.arange(12) + 0.5 if k % 2 == 0 else np.arange(11) + 1.0 for k in range(18)]
+    x = np.concatenate(rows)
+    y = np.concatenate([np.full(r.size, 0.5 + np.sqrt(3) / 2 * k) for k, r in enumerate(rows)])
+    config = ProcessConfig(cell_width_mm=12.0, margin_mm=2.0)
+    window = measurement_window(x, y, 1.0, 12.0, 2.0)
+    assert _missed_in_holes(x, y, config) == []
+
+    def at(u, v):
+        return int(np.argmin(np.hypot(x - u, y - v)))
+
+    height = np.sqrt(3) / 2
+    one = at(4.5, 0.5 + 6 * height)
+    three = [at(7.5, 0.5 + 10 * height), at(8.5, 0.5 + 10 * height),
+             at(8.0, 0.5 + 11 * height)]
+    gone = np.zeros(x.size, dtype=bool)
+    gone[[one, *three]] = True
+    holes = _missed_in_holes(x[~gone], y[~gone], config)
+    assert [n for _, _, n in holes] == [3]
+    # Where the three were, to the grid's 0.1 d and a half.
+    assert np.hypot(holes[0][0] - np.mean(x[three]), holes[0][1] - np.mean(y[three])) < 0.15
+    area = (window[1] - window[0]) * (window[3] - window[2])
+    phi = packing_fraction(x[~gone], y[~gone], 1.0, window)
+    _, parts = phi_uncertainty(x[~gone], y[~gone], config, window, phi, 0.0, 0.0, 0.0, 0.0025,
+                               holes_mm=holes)
+    assert parts["holes"] == pytest.approx(3 * np.pi / 4 / area)
+    assert "holes" not in phi_uncertainty(x, y, config, window, phi, 0.0, 0.0, 0.0, 0.0025)[1]
 
 
 def test_a_window_looser_than_any_settled_bed_is_uncertain_by_the_shortfall():

@@ -322,16 +322,20 @@ def test_lattice_aspect_reads_a_stretch_along_y():
     assert abs(stretched - 0.002 - plain) < 2e-4
 
 
-def test_a_back_lit_crystal_whose_beads_the_match_turns_down_is_not_ok():
+def test_a_back_lit_crystal_whose_beads_the_first_match_turns_down():
     # Back light, turned -2.6 degrees: in a crystalline stretch of this bed
-    # each bead's silhouette is hidden by its six neighbours, and the match
-    # turns a quarter of the bed's beads down. phi in the window, 0.56
-    # against 0.89, is looser than any settled bed: a warning that says so,
-    # its phi_err at least the shortfall (0.19; the phi found is 1.7 of it off).
+    # the interstices between three beads ring as the beads do and hide
+    # them, each bead's silhouette is hidden by its six neighbours, and the
+    # first match keeps 167 of the 260 beads (phi 0.56 against 0.89 when
+    # nothing more was done). Round after round the hole search finds the
+    # beads at the patch's edges; no interstice is taken for a bead, and
+    # what is left, two triangles of three around an interstice, is counted
+    # in phi_err: a warning that says so, phi within 2 phi_err of the truth.
     image, truth = _rig_photo("back", -2.6, seed=119)
     result = process_image(image, ProcessConfig(cell_width_mm=CELL_MM, margin_mm=2.0))
-    assert result.status == "warning" and "looser than a settled bed" in result.error
-    assert result.n_beads < 0.9 * len(truth["x_mm"])
+    score = synthetic_rig.score_rig(result.x_mm, result.y_mm, truth)
+    assert score["precision"] == 1.0 and score["recall"] > 0.95
+    assert result.status == "warning" and "deeper than a bead" in result.error
     assert abs(result.phi - truth["phi"]) < 2 * result.phi_err
 
 

@@ -1,0 +1,74 @@
+"""Back-lit beds of the paper's cell, crystalline in part: the beads found, and phi.
+
+    python benchmarks/back_lit_crystals.py [--seeds 30-37] [--effect "key 2"]
+
+Back light makes glass beads dark rims around a bright lens spot, and in a
+crystal the interstice between three beads rings like a bead: the first
+candidates may sit there and hide the beads around it, and the first match
+then turns down patches of beads whose neighbours it does not model. This
+draws the rig benchmark's photos (`imaging_accuracy.make_rig_photo`: 28 mm,
+900 beads, the whole rig in view) under back light at 26 and 48 px per bead,
+one per packing seed, with one effect of that benchmark (default: the
+2-degree keystone), and prints per photo the status, recall and precision
+within d/4, centroid rms, phi - true phi and phi_err; then how many have
+recall = precision = 1, how many are ok and off by more than 5e-4, and how
+many are off by more than two phi_err. ~1 minute on one core.
+
+Last run (`OMP_NUM_THREADS=1 python benchmarks/back_lit_crystals.py`):
+13 of 16 with recall = precision = 1 (seed 33 at 26 px: 900 of 900, 842
+with the one-round hole search before; 10 of 16 then), none ok and wrong;
+one off by more than two phi_err (seed 31 at 26 px, -7.1e-4 against 3.5e-4:
+all its beads found, the keystone's foreshortening read from the contacts,
+centroid rms 0.0105 d); seeds 31 and 37 at 48 px lose half the bed (the
+frame misplaced: warnings, phi_err 0.6-0.75), seed 32 at 26 px is an error
+(no cell found).
+"""
+
+import argparse
+import sys
+
+from imaging import PhotoError, ProcessConfig, process_image, synthetic_rig
+from imaging_accuracy import CELL_MM, N_BEADS, RIG_EFFECTS, make_rig_photo
+
+
+def seed_range(text):
+    """``"30-37"`` -> range(30, 38); ``"33"`` -> range(33, 34)."""
+    first, _, last = text.partition("-")
+    return range(int(first), int(last or first) + 1)
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", type=seed_range, default=seed_range("30-37"),
+                        help="packing seeds, FIRST-LAST (default 30-37)")
+    parser.add_argument("--effect", choices=sorted(RIG_EFFECTS), default="key 2",
+                        help="the rig benchmark's effect (default 'key 2')")
+    args = parser.parse_args(argv)
+    config = ProcessConfig(cell_width_mm=CELL_MM, bead_count=N_BEADS)
+    print(f"{'seed':>4} {'px/d':>4} {'status':8} {'recall':>7} {'prec':>7} {'rms d':>7} "
+          f"{'phi err':>8} {'phi_err':>8}")
+    clean = wrong = beyond = total = 0
+    for seed in args.seeds:
+        for px_per_bead in (26, 48):
+            total += 1
+            image, truth = make_rig_photo("back", px_per_bead, RIG_EFFECTS[args.effect], seed)
+            try:
+                result = process_image(image, config)
+            except PhotoError as err:
+                print(f"{seed:4d} {px_per_bead:4d} error    {str(err)[:100]}", flush=True)
+                continue
+            score = synthetic_rig.score_rig(result.x_mm, result.y_mm, truth)
+            err = result.phi - truth["phi"]
+            clean += score["recall"] == 1.0 and score["precision"] == 1.0
+            wrong += result.status == "ok" and abs(err) > 5e-4
+            beyond += abs(err) > 2 * result.phi_err
+            print(f"{seed:4d} {px_per_bead:4d} {result.status:8} {score['recall']:7.4f} "
+                  f"{score['precision']:7.4f} {score['rms_d']:7.4f} {err:+8.1e} "
+                  f"{result.phi_err:8.1e}", flush=True)
+    print(f"\n{clean} of {total} with recall = precision = 1; ok and off by more than 5e-4: "
+          f"{wrong}; off by more than 2 phi_err: {beyond}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
