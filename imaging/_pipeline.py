@@ -337,8 +337,13 @@ def _missed_in_holes(x_mm, y_mm, config):
 HOLE_SEPARATION_D = 0.45
 # Rounds of the hole search: each recovers the beads at the edges of a patch
 # the first match turned down (a back-lit 12 mm crystal: 35, 17, 13, 11, 7
-# and 5 beads in turn); it stops at the first round that recovers none.
+# and 5 beads in turn), until one recovers none. They follow a first round
+# that recovered HOLE_PATCH beads or more: on the rig benchmark's seed-11
+# photos at 48 px per bead it recovers 0-6 (dim beads here and there), on
+# the back-lit crystals 35-240, and each further round costs a refit of
+# every bead (+10-15% of a back-lit photo's time when it finds nothing).
 HOLE_ROUNDS = 12
+HOLE_PATCH = 10
 # Smallest contrast, relative to the typical bead's, of a bead recovered in a
 # hole. On the benchmark's photos (5 seeds, every style, 26 and 48 px per
 # bead: 433 hole candidates) an empty hole fits a gain within 0.06 of zero
@@ -788,8 +793,9 @@ def _detect(grey, cell, d_px, config, clock, spacing_check=False, interior_r=Non
         return np.concatenate(xs), np.concatenate(ys)
 
     # The first round tries the ring's peaks and the holes' deepest points;
-    # only where it finds beads do the next ones look closer, until one
-    # finds none (whose refit is not kept).
+    # only where it finds a patch of beads the first match turned down do
+    # the next ones look closer, until one finds none (whose refit is not
+    # kept). A few dim beads here and there, as most photos have, start none.
     recovered = 0
     for round_ in range(HOLE_ROUNDS):
         hx, hy = _hole_candidates(x, y, x_ring, y_ring, d_px, centre_bounds,
@@ -803,7 +809,7 @@ def _detect(grey, cell, d_px, config, clock, spacing_check=False, interior_r=Non
             break
         x, y, quality, anchor, found = again
         recovered += found
-        if found == 0:
+        if found == 0 or (round_ == 0 and found < HOLE_PATCH):
             break
     # Refined, two matches closer than beads can be: keep the better.
     apart = _reject_duplicates(x, y, quality, MIN_SPACING_D * d_px)
