@@ -293,8 +293,7 @@ def find_bed(grey, d_px):
     # true bead size). Spots touching two beads of the core, each within
     # RIM_LINK_D, are the bed's too; a glint in a wall 1.2 d from two beads
     # beside it is not.
-    rim = (good[pairs[:, 0]] != good[pairs[:, 1]]) & (dist < RIM_LINK_D * d_px)
-    outer = np.where(good[pairs[rim, 0]], pairs[rim, 1], pairs[rim, 0])
+    _, outer = _rim_links(good, pairs, dist < RIM_LINK_D * d_px)
     good |= np.bincount(outer, minlength=x.size) >= 2
     # A row of beads resting on the floor in square stacking touches the bed
     # with one bead each and its own row with two: three in all, and the
@@ -306,9 +305,7 @@ def find_bed(grey, d_px):
     # >= 0.54). Only below: a top bead let in beside the core raised the
     # bed's top, and two glare spots over the free surface were taken for
     # beads.
-    rim = (good[pairs[:, 0]] != good[pairs[:, 1]]) & (dist < RIM_LINK_D * d_px)
-    inner = np.where(good[pairs[rim, 0]], pairs[rim, 0], pairs[rim, 1])
-    outer = np.where(good[pairs[rim, 0]], pairs[rim, 1], pairs[rim, 0])
+    inner, outer = _rim_links(good, pairs, dist < RIM_LINK_D * d_px)
     held = outer[y[outer] - y[inner] > 0.5 * d_px]
     chain = ((np.bincount(held, minlength=x.size) >= 1) & ~good
              & (strength >= np.percentile(strength[good], 25)))
@@ -327,6 +324,15 @@ def find_bed(grey, d_px):
                          f"{d_px:.1f} px holds {x.size}")
     nn, _ = cKDTree(np.column_stack([x, y])).query(np.column_stack([x, y]), 2)
     return x, y, float(np.median(nn[:, 1])), polarity
+
+
+def _rim_links(good, pairs, close):
+    # The `close` pairs that join a spot of `good` to one outside it:
+    # (inside, outside) index arrays, one entry per pair.
+    rim = (good[pairs[:, 0]] != good[pairs[:, 1]]) & close
+    first_in = good[pairs[rim, 0]]
+    return (np.where(first_in, pairs[rim, 0], pairs[rim, 1]),
+            np.where(first_in, pairs[rim, 1], pairs[rim, 0]))
 
 
 def _envelope(along, across, d_px, side, slope=None, strict=True):

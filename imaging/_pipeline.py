@@ -330,6 +330,12 @@ def _missed_in_holes(x_mm, y_mm, config):
             for a, b, k, m in zip(px, py, depth_d, around) if k >= 1.1 and m >= 2]
 
 
+def _inside(holes_mm, window):
+    # The holes ([x, y, beads], [mm]) whose deepest point lies in the window.
+    xmin, xmax, ymin, ymax = window
+    return [h for h in holes_mm if xmin < h[0] < xmax and ymin < h[1] < ymax]
+
+
 # Closest two ring peaks may lie in the hole search, [d]: below the 0.58 d
 # between a crystal's interstice and the three beads around it (at 0.45 d
 # every bead of a back-lit crystalline bed that lost 56 of its 900 beads
@@ -455,8 +461,8 @@ def phi_uncertainty(x_mm, y_mm, config, window, phi, scale_rel_err, face_err_mm,
         Relative one-sigma uncertainty of a stretch along y applied to the
         heights (a keystone's foreshortening from the contacts; 0 for none).
     holes_mm : sequence of (x, y, beads), [mm]
-        Bead-sized holes in the bed where no bead matched, and the beads
-        each may hold (`_missed_in_holes`).
+        Holes in the bed deeper than a bead where no bead matched, and the
+        beads each may hold (`_missed_in_holes`).
 
     Returns
     -------
@@ -504,7 +510,7 @@ def phi_uncertainty(x_mm, y_mm, config, window, phi, scale_rel_err, face_err_mm,
     if phi < PHI_LOOSEST:
         # At least that much of the bed was not found.
         parts["loose"] = PHI_LOOSEST - phi
-    missed = sum(n for hx, hy, n in holes_mm if xmin < hx < xmax and ymin < hy < ymax)
+    missed = sum(n for _, _, n in _inside(holes_mm, window))
     if missed:
         parts["holes"] = missed * math.pi / 4 * d * d / area
     if config.bead_count is not None and x_mm.size != config.bead_count:
@@ -641,10 +647,8 @@ def process_image(image, config):
         warnings.append(f"phi {phi:.3f} is looser than a settled bed ({PHI_LOOSEST:g}): beads "
                         f"were missed ({x_mm.size} found)")
     if "holes" in parts:
-        inside = sum(1 for hx, hy, _ in holes
-                     if window[0] < hx < window[1] and window[2] < hy < window[3])
-        warnings.append(f"{inside} hole(s) in the window deeper than a bead, where no bead "
-                        f"matched: phi uncertain by {parts['holes']:.1e}")
+        warnings.append(f"{len(_inside(holes, window))} hole(s) in the window deeper than a "
+                        f"bead, where no bead matched: phi uncertain by {parts['holes']:.1e}")
     if "count" in parts:
         warnings.append(f"{x_mm.size} beads found of the {config.bead_count} in the cell "
                         f"(beads.count): phi uncertain by {parts['count']:.1e}")
