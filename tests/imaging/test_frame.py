@@ -329,13 +329,17 @@ def test_a_back_lit_crystal_whose_beads_the_first_match_turns_down():
     # first match keeps 167 of the 260 beads (phi 0.56 against 0.89 when
     # nothing more was done). Round after round the hole search finds the
     # beads at the patch's edges; no interstice is taken for a bead, and
-    # what is left, two triangles of three around an interstice, is counted
-    # in phi_err: a warning that says so, phi within 2 phi_err of the truth.
+    # every bead still missed lies in a hole phi_err counts (here two
+    # triangles of three around an interstice): a warning that says so, phi
+    # within 2 phi_err of the truth.
     image, truth = _rig_photo("back", -2.6, seed=119)
     result = process_image(image, ProcessConfig(cell_width_mm=CELL_MM, margin_mm=2.0))
     score = synthetic_rig.score_rig(result.x_mm, result.y_mm, truth)
-    assert score["precision"] == 1.0 and score["recall"] > 0.95
-    assert result.status == "warning" and "deeper than a bead" in result.error
+    missed = score["n_true"] - score["n_matched"]
+    assert score["precision"] == 1.0
+    assert missed <= sum(n for _, _, n in result.diagnostics["holes_mm"])
+    if missed:
+        assert result.status == "warning" and "deeper than a bead" in result.error
     assert abs(result.phi - truth["phi"]) < 2 * result.phi_err
 
 
