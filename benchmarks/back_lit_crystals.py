@@ -10,9 +10,12 @@ draws the rig benchmark's photos (`imaging_accuracy.make_rig_photo`: 28 mm,
 900 beads, the whole rig in view) under back light at 26 and 48 px per bead,
 one per packing seed, with one effect of that benchmark (default: the
 2-degree keystone), and prints per photo the status, recall and precision
-within d/4, centroid rms, phi - true phi and phi_err; then how many have
-recall = precision = 1, how many are ok and off by more than 5e-4, and how
-many are off by more than two phi_err. ~1 minute on one core.
+within d/4, centroid rms, phi - true phi and phi_err, and beside them the
+same scores of cv2.HoughCircles, a detector written apart from ours (tuned
+per bead size on a back-lit photo of another seed, as the rig benchmark
+tunes it; its centres mapped to the cell by the true camera); then how many
+have recall = precision = 1, how many are ok and off by more than 5e-4, and
+how many are off by more than two phi_err. ~1 minute on one core.
 
 Last run (`OMP_NUM_THREADS=1 python benchmarks/back_lit_crystals.py`):
 13 of 16 with recall = precision = 1 (seed 33 at 26 px: 900 of 900, 842
@@ -21,14 +24,19 @@ one off by more than two phi_err (seed 31 at 26 px, -7.1e-4 against 3.5e-4:
 all its beads found, the keystone's foreshortening read from the contacts,
 centroid rms 0.0105 d); seeds 31 and 37 at 48 px lose half the bed (the
 frame misplaced: warnings, phi_err 0.6-0.75), seed 32 at 26 px is an error
-(no cell found).
+(no cell found). HoughCircles on the same photos: recall 0.53-0.69 at 26 px
+(rms 0.043-0.048 d), 0.994-1.000 at 48 px (rms 0.017-0.021 d), seeds 31 and
+37 included: there the beads are plain to see and the loss is ours.
 """
 
 import argparse
 import sys
 
 from imaging import PhotoError, ProcessConfig, process_image, synthetic_rig
-from imaging_accuracy import CELL_MM, N_BEADS, RIG_EFFECTS, make_rig_photo
+import numpy as np
+
+from imaging_accuracy import (CELL_MM, N_BEADS, RIG_EFFECTS, make_rig_photo, rig_hough,
+                              tune_hough)
 
 
 def seed_range(text):
@@ -45,17 +53,29 @@ def main(argv=None):
                         help="the rig benchmark's effect (default 'key 2')")
     args = parser.parse_args(argv)
     config = ProcessConfig(cell_width_mm=CELL_MM, bead_count=N_BEADS)
+    sizes = (26, 48)
+    hough_params = {}
+    for px_per_bead in sizes:
+        image, truth = make_rig_photo("back", px_per_bead, {}, args.seeds[0] + 50)
+        hough_params[px_per_bead] = tune_hough(image, dict(
+            truth, cell_left_px=-np.inf, cell_right_px=np.inf, floor_px=np.inf))
+    print(f"{'':9} {'tapbed.imaging':^56} | {'cv2.HoughCircles (tuned)':^23}")
     print(f"{'seed':>4} {'px/d':>4} {'status':8} {'recall':>7} {'prec':>7} {'rms d':>7} "
-          f"{'phi err':>8} {'phi_err':>8}")
+          f"{'phi err':>8} {'phi_err':>8} | {'recall':>7} {'prec':>7} {'rms d':>7}")
     clean = wrong = beyond = total = 0
     for seed in args.seeds:
-        for px_per_bead in (26, 48):
+        for px_per_bead in sizes:
             total += 1
             image, truth = make_rig_photo("back", px_per_bead, RIG_EFFECTS[args.effect], seed)
+            theirs = synthetic_rig.score_rig(
+                *rig_hough(image, truth, hough_params[px_per_bead])[2:], truth)
+            peer = (f"{theirs['recall']:7.4f} {theirs['precision']:7.4f} "
+                    f"{theirs['rms_d']:7.4f}")
             try:
                 result = process_image(image, config)
             except PhotoError as err:
-                print(f"{seed:4d} {px_per_bead:4d} error    {str(err)[:100]}", flush=True)
+                print(f"{seed:4d} {px_per_bead:4d} error    {str(err)[:45]:56} | {peer}",
+                      flush=True)
                 continue
             score = synthetic_rig.score_rig(result.x_mm, result.y_mm, truth)
             err = result.phi - truth["phi"]
@@ -64,7 +84,7 @@ def main(argv=None):
             beyond += abs(err) > 2 * result.phi_err
             print(f"{seed:4d} {px_per_bead:4d} {result.status:8} {score['recall']:7.4f} "
                   f"{score['precision']:7.4f} {score['rms_d']:7.4f} {err:+8.1e} "
-                  f"{result.phi_err:8.1e}", flush=True)
+                  f"{result.phi_err:8.1e} | {peer}", flush=True)
     print(f"\n{clean} of {total} with recall = precision = 1; ok and off by more than 5e-4: "
           f"{wrong}; off by more than 2 phi_err: {beyond}")
     return 0
