@@ -51,10 +51,19 @@ FOOTPRINT_R = 1.3
 SYMMETRIC_BELOW = 0.05
 # A ring response this many times its noise level is a clear bead candidate.
 CANDIDATE_SIGMA = 3.0
+# Closest two candidates may lie, [d]: one per bead (two touching beads are
+# 1 d apart).
+BEAD_SEPARATION_D = 0.6
+# The same where a crystal's beads are looked for, [d]: below the 0.58 d
+# between a crystal's interstice and the three beads around it, which under
+# back light rings as they do (at 0.45 d every bead of a back-lit
+# crystalline bed that lost 56 of its 900 beads has a peak within 0.15 d, at
+# 0.6 d 28 of those 56 have none).
+CRYSTAL_SEPARATION_D = 0.45
 
 
 def find_candidates(grey, d_px, bounds, polarity=None, judge=None, px_per_bead=12,
-                    separation_d=0.6):
+                    separation_d=BEAD_SEPARATION_D):
     """Candidate bead centres, to about 0.05 d, down to the noise.
 
     Parameters
@@ -142,9 +151,14 @@ def find_candidates(grey, d_px, bounds, polarity=None, judge=None, px_per_bead=1
     clear = CANDIDATE_SIGMA * noise
     found = {sign: _peaks(coherence, mask, sign, (r0, c0), f, separation_d * d_px)
              for sign, mask in ((1, peaks_hi), (-1, peaks_lo))}
+    # Judged on one peak per bead: peaks kept closer are thinned first.
+    judged = found
+    if separation_d < BEAD_SEPARATION_D:
+        judged = {sign: [v[one_per_bead(px, py, d_px)] for v in (px, py, values)]
+                  for sign, (px, py, values) in found.items()}
     jl, jr, jt, jb = bounds if judge is None else judge
     totals = {sign: v[(v > clear) & (px >= jl) & (px <= jr) & (py >= jt) & (py <= jb)].sum()
-              for sign, (px, py, v) in found.items()}
+              for sign, (px, py, v) in judged.items()}
     if polarity is None:
         polarity = 1 if totals[1] >= totals[-1] else -1
     x, y, values = found[polarity]
@@ -199,6 +213,26 @@ def _peaks(coherence, mask, sign, origin, f, min_dist):
     order = np.argsort(-values, kind="stable")
     idx = order[suppress_close(x[order], y[order], min_dist)]
     return x[idx], y[idx], values[idx]
+
+
+def one_per_bead(x, y, d_px):
+    """Which candidates, strongest first, lie `BEAD_SEPARATION_D` apart.
+
+    Parameters
+    ----------
+    x, y : (N,) ndarray, [px]
+        Candidates, strongest first (as `find_candidates` returns them).
+    d_px : float, [px]
+        Bead diameter.
+
+    Returns
+    -------
+    keep : (N,) bool ndarray
+        Those a search at `BEAD_SEPARATION_D` keeps, nearly: one that a
+        closer search dropped beside a stronger one is not brought back
+        where this drops that one too.
+    """
+    return suppress_close(x, y, BEAD_SEPARATION_D * d_px)
 
 
 def _parabola(a, b, c):

@@ -32,7 +32,7 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
-from ._beads import CANDIDATE_SIGMA, find_candidates
+from ._beads import CANDIDATE_SIGMA, CRYSTAL_SEPARATION_D, find_candidates, one_per_bead
 from ._camera import distort_points, undistort_points
 from ._load import PhotoError
 
@@ -50,6 +50,12 @@ LINK_D = 1.25
 # bead touching them, [d]: touching beads 0.99-1.01 d apart, the candidates'
 # error ~0.05 d.
 RIM_LINK_D = 1.1
+# Least part of the bed, as a fraction of its beads, that the faint spots
+# below it must add to be taken (`_grown_down`): a crystal the strength cut
+# left out is half the bed (seeds 31 and 37 of the back-lit crystals at 48 px
+# per bead), the floor bar's reflections a few spots (9 to a bed of 253 in a
+# 12 mm ring-lit cell, the floor then found a bead low).
+GROWN_PART = 0.1
 # A face is searched this far (in d) outward of its prediction from the
 # beads lining it, and 0.1 d inward (their centres are off by ~0.05 d at the
 # candidate stage; a bead nearer than half a bead to the face would be
@@ -250,11 +256,15 @@ def find_bed(grey, d_px):
     h, w = grey.shape
     # The beads' contrast is judged in the photo's central part, where the
     # bed is: over the whole photo a table's or frame's texture may outvote
-    # them.
+    # them. Searched closer than one per bead, for a crystal's beads beside
+    # their interstices (`_grown_down`); the bed itself from one per bead.
     x, y, strength, significance, polarity = find_candidates(
         grey, d_px, (0.0, w - 1.0, 0.0, h - 1.0),
-        judge=(0.25 * w, 0.75 * w, 0.25 * h, 0.75 * h))
+        judge=(0.25 * w, 0.75 * w, 0.25 * h, 0.75 * h), separation_d=CRYSTAL_SEPARATION_D)
     clear = significance > CANDIDATE_SIGMA
+    spots_x, spots_y = x[clear], y[clear]
+    one = one_per_bead(x, y, d_px)
+    x, y, strength, clear = x[one], y[one], strength[one], clear[one]
     # Spots that ring like a bead but less coherently (a bead's shadow or
     # reflection on the floor bar, the gaps under the bottom row): on the
     # rig renderer's photos beads score >= 0.54-0.61 (5th percentile) and
@@ -318,12 +328,52 @@ def find_bed(grey, d_px):
     label[~good] = -1
     counts = np.bincount(label[good])
     bed = label == np.argmax(counts)
-    x, y = x[bed], y[bed]
+    x, y = _grown_down(x[bed], y[bed], spots_x, spots_y, d_px)
     if x.size < 10:
         raise PhotoError(f"no bead bed found: the largest cluster of bead-like spots of "
                          f"{d_px:.1f} px holds {x.size}")
     nn, _ = cKDTree(np.column_stack([x, y])).query(np.column_stack([x, y]), 2)
     return x, y, float(np.median(nn[:, 1])), polarity
+
+
+def _grown_down(x, y, spots_x, spots_y, d_px):
+    # The bed (x, y) [px] grown down through the clear spots (spots_x,
+    # spots_y) that touch two of its beads, one of them above, and lie no
+    # nearer to any than beads can, row by row. Under back light a crystal's
+    # beads ring as faintly as the spots the strength cut drops (median 0.43
+    # against the disordered bed's 0.58, seed 31 of the back-lit crystals at
+    # 48 px per bead), while the interstices between three of them ring as
+    # strongly as beads: a crystal under a disordered bed was left out whole,
+    # the floor found a crystal's height up. An interstice lies 0.58 d from
+    # three beads, and a bead's mirror image in the floor bar touches one:
+    # neither is taken. A few spots taken are kept out (`GROWN_PART`): a ring
+    # lamp's reflections in the floor bar between the bottom row's beads
+    # touch two.
+    grown_x, grown_y = x, y
+    spots = np.column_stack([spots_x, spots_y])
+    free = np.ones(spots_x.size, dtype=bool)
+    while free.any():
+        tree = cKDTree(np.column_stack([grown_x, grown_y]))
+        nearest, _ = tree.query(spots[free])
+        # Spots of the bed itself and its interstices are no bead's.
+        free[np.flatnonzero(free)[nearest <= (2 - LINK_D) * d_px]] = False
+        candidates = np.flatnonzero(free)
+        new = [i for i, near in zip(candidates, tree.query_ball_point(spots[candidates],
+                                                                      RIM_LINK_D * d_px))
+               if len(near) >= 2 and np.any(grown_y[near] < spots_y[i] - 0.5 * d_px)]
+        if not new:
+            break
+        new = np.asarray(new)
+        # Two taken in one round no nearer than beads can be: the first kept.
+        keep = np.ones(new.size, dtype=bool)
+        for a, b in cKDTree(spots[new]).query_pairs((2 - LINK_D) * d_px):
+            keep[max(a, b)] = False
+        free[new] = False
+        grown_x = np.concatenate([grown_x, spots_x[new[keep]]])
+        grown_y = np.concatenate([grown_y, spots_y[new[keep]]])
+    if grown_x.size - x.size < GROWN_PART * x.size:
+        return x, y
+    return grown_x, grown_y
 
 
 def _rim_links(good, pairs, close):

@@ -8,7 +8,8 @@ import cv2
 import numpy as np
 from scipy.spatial import cKDTree
 
-from ._beads import CANDIDATE_SIGMA, SYMMETRIC_BELOW, find_candidates, refine_centres, suppress_close
+from ._beads import (CANDIDATE_SIGMA, CRYSTAL_SEPARATION_D, SYMMETRIC_BELOW, find_candidates,
+                     refine_centres, suppress_close)
 from ._cell import CellEdges, find_cell, refine_edges
 from ._frame import (LINK_D, TOUCH_HI_D, TOUCH_LO_D, find_frame, lattice_aspect, pieces,
                      rectify)
@@ -336,11 +337,6 @@ def _inside(holes_mm, window):
     return [h for h in holes_mm if xmin < h[0] < xmax and ymin < h[1] < ymax]
 
 
-# Closest two ring peaks may lie in the hole search, [d]: below the 0.58 d
-# between a crystal's interstice and the three beads around it (at 0.45 d
-# every bead of a back-lit crystalline bed that lost 56 of its 900 beads
-# has a peak within 0.15 d, at 0.6 d 28 of those 56 have none).
-HOLE_SEPARATION_D = 0.45
 # Rounds of the hole search: each recovers the beads at the edges of a patch
 # the first match turned down (a back-lit 12 mm crystal: 35, 17, 13, 11, 7
 # and 5 beads in turn), until one recovers none. They follow a first round
@@ -784,14 +780,14 @@ def _detect(grey, cell, d_px, config, clock, spacing_check=False, interior_r=Non
 
     def peaks_near(px, py):
         # Every peak within a bead and a half of each point, kept down to
-        # HOLE_SEPARATION_D apart.
+        # CRYSTAL_SEPARATION_D apart.
         xs, ys = [np.empty(0)], [np.empty(0)]
         reach = 1.5 * d_px
         for cx, cy in zip(px, py):
             box = (max(centre_bounds[0], cx - reach), min(centre_bounds[1], cx + reach),
                    max(centre_bounds[2], cy - reach), min(centre_bounds[3], cy + reach))
             near = find_candidates(grey, d_px, box, polarity=polarity,
-                                   separation_d=HOLE_SEPARATION_D)
+                                   separation_d=CRYSTAL_SEPARATION_D)
             xs.append(near[0])
             ys.append(near[1])
         return np.concatenate(xs), np.concatenate(ys)

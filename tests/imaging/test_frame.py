@@ -6,13 +6,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from scipy.spatial import cKDTree
 
 from imaging import (PhotoError, PhotoSetup, ProcessConfig, process_image, synthetic,
                      synthetic_rig)
 from imaging._frame import (FABRIC_STRETCH, WALL_EDGE_ERR_PX, _bead_across, _bed_lines,
                             _envelope, distort, lattice_aspect, undistort)
 from imaging._load import to_grey
-from imaging import _pipeline
+from imaging import _frame, _pipeline
 from imaging._pipeline import KEYSTONE_WARN_DEG, _detached, _floating_tops, _touching_none
 
 CELL_MM = 12.0
@@ -341,6 +342,64 @@ def test_a_back_lit_crystal_whose_beads_the_first_match_turns_down():
     if missed:
         assert result.status == "warning" and "deeper than a bead" in result.error
     assert abs(result.phi - truth["phi"]) < 2 * result.phi_err
+
+
+def _hex_rows(rows, per_row, d, y0):
+    # A triangular crystal's rows [px], y down the photo from y0, rows
+    # alternately shifted by half a bead.
+    x = np.concatenate([(0.5 * (k % 2) + np.arange(per_row)) * d for k in range(rows)])
+    y = np.concatenate([np.full(per_row, y0 + k * d * np.sqrt(3) / 2) for k in range(rows)])
+    return x, y
+
+
+def test_a_crystal_below_the_bed_is_grown_into_it_and_nothing_else():
+    # Spots [px, d = 20] as a back-lit photo gives them: the bed found (4
+    # rows) over a crystal of 10 rows whose beads ring too faintly for the
+    # bed's core, the crystal's interstices (the centroid of each three
+    # touching beads, ringing as beads) and the beads' mirror images in the
+    # floor bar a bead below the bottom row, each spot 0.03 d off.
+    d, rng = 20.0, np.random.default_rng(4)
+    x, y = _hex_rows(14, 12, d, 0.0)
+    bed, crystal = y < 3.5 * d, y > 3.5 * d
+    tri = []
+    for k in range(13):
+        upper, lower = np.flatnonzero(np.isclose(y, y[0] + k * d * np.sqrt(3) / 2)), \
+            np.flatnonzero(np.isclose(y, y[0] + (k + 1) * d * np.sqrt(3) / 2))
+        for i in upper:
+            near = lower[np.hypot(x[lower] - x[i], y[lower] - y[i]) < 1.01 * d]
+            tri += [((x[i] + x[a] + x[b]) / 3, (y[i] + y[a] + y[b]) / 3)
+                    for a, b in zip(near[:-1], near[1:])]
+    tri = np.array(tri)
+    bottom = np.isclose(y, y.max())
+    spots_x = np.r_[x[crystal], tri[:, 0], x[bottom]]
+    spots_y = np.r_[y[crystal], tri[:, 1], y[bottom] + d]
+    spots_x, spots_y = (v + rng.normal(0, 0.03 * d, v.size) for v in (spots_x, spots_y))
+    gx, gy = _frame._grown_down(x[bed], y[bed], spots_x, spots_y, d)
+    # Every crystal bead taken, no interstice, no mirror image.
+    dist, _ = cKDTree(np.column_stack([x, y])).query(np.column_stack([gx, gy]))
+    assert gx.size == x.size and np.all(dist < 0.15 * d)
+    # A whole bed with only the floor bar's spots below it stays as it was.
+    gx, gy = _frame._grown_down(x, y, np.r_[x[bottom][:-1] + 0.5 * d],
+                                np.r_[y[bottom][:-1] + 0.9 * d], d)
+    assert gx.size == x.size
+
+
+def test_a_back_lit_crystal_under_a_disordered_bed_is_in_the_frame():
+    # The paper's cell at 48 px per bead under back light, the lower half a
+    # crystal whose beads ring as faintly as the spots the bed's strength
+    # cut drops: the bed was found without it, the floor a crystal's height
+    # up and half the beads lost (recall 0.22; back_lit_crystals.py, seed
+    # 31). The whole bed is found; phi within the paper's 1e-3 (the 2-degree
+    # keystone's foreshortening, read from a crystal's contacts, is good to
+    # ~3e-4).
+    x, y, z = synthetic.dense_packing(900, 28.0, seed=31)
+    d = 1.0 + 0.001 * np.random.default_rng(31).standard_normal(900)
+    image, truth = synthetic_rig.render_rig(x, y, d, z, cell_width_mm=28.0, style="back",
+                                            px_per_mm=48.0, seed=1031, keystone_deg=2.0)
+    result = process_image(image, ProcessConfig(cell_width_mm=28.0, bead_count=900))
+    score = synthetic_rig.score_rig(result.x_mm, result.y_mm, truth)
+    assert score["recall"] == 1.0 and score["precision"] == 1.0
+    assert abs(result.phi - truth["phi"]) < 1e-3
 
 
 def test_a_wall_line_is_found_past_glints_a_bead_outside_it():
