@@ -1119,11 +1119,19 @@ def _rig_cell(grey, guesses, config, clock):
     # whose faces the edges placed: a touching sphere's centre lies half a
     # bead from the face at any depth. A lamp to one side draws every bead's
     # highlight and shadow the same way: the same offset at both walls,
-    # corrected. A part that differs between the walls (a contraction of
-    # the centres, as a back light's spot moved by parallax would make were
-    # the beads' interiors not left out of their fit) is reported, not
-    # corrected: the beads leaning on a wall, a face beside them and not a
-    # bead, show it up to 3x what the bulk has (rig benchmark, back light).
+    # corrected. A part that differs between the walls is a second reading
+    # of the faces' place, and the two readings disagree on the scale.
+    # Bright beads, fitted whole, show beside a face what they show in the
+    # bulk: either the edges are off where the beads say (front and ring
+    # light on the rig benchmark's 28 mm cell: the bulk's contraction across
+    # matches the walls' to 1e-5) or the beads leaning on a wall are off
+    # where the bulk is not. Neither known the better, the scale is taken
+    # halfway, along x and y alike, good to half their difference and to the
+    # two readings' errors halved. A back-lit bead's silhouette, its interior
+    # left out, meets the wall's edge on one side: the beads leaning on the
+    # walls show a contraction the bulk has not (1-3e-4 against 2-4e-5 on
+    # the same benchmark, 7.8e-4 against 1e-4 in a 12 mm cell), and the
+    # edges' scale is kept, good to all of it.
     r = 0.5 * config.bead_d_mm
     lining = _lining(x_mm, y_mm, config)
     offsets = {"left": lining["left wall"][1] - r, "right": r - lining["right wall"][1]}
@@ -1135,16 +1143,22 @@ def _rig_cell(grey, guesses, config, clock):
             spread = 1.4826 * float(np.median(np.abs(off - bias[side])))
             bias_err[side] = 1.25 * max(spread, 1e-4 * config.bead_d_mm) / math.sqrt(off.size)
     shift = float(np.mean(list(bias.values()))) if bias else 0.0
-    x_mm = x_mm - shift
     span = config.cell_width_mm - config.bead_d_mm
     slope = (bias["right"] - bias["left"]) / span if len(bias) == 2 else 0.0
-    # Uncorrected, a contraction changes widths by itself; one wall alone
-    # cannot tell it, its offset may be one by up to all of it.
-    look_rel_err = (math.hypot(abs(slope), math.hypot(*bias_err.values()) / span)
+    beads_weight = 0.5 if interior_r is None and len(bias) == 2 else 0.0
+    taken = beads_weight * slope
+    # About the cell's middle across and the bottom row's centres, which
+    # the floor's fit placed, up.
+    x_mm = x_mm - shift - taken * (x_mm - 0.5 * config.cell_width_mm)
+    y_mm = y_mm - taken * (y_mm - r)
+    # One wall alone cannot tell a contraction: its offset may be one by up
+    # to all of it.
+    look_rel_err = (math.hypot(slope - taken, math.hypot(*bias_err.values()) / span)
                     if len(bias) == 2 else abs(shift) / config.cell_width_mm)
     diagnostics["bias_across_mm"] = shift
     diagnostics["bias_at_walls_mm"] = bias
     diagnostics["look_contraction_x"] = -slope
+    diagnostics["look_scale_applied"] = -taken
     diagnostics["look_rel_err"] = look_rel_err
     # Along y a stretch the walls cannot see: a keystone tilt foreshortens
     # the cell by 1 - cos(tilt) (it depends on the camera's distance, not
@@ -1191,16 +1205,15 @@ def _rig_cell(grey, guesses, config, clock):
             # the other way is something the camera's model lacks.
             warnings.append(f"the beads' contacts are {stretch:+.1e} longer along y than "
                             "across (a keystone or a back light's parallax shortens them)")
-    # The look's correction across, good to its uncertainty at the walls.
     # A bias the same at both walls (a lamp's) is corrected in full; one that
-    # varies across the cell is not.
+    # varies across the cell halfway for bright beads, not for silhouettes.
     varying_d = 0.5 * abs(slope) * span / config.bead_d_mm
     if varying_d > LOOK_BIAS_WARN_D or (len(bias) < 2 and abs(shift) > LOOK_BIAS_WARN_D
                                         * config.bead_d_mm):
         warnings.append(f"the beads leaning on the walls sit {bias.get('left', 0.0):+.3f} and "
                         f"{bias.get('right', 0.0):+.3f} mm off half a bead from the faces: the "
-                        f"bead look's bias varies across the cell (contraction {-slope:+.1e}), "
-                        "corrected only on average")
+                        f"walls' edges and the bead look disagree on the scale by {-slope:+.1e} "
+                        f"({-taken:+.1e} taken)")
     # A lens's distortion fitted to the walls' bow: doubtful where its
     # uncertainty moves the beads by more than K1_WARN_D rms.
     if frame.diagnostics["k1_fitted"]:
@@ -1223,7 +1236,10 @@ def _rig_cell(grey, guesses, config, clock):
         diagnostics["stretch_rel_err"] = min(math.hypot(stretch_err, fluke), 1.0)
     elif foreshortening_sigma is not None:
         diagnostics["stretch_rel_err"] = foreshortening_sigma
-    return (x_px, y_px, x_mm, y_mm, quality, s, diagnostics, frame.scale_rel_err, face_err,
+    # The beads' reading of the scale taken as good as the edges' (in a 12 mm
+    # ring-lit cell both were off alike by 2.6e-4).
+    scale_rel_err = math.hypot(1.0 - beads_weight, beads_weight) * frame.scale_rel_err
+    return (x_px, y_px, x_mm, y_mm, quality, s, diagnostics, scale_rel_err, face_err,
             to_photo)
 
 

@@ -236,6 +236,30 @@ def test_a_bottom_row_stacked_square_is_the_beds():
     assert abs(result.phi - truth["phi"]) < 5e-4  # the issue's accuracy of phi
 
 
+@pytest.mark.parametrize("style,weight", [("front", 0.5), ("back", 0.0)])
+def test_edges_and_the_beads_beside_them_disagreeing_on_the_scale(style, weight):
+    # The bed held 1e-3 of its width in from both walls: the beads leaning
+    # on them read the walls 0.0055 mm further out than the edges do, and
+    # nothing in one photo tells which reading is off. Bright beads, fitted
+    # whole, are measured halfway between the two; back-lit silhouettes,
+    # whose beads beside a wall are off where the bulk is not, on the edges
+    # alone. Either way phi_err covers the difference (a warning: it is
+    # above window.phi_err_max) and phi lies within it.
+    x, y, z = synthetic.dense_packing(260, CELL_MM, seed=3)
+    x = 0.5 * CELL_MM + (x - 0.5 * CELL_MM) * (1 - 1e-3)
+    image, truth = synthetic_rig.render_rig(x, y, 1.0, z, cell_width_mm=CELL_MM, style=style,
+                                            px_per_mm=24.0, seed=10, margin_mm=2.0)
+    result = process_image(image, ProcessConfig(cell_width_mm=CELL_MM, margin_mm=2.0))
+    reading = result.diagnostics["look_contraction_x"]
+    # The beads read a contraction: the 1e-3 the bed was held in, less at
+    # most twice the edges' error (0.057 px a wall at 24 px/mm over 11 mm:
+    # 3e-4; a look's own only adds to it, 1-8e-4 here).
+    assert reading > 1e-3 - 2 * 3e-4
+    assert result.diagnostics["look_scale_applied"] == pytest.approx(weight * reading)
+    assert result.status == "warning"
+    assert abs(result.phi - truth["phi"]) < result.phi_err
+
+
 def test_phi_err_max_is_how_sure_an_ok_photo_must_be(walls_alone_in_doubt):
     # run.toml's window.phi_err_max changes a photo's status, never what is
     # measured: a photo doubtful for its phi_err alone is ok with a limit
