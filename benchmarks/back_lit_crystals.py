@@ -18,15 +18,15 @@ have recall = precision = 1, how many are ok and off by more than 5e-4, and
 how many are off by more than two phi_err. ~1 minute on one core.
 
 Last run (`OMP_NUM_THREADS=1 python benchmarks/back_lit_crystals.py`):
-13 of 16 with recall = precision = 1 (seed 33 at 26 px: 900 of 900, 842
-with the one-round hole search before; 10 of 16 then), none ok and wrong;
-one off by more than two phi_err (seed 31 at 26 px, -7.1e-4 against 3.5e-4:
-all its beads found, the keystone's foreshortening read from the contacts,
-centroid rms 0.0105 d); seeds 31 and 37 at 48 px lose half the bed (the
-frame misplaced: warnings, phi_err 0.6-0.75), seed 32 at 26 px is an error
-(no cell found). HoughCircles on the same photos: recall 0.53-0.69 at 26 px
-(rms 0.043-0.048 d), 0.994-1.000 at 48 px (rms 0.017-0.021 d), seeds 31 and
-37 included: there the beads are plain to see and the loss is ours.
+16 of 16 with recall = precision = 1, none ok and wrong (13 before the bed
+the frame is read from was grown down through a crystal the strength cut
+had left out, its beads then the cell's first candidates: seeds 31 and 37
+at 48 px per bead lost half the bed, recall 0.22 and 0.30, and seed 32 at
+26 px was an error); one off by more than two phi_err by a hair (seed 31 at
+26 px, -7.1e-4 against 3.5e-4: all beads found, the keystone's
+foreshortening read from a crystal's contacts). HoughCircles on the same
+photos: recall 0.50-0.69 at 26 px (rms 0.041-0.048 d), 0.994-1.000 at 48
+px (rms 0.017-0.021 d).
 """
 
 import argparse

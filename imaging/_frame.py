@@ -248,6 +248,9 @@ def find_bed(grey, d_px):
     -------
     x, y : (N,) float ndarray, [px]
         Candidate centres of the bed's beads (to ~0.05 d).
+    grown : (N,) bool ndarray
+        Those taken in growing the bed down (`_grown_down`): beads fainter
+        than the bed's, whose ring peaks their interstices may outrank.
     d_px : float, [px]
         The median distance between neighbouring candidates.
     polarity : int
@@ -328,12 +331,13 @@ def find_bed(grey, d_px):
     label[~good] = -1
     counts = np.bincount(label[good])
     bed = label == np.argmax(counts)
+    core = int(bed.sum())
     x, y = _grown_down(x[bed], y[bed], spots_x, spots_y, d_px)
     if x.size < 10:
         raise PhotoError(f"no bead bed found: the largest cluster of bead-like spots of "
                          f"{d_px:.1f} px holds {x.size}")
     nn, _ = cKDTree(np.column_stack([x, y])).query(np.column_stack([x, y]), 2)
-    return x, y, float(np.median(nn[:, 1])), polarity
+    return x, y, np.arange(x.size) >= core, float(np.median(nn[:, 1])), polarity
 
 
 def _grown_down(x, y, spots_x, spots_y, d_px):
@@ -671,9 +675,9 @@ def _bed_lines(grey, d_px, expected=None, tolerance=0.06):
     # beads against it: the lines most of the bed's extremes lie on are
     # tried too.
     try:
-        x, y, d_nn, polarity = find_bed(grey, d_px)
+        x, y, grown, d_nn, polarity = find_bed(grey, d_px)
         if abs(d_nn / d_px - 1.0) > 0.1:
-            x, y, d_nn, polarity = find_bed(grey, d_nn)
+            x, y, grown, d_nn, polarity = find_bed(grey, d_nn)
     except PhotoError as err:
         return str(err)
     left, right = _walls(x, y, d_nn)
@@ -689,7 +693,7 @@ def _bed_lines(grey, d_px, expected=None, tolerance=0.06):
     for name, env in (("left wall", left), ("right wall", right), ("floor", floor)):
         if env is None:
             return f"the bed's {x.size} beads of {d_nn:.1f} px do not line up along a {name}"
-    return x, y, polarity, d_nn, left, right, floor, _width(left, right, y, d_nn)
+    return x, y, grown, polarity, d_nn, left, right, floor, _width(left, right, y, d_nn)
 
 
 def find_frame(grey, cell_width_mm, bead_d_mm, guesses=(), k1=None, tolerance=0.06,
@@ -720,8 +724,9 @@ def find_frame(grey, cell_width_mm, bead_d_mm, guesses=(), k1=None, tolerance=0.
     Returns
     -------
     frame : CellFrame
-    bed : tuple of (N,) ndarrays
-        The bed's candidate centres ``(x_px, y_px)`` and the polarity.
+    bed : tuple
+        The bed's candidate centres ``(x_px, y_px)``, the polarity, and
+        which centres were grown into it (`find_bed`).
 
     Raises
     ------
@@ -765,7 +770,7 @@ def find_frame(grey, cell_width_mm, bead_d_mm, guesses=(), k1=None, tolerance=0.
             f"no cell found: a {cell_width_mm} mm cell of {bead_d_mm} mm beads holds "
             f"{expected:.1f} beads across; " + "; ".join((wrong_width + seen)[:3])
             + ": check cell.width_mm and beads.diameter_mm, and that the cell is in view")
-    x, y, polarity, d_px, left, right, floor, width_beads = found
+    x, y, grown, polarity, d_px, left, right, floor, width_beads = found
     r = 0.5 * d_px
 
     faces, info = {}, {}
@@ -873,7 +878,7 @@ def find_frame(grey, cell_width_mm, bead_d_mm, guesses=(), k1=None, tolerance=0.
     return CellFrame(homography=frame["h"], k1=float(k1), centre_px=centre,
                      half_diagonal_px=half, px_per_mm=s, blur_px=blur,
                      scale_rel_err=scale_rel, face_err_mm=face_err,
-                     diagnostics=diagnostics, camera=camera), (x, y, polarity)
+                     diagnostics=diagnostics, camera=camera), (x, y, polarity, grown)
 
 
 def _homography(lines, width_mm, centre, x_bed, y_bed, k1, half, camera_matrix=None):

@@ -8,8 +8,8 @@ import cv2
 import numpy as np
 from scipy.spatial import cKDTree
 
-from ._beads import (CANDIDATE_SIGMA, CRYSTAL_SEPARATION_D, SYMMETRIC_BELOW, find_candidates,
-                     refine_centres, suppress_close)
+from ._beads import (BEAD_SEPARATION_D, CANDIDATE_SIGMA, CRYSTAL_SEPARATION_D, SYMMETRIC_BELOW,
+                     find_candidates, refine_centres, suppress_close)
 from ._cell import CellEdges, find_cell, refine_edges
 from ._frame import (LINK_D, TOUCH_HI_D, TOUCH_LO_D, find_frame, lattice_aspect, pieces,
                      rectify)
@@ -737,13 +737,16 @@ def _check_edges_scale(grey, cell, config):
 
 
 def _detect(grey, cell, d_px, config, clock, spacing_check=False, interior_r=None,
-            polarity=None):
+            polarity=None, seeds=None):
     # The beads inside `cell` (axis-aligned inner faces in this image):
     # candidates, the coarse rounds, the hole search, the last round.
     # Returns x, y, quality (px of `grey`) and diagnostics. With
     # `spacing_check`, candidates spaced unlike beads of d_px (a scale from
     # edges that are not the inner faces) end it before the fit; with
-    # `polarity` (+1 dark beads, -1 bright) the candidates have that sign.
+    # `polarity` (+1 dark beads, -1 bright) the candidates have that sign;
+    # `seeds` (x, y) [px] are candidates found before (the beads of a
+    # back-lit crystal, `_frame._grown_down`), taken before the ring peaks
+    # within one bead's separation of them (their interstices).
     # Pixels a blurred wall edge reaches belong to no bead.
     guard = 1.0 + 2.5 * cell.blur_px
     bounds = (cell.left_px + guard, cell.right_px - guard, 0.0, cell.floor_px - guard)
@@ -752,6 +755,13 @@ def _detect(grey, cell, d_px, config, clock, spacing_check=False, interior_r=Non
                                                                        polarity=polarity)
     clear = significance > CANDIDATE_SIGMA
     x0, y0, strength = x_ring[clear], y_ring[clear], strength[clear]
+    if seeds is not None and seeds[0].size and x0.size:
+        sx, sy = seeds
+        near, _ = cKDTree(np.column_stack(seeds)).query(np.column_stack([x0, y0]))
+        apart = near > BEAD_SEPARATION_D * d_px
+        # Faint: none shapes the first mean bead (`refine_centres`).
+        x0, y0 = np.r_[sx, x0[apart]], np.r_[sy, y0[apart]]
+        strength = np.r_[np.zeros(sx.size), strength[apart]]
     clock["candidates"] = time.perf_counter()
     if x0.size == 0:
         raise PhotoError("no beads found in the cell")
@@ -1062,10 +1072,10 @@ def _rig_cell(grey, guesses, config, clock):
         guesses = [("the camera's scale", config.px_per_mm * config.bead_d_mm)]
     setup = config.setup or PhotoSetup()
     if setup.corners_px is not None:
-        frame, (bx, by, bed_polarity) = frame_from_corners(grey, setup, config.cell_width_mm,
+        frame, (bx, by, bed_polarity, grown) = frame_from_corners(grey, setup, config.cell_width_mm,
                                                            config.bead_d_mm)
     else:
-        frame, (bx, by, bed_polarity) = find_frame(
+        frame, (bx, by, bed_polarity, grown) = find_frame(
             grey, config.cell_width_mm, config.bead_d_mm, guesses=guesses,
             tolerance=config.bead_size_tolerance, camera=setup.camera)
     s = frame.px_per_mm
@@ -1088,8 +1098,12 @@ def _rig_cell(grey, guesses, config, clock):
     # The beads' polarity is the bed's, judged over the bed where it found
     # the cell: within the cell alone a front lamp's shadows on the plate,
     # dark spots a bead apart, may outvote the beads.
+    # The beads the bed was grown by are the first candidates there.
+    gx, gy = frame.to_cell(bx[grown], by[grown])
+    seeds = ((np.asarray(gx) + guard) * s, (top - np.asarray(gy)) * s)
     xr, yr, quality, diagnostics = _detect(rect, cell, d_px, config, clock,
-                                           interior_r=interior_r, polarity=bed_polarity)
+                                           interior_r=interior_r, polarity=bed_polarity,
+                                           seeds=seeds)
     alone = _detached(xr, yr, d_px)
     diagnostics["rejected"]["isolated"] = int(alone.sum())
     xr, yr, quality = xr[~alone], yr[~alone], quality[~alone]

@@ -212,8 +212,8 @@ def frame_from_corners(grey, setup, cell_width_mm, bead_d_mm):
         The homography from the four corners (undistorted by the camera
         model when there is one); uncertainties from ``corners_err_px``.
     bed : tuple
-        The bed's candidate centres ``(x_px, y_px)`` and polarity
-        (`imaging._frame.find_bed` at the corners' scale).
+        The bed's candidate centres ``(x_px, y_px)``, polarity and which
+        were grown into it (`imaging._frame.find_bed` at the corners' scale).
     """
     h, w = grey.shape
     corners = np.asarray(setup.corners_px)
@@ -224,7 +224,7 @@ def frame_from_corners(grey, setup, cell_width_mm, bead_d_mm):
     homography = cv2.getPerspectiveTransform(cell.astype(np.float32),
                                              corners.astype(np.float32)).astype(float)
     s = float(np.linalg.norm(corners[1] - corners[0]) / cell_width_mm)
-    x, y, _, polarity = find_bed(grey, s * bead_d_mm)
+    x, y, grown, _, polarity = find_bed(grey, s * bead_d_mm)
     left, right = corners[3] - corners[0], corners[2] - corners[1]
     cos = float(np.dot(left, right) / (np.linalg.norm(left) * np.linalg.norm(right)))
     err = setup.corners_err_px
@@ -243,4 +243,4 @@ def frame_from_corners(grey, setup, cell_width_mm, bead_d_mm):
         scale_rel_err=math.sqrt(2) * err / (s * cell_width_mm),
         face_err_mm={name: err / s for name in ("left", "right", "floor")},
         diagnostics=diagnostics, camera=setup.camera)
-    return frame, (x, y, polarity)
+    return frame, (x, y, polarity, grown)

@@ -408,18 +408,22 @@ def test_a_crystal_below_the_bed_is_grown_into_it_and_nothing_else():
     assert gx.size == x.size
 
 
-def test_a_back_lit_crystal_under_a_disordered_bed_is_in_the_frame():
-    # The paper's cell at 48 px per bead under back light, the lower half a
-    # crystal whose beads ring as faintly as the spots the bed's strength
-    # cut drops: the bed was found without it, the floor a crystal's height
-    # up and half the beads lost (recall 0.22; back_lit_crystals.py, seed
-    # 31). The whole bed is found; phi within the paper's 1e-3 (the 2-degree
-    # keystone's foreshortening, read from a crystal's contacts, is good to
-    # ~3e-4).
-    x, y, z = synthetic.dense_packing(900, 28.0, seed=31)
-    d = 1.0 + 0.001 * np.random.default_rng(31).standard_normal(900)
+@pytest.mark.parametrize("seed,px_per_mm", [(31, 48.0), (32, 26.0)])
+def test_a_back_lit_crystal_under_a_disordered_bed_is_in_the_frame(seed, px_per_mm):
+    # The paper's cell under back light, the lower half a crystal whose
+    # beads ring as faintly as the spots the bed's strength cut drops, and
+    # whose interstices outrank them: at 48 px per bead the bed was found
+    # without it, the floor a crystal's height up and half the beads lost
+    # (recall 0.22; back_lit_crystals.py, seed 31); at 26 (seed 32) the bed
+    # lined up along no wall, and once grown the cell's first candidates
+    # still missed the crystal (recall 0.60). The whole bed is found; phi
+    # within the paper's 1e-3 (the 2-degree keystone's foreshortening, read
+    # from a crystal's contacts, is good to ~3e-4).
+    x, y, z = synthetic.dense_packing(900, 28.0, seed=seed)
+    d = 1.0 + 0.001 * np.random.default_rng(seed).standard_normal(900)
     image, truth = synthetic_rig.render_rig(x, y, d, z, cell_width_mm=28.0, style="back",
-                                            px_per_mm=48.0, seed=1031, keystone_deg=2.0)
+                                            px_per_mm=px_per_mm, seed=seed + 1000,
+                                            keystone_deg=2.0)
     result = process_image(image, ProcessConfig(cell_width_mm=28.0, bead_count=900))
     score = synthetic_rig.score_rig(result.x_mm, result.y_mm, truth)
     assert score["recall"] == 1.0 and score["precision"] == 1.0
