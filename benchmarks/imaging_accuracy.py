@@ -46,7 +46,40 @@ across", "no cell walls found", "no room for a window").
 
 Last rig runs (`OMP_NUM_THREADS=1 python benchmarks/imaging_accuracy.py --rig
 [--seed 0] [--camera] [--packings]`, 2 cores, one run at a time; speeds are
-the least of 3 runs, rig path against the plain path in the same run):
+the least of 3 runs, rig path against the plain path in the same run), with
+bright beads' scale taken halfway between the walls' edges and the beads
+leaning on them, and a back-lit crystal grown into the bed the frame is read
+from:
+  seed 11: 48 of 48 measured (35 ok, 13 warning), recall = precision = 1 on
+    every photo, |phi - true phi| <= 2.8e-4, none ok and wrong; centroid
+    rms <= 0.005 d but for one all-effects photo (front, 48 px, 0.0070 d:
+    the contacts' stretch sets the heights, a warning); rms phi error
+    9.5e-5 against rms phi_err 3.0e-4 (ok 6.9e-5 against 2.4e-4; the
+    phi error was 1.3e-4, phi_err 3.3e-4); speed 1.3x at 26 px per bead,
+    1.9x at 48 in this run (1.0-1.3x and 1.4-1.9x over this round's
+    runs, and the same for 04235c7's code timed beside it on 12 of the
+    photos: the figure moves with the machine, not the change).
+  seed 0: 48 measured (36 ok), recall = precision = 1, |phi - true phi|
+    <= 2.9e-4 but one all-effects back-lit photo (6.0e-4, a warning whose
+    phi_err is 5.5e-4), rms <= 0.005 d but that photo (0.0060 d); 1.2e-4
+    against 2.8e-4.
+  seed 23: 48 measured (33 ok), none ok and wrong, 2.9e-4 against 3.3e-4;
+    its twelve keystone photos 3.5-9.1e-4 low (warnings, up to 2.7
+    phi_err off: the packing's own contacts skew the foreshortening).
+  --camera (seed 11): 48 of 48 measured (46 ok, 2 warning: back light's
+    look part of phi_err above 5e-4), recall = precision = 1, centroid rms
+    <= 0.0045 d and |phi - true phi| <= 1.3e-4 on every photo; 6.9e-5
+    against 2.6e-4 of phi_err.
+  --packings: 48 of 48 measured (27 ok, 21 warning), none ok and wrong;
+    nine with a bead or two missed or too many (recall 0.997-0.999,
+    warnings by the count or a hole, each within its phi_err); two
+    keystone photos 2.0 and 2.2 phi_err off (seeds 31 and 51: the
+    foreshortening read from their packings' contacts).
+  --small-cell (seed 11): 24 of 24 measured (11 ok: the walls' part of the
+    scale halved in quadrature for bright beads; none before), none ok and
+    wrong (the ok ones within 3.9e-4), none off by more than two phi_err;
+    1.9e-4 against 1.4e-3 of phi_err.
+The runs before these (commit 04235c7 and earlier):
   seed 11: 48 of 48 measured (34 ok, 14 warning), recall = precision = 1 on
     every photo, |phi - true phi| <= 3.1e-4, none ok and wrong; centroid
     rms <= 0.0045 d but for three all-effects photos (0.0057-0.0064 d,
