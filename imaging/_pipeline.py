@@ -1122,13 +1122,27 @@ def _rig_cell(grey, guesses, config, clock):
     # The floor from the beads resting on it, refined: their centres (to
     # ~0.003 d) lie half a bead above it.
     # The bottom row: beads within 0.1 d of the lowest.
-    low = y_mm < np.percentile(y_mm, 1) + 0.1 * config.bead_d_mm
-    t, gap = x_mm[low], y_mm[low]
+    d = config.bead_d_mm
+    low = y_mm < np.percentile(y_mm, 1) + 0.1 * d
+    t, gap = x_mm[low], y_mm[low] - 0.5 * d
+    diagnostics["rejected"]["below_floor"] = 0
     if t.size >= 4:
-        coef = np.polyfit(t, gap - 0.5 * config.bead_d_mm,
-                          1 if np.ptp(t) > 5 * config.bead_d_mm else 0)
+        # Trimmed at 0.1 d: a match a bead under the bottom row (a glint in
+        # the floor bar below a frozen crystal, sample nu50hz_g03.0) tilted
+        # the floor and the cell was an error.
+        keep = np.ones(t.size, dtype=bool)
+        for _ in range(3):
+            coef = np.polyfit(t[keep], gap[keep], 1 if np.ptp(t[keep]) > 5 * d else 0)
+            near = np.abs(gap - np.polyval(coef, t)) < 0.1 * d
+            if near.sum() < 4 or np.array_equal(near, keep):
+                break
+            keep = near
         y_mm = y_mm - np.polyval(coef, x_mm)
         diagnostics["floor_from_beads_mm"] = [float(c) for c in coef]
+        # Under the floor lies no bead.
+        below = y_mm < (0.5 - config.touch_tolerance_d) * d
+        diagnostics["rejected"]["below_floor"] = int(below.sum())
+        x_px, y_px, x_mm, y_mm, quality = (v[~below] for v in (x_px, y_px, x_mm, y_mm, quality))
     # A look's centring bias across, from the beads leaning on the walls,
     # whose faces the edges placed: a touching sphere's centre lies half a
     # bead from the face at any depth. A lamp to one side draws every bead's

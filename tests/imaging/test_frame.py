@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from imaging import (PhotoError, PhotoSetup, ProcessConfig, process_image, synthetic,
-                     synthetic_rig)
+from imaging import (PhotoError, PhotoSetup, ProcessConfig, process_image, process_photo,
+                     synthetic, synthetic_rig)
 from imaging._frame import (FABRIC_STRETCH, WALL_EDGE_ERR_PX, _bead_across, _bed_lines,
                             _envelope, distort, lattice_aspect, undistort)
 from imaging._load import to_grey
@@ -530,6 +530,25 @@ def test_a_wall_lined_by_beads_the_candidates_miss_is_placed_beside_them():
     true_left = np.asarray(truth["corners_px"])[0, 0]
     assert abs(corner[0] / corner[2] - true_left) < 0.3
     assert abs(result.phi - truth["phi"]) < 1e-3
+
+
+def test_a_match_under_the_bottom_row_neither_tilts_the_floor_nor_counts():
+    # The bundled sample's frozen crystal (nu50hz_g03.0, tap 26): a glint a
+    # bead under its bottom row was matched as a bead, fitted with the row
+    # for the floor, which came out tilted, and the photo was an error ("the
+    # floor found is not the face the beads touch", -1.04 d). The floor is
+    # fitted trimmed, what lies under it dropped: every bead of the 180 and
+    # phi within the run's phi_err_max of the truth.
+    root = Path(__file__).resolve().parents[2] / "sample_data" / "experiment" / "nu50hz_g03.0"
+    truth = {int(t): phi for t, phi in np.genfromtxt(root / "truth" / "phi.csv", delimiter=",",
+                                                   names=True, usecols=(0, 4))}
+    result = process_photo(root / "images" / "tap_000026.jpg", ProcessConfig(
+        cell_width_mm=CELL_MM, margin_mm=2.0, bead_count=180, px_per_mm=26.0,
+        phi_err_max=1e-3))
+    assert result.status != "error", result.error
+    assert result.diagnostics["rejected"]["below_floor"] >= 1
+    assert result.x_mm.size == 180
+    assert abs(result.phi - truth[26]) < 1e-3
 
 
 def test_a_stretch_applied_on_its_significance_alone_is_uncertain_by_half_of_it(monkeypatch):
