@@ -154,8 +154,10 @@ def find_candidates(grey, d_px, bounds, polarity=None, judge=None, px_per_bead=1
     # Judged on one peak per bead: peaks kept closer are thinned first.
     judged = found
     if separation_d < BEAD_SEPARATION_D:
-        judged = {sign: [v[one_per_bead(px, py, d_px)] for v in (px, py, values)]
-                  for sign, (px, py, values) in found.items()}
+        judged = {}
+        for sign, (px, py, values) in found.items():
+            one = one_per_bead(px, py, d_px)
+            judged[sign] = px[one], py[one], values[one]
     jl, jr, jt, jb = bounds if judge is None else judge
     totals = {sign: v[(v > clear) & (px >= jl) & (px <= jr) & (py >= jt) & (py <= jb)].sum()
               for sign, (px, py, v) in judged.items()}

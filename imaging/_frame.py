@@ -359,9 +359,11 @@ def _grown_down(x, y, spots_x, spots_y, d_px):
     while free.any():
         tree = cKDTree(np.column_stack([grown_x, grown_y]))
         nearest, _ = tree.query(spots[free])
-        # Spots of the bed itself and its interstices are no bead's.
-        free[np.flatnonzero(free)[nearest <= (2 - LINK_D) * d_px]] = False
-        candidates = np.flatnonzero(free)
+        # Spots of the bed itself and its interstices are no bead's; those
+        # further than RIM_LINK_D from it touch none of its beads yet.
+        index = np.flatnonzero(free)
+        free[index[nearest <= (2 - LINK_D) * d_px]] = False
+        candidates = index[(nearest > (2 - LINK_D) * d_px) & (nearest <= RIM_LINK_D * d_px)]
         new = [i for i, near in zip(candidates, tree.query_ball_point(spots[candidates],
                                                                       RIM_LINK_D * d_px))
                if len(near) >= 2 and np.any(grown_y[near] < spots_y[i] - 0.5 * d_px)]
