@@ -1072,8 +1072,8 @@ def _rig_cell(grey, guesses, config, clock):
         guesses = [("the camera's scale", config.px_per_mm * config.bead_d_mm)]
     setup = config.setup or PhotoSetup()
     if setup.corners_px is not None:
-        frame, (bx, by, bed_polarity, grown) = frame_from_corners(grey, setup, config.cell_width_mm,
-                                                           config.bead_d_mm)
+        frame, (bx, by, bed_polarity, grown) = frame_from_corners(
+            grey, setup, config.cell_width_mm, config.bead_d_mm)
     else:
         frame, (bx, by, bed_polarity, grown) = find_frame(
             grey, config.cell_width_mm, config.bead_d_mm, guesses=guesses,
@@ -1160,7 +1160,7 @@ def _rig_cell(grey, guesses, config, clock):
     # walls show a contraction the bulk has not (1-3e-4 against 2-4e-5 on
     # the same benchmark, 7.8e-4 against 1e-4 in a 12 mm cell), and the
     # edges' scale is kept, good to all of it.
-    r = 0.5 * config.bead_d_mm
+    r = 0.5 * d
     lining = _lining(x_mm, y_mm, config)
     offsets = {"left": lining["left wall"][1] - r, "right": r - lining["right wall"][1]}
     bias, bias_err = {}, {}
