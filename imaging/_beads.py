@@ -120,24 +120,30 @@ def find_candidates(grey, d_px, bounds, polarity=None, judge=None, px_per_bead=1
     crop = grey[r0 * f:r1 * f, c0 * f:c1 * f]
     small = crop if f == 1 else cv2.resize(crop, (c1 - c0, r1 - r0), interpolation=cv2.INTER_AREA)
     small = cv2.GaussianBlur(small, (0, 0), 1.0)
-    gx = cv2.Sobel(small, cv2.CV_32F, 1, 0, ksize=3) / 8.0
-    gy = cv2.Sobel(small, cv2.CV_32F, 0, 1, ksize=3) / 8.0
+    # The Sobel sums scaled by 1/8 (a power of two: exact).
+    gx = cv2.Sobel(small, cv2.CV_32F, 1, 0, ksize=3, scale=0.125)
+    gy = cv2.Sobel(small, cv2.CV_32F, 0, 1, ksize=3, scale=0.125)
     ring, radial = _ring_kernels(round(r, 2), half)
     response = cv2.filter2D(small, -1, radial, borderType=cv2.BORDER_REPLICATE)
     # Normalised by the gradient energy on the same ring (Cauchy-Schwarz:
     # |response| <= sqrt(sum w * sum w |g|^2)), the response becomes the
     # coherence of the gradient with a centred circle, in [-1, 1]: a dim bead
-    # scores as a bright one does, pixel noise ~1/sqrt(ring pixels).
-    energy = cv2.filter2D(gx * gx + gy * gy, -1, ring, borderType=cv2.BORDER_REPLICATE)
-    coherence = response / np.sqrt(ring.sum() * np.maximum(energy, 1e-20))
+    # scores as a bright one does, pixel noise ~1/sqrt(ring pixels). In
+    # place where it can be: each temporary of the whole copy costs as much
+    # as a filter's own arithmetic. The ring is float64, and so is the
+    # coherence.
+    np.multiply(gx, gx, out=gx)
+    gx += np.multiply(gy, gy, out=gy)
+    energy = cv2.filter2D(gx, -1, ring, borderType=cv2.BORDER_REPLICATE)
+    norm = np.multiply(np.maximum(energy, 1e-20, out=energy), ring.sum())
+    coherence = np.divide(response, np.sqrt(norm, out=norm), out=norm)
     size = max(3, int(0.5 * d_px / f) | 1)
     footprint = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (size, size))
-    left, right, top, bottom = (b / f for b in bounds)
-    rows = np.arange(r0, r1)[:, None]
-    cols = np.arange(c0, c1)[None, :]
-    inside = (cols >= left) & (cols <= right) & (rows >= top) & (rows <= bottom)
-    peaks_hi = (coherence == cv2.dilate(coherence, footprint)) & inside
-    peaks_lo = (coherence == cv2.erode(coherence, footprint)) & inside
+    # Peaks are taken at the copy's pixels inside bounds, a rectangle.
+    inside = tuple(slice(int(min(max(math.ceil(lo / f) - origin, 0), n)),
+                         int(min(max(math.floor(hi / f) - origin + 1, 0), n)))
+                   for lo, hi, origin, n in ((bounds[2], bounds[3], r0, r1 - r0),
+                                             (bounds[0], bounds[1], c0, c1 - c0)))
     # Pure noise gives a coherence of ~1/sqrt(ring pixels) (~0.1 at 12 px
     # per bead).
     noise = 1.0 / math.sqrt(np.count_nonzero(ring > 0.1))
@@ -149,19 +155,23 @@ def find_candidates(grey, d_px, bounds, polarity=None, judge=None, px_per_bead=1
     # vacancies ring as strongly as the beads) nor the count of clear peaks
     # (a disordered bed has as many bright gaps as beads) tells them apart.
     clear = CANDIDATE_SIGMA * noise
-    found = {sign: _peaks(coherence, mask, sign, (r0, c0), f, separation_d * d_px)
-             for sign, mask in ((1, peaks_hi), (-1, peaks_lo))}
-    # Judged on one peak per bead: peaks kept closer are thinned first.
-    judged = found
-    if separation_d < BEAD_SEPARATION_D:
-        judged = {}
-        for sign, (px, py, values) in found.items():
-            one = one_per_bead(px, py, d_px)
-            judged[sign] = px[one], py[one], values[one]
-    jl, jr, jt, jb = bounds if judge is None else judge
-    totals = {sign: v[(v > clear) & (px >= jl) & (px <= jr) & (py >= jt) & (py <= jb)].sum()
-              for sign, (px, py, v) in judged.items()}
+    found = {}
+    for sign, extreme in ((1, cv2.dilate), (-1, cv2.erode)):
+        if polarity in (None, sign):
+            mask = np.zeros(coherence.shape, dtype=bool)
+            mask[inside] = coherence[inside] == extreme(coherence, footprint)[inside]
+            found[sign] = _peaks(coherence, mask, sign, (r0, c0), f, separation_d * d_px)
     if polarity is None:
+        # Judged on one peak per bead: peaks kept closer are thinned first.
+        judged = found
+        if separation_d < BEAD_SEPARATION_D:
+            judged = {}
+            for sign, (px, py, values) in found.items():
+                one = one_per_bead(px, py, d_px)
+                judged[sign] = px[one], py[one], values[one]
+        jl, jr, jt, jb = bounds if judge is None else judge
+        totals = {sign: v[(v > clear) & (px >= jl) & (px <= jr) & (py >= jt) & (py <= jb)].sum()
+                  for sign, (px, py, v) in judged.items()}
         polarity = 1 if totals[1] >= totals[-1] else -1
     x, y, values = found[polarity]
     return x, y, values, values / noise, polarity
