@@ -27,7 +27,6 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 from numba import njit
-from scipy import ndimage
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
@@ -457,11 +456,12 @@ def _envelope(along, across, d_px, side, slope=None, strict=True):
     return coef[0], coef[1], int(keep.sum()), t[keep], s[keep]
 
 
-def _sample_face(grey, line, t_lo, t_hi, inward, x_bed, y_bed, r_px, blur, step=1.5,
+def _sample_face(grey, line, t_lo, t_hi, inward, bed, r_px, blur, step=1.5,
                  reach_d=(FACE_SEARCH_D, 0.1), polarity=None):
     # Edge points of one face near the predicted line. `line` is (p0, e):
     # a point and the unit vector along it; `inward` the unit normal into
-    # the cell. Returns the points (x, y), the per-point contrast sign, and
+    # the cell; `bed` a cKDTree of the bed's candidates [px]. Returns the
+    # points (x, y), the per-point contrast sign, and
     # the mean profile's blur. With the beads' `polarity` (+1 dark, -1
     # bright), profiles with a bead across them beyond their edge are left
     # out (`_bead_across`): for a line placed to a px, whose edges then lie
@@ -473,7 +473,7 @@ def _sample_face(grey, line, t_lo, t_hi, inward, x_bed, y_bed, r_px, blur, step=
     # Clean: the profile's inner end is clear of every bead (with the
     # candidates' error of ~0.05 d).
     inner = pts + (half + 1.0) * inward[None, :]
-    dist, _ = cKDTree(np.column_stack([x_bed, y_bed])).query(inner)
+    dist, _ = bed.query(inner)
     clean = dist > r_px * 1.12 + 1.0
     h, w = grey.shape
     clean &= (pts[:, 0] > 4) & (pts[:, 0] < w - 5) & (pts[:, 1] > 4) & (pts[:, 1] < h - 5)
@@ -483,9 +483,7 @@ def _sample_face(grey, line, t_lo, t_hi, inward, x_bed, y_bed, r_px, blur, step=
     # Searched reach_d[0] outward (into the wall) and reach_d[1] inward, in d.
     out_px, in_px = reach_d[0] * 2 * r_px, reach_d[1] * 2 * r_px
     s = np.arange(-out_px - half, in_px + half + 1.0, 0.5)
-    coords = pts[:, None, :] + s[None, :, None] * inward[None, None, :]
-    prof = ndimage.map_coordinates(grey, [coords[..., 1].ravel(), coords[..., 0].ravel()],
-                                   order=1, mode="nearest").reshape(coords.shape[:2])
+    prof = _profiles(grey, pts, s, inward)
     g = np.diff(prof, axis=1)
     sg = 0.5 * (s[1:] + s[:-1])
     search = (sg >= -out_px) & (sg <= in_px)
@@ -531,6 +529,29 @@ def _sample_face(grey, line, t_lo, t_hi, inward, x_bed, y_bed, r_px, blur, step=
     edge = pts[ok] + off[ok, None] * inward[None, :]
     contrast = float(sign * mean[win].sum())
     return edge, contrast, blur_fit
+
+
+@njit(cache=True)
+def _profiles(grey, pts, s, inward):
+    # The photo along the normal through each point: grey at pts[i] + s[j]
+    # inward, bilinear, the edge's value beyond the photo's; in float32 as
+    # grey is. scipy's map_coordinates (order 1, mode "nearest") to the bit,
+    # without the (n, m, 2) coordinates it is handed.
+    h, w = grey.shape
+    out = np.empty((pts.shape[0], s.size), dtype=np.float32)
+    for i in range(pts.shape[0]):
+        for j in range(s.size):
+            cy = min(max(pts[i, 1] + s[j] * inward[1], 0.0), h - 1.0)
+            cx = min(max(pts[i, 0] + s[j] * inward[0], 0.0), w - 1.0)
+            y0, x0 = int(math.floor(cy)), int(math.floor(cx))
+            ty, tx = cy - y0, cx - x0
+            y1, x1 = min(y0 + 1, h - 1), min(x0 + 1, w - 1)
+            v = grey[y0, x0] * (1.0 - ty) * (1.0 - tx)
+            v += grey[y0, x1] * (1.0 - ty) * tx
+            v += grey[y1, x0] * ty * (1.0 - tx)
+            v += grey[y1, x1] * ty * tx
+            out[i, j] = v
+    return out
 
 
 def _edge_peaks(g, sg, search):
@@ -778,6 +799,7 @@ def find_frame(grey, cell_width_mm, bead_d_mm, guesses=(), k1=None, tolerance=0.
     faces, info = {}, {}
     blur = max(0.8, 0.03 * d_px)
     specs = {}
+    bed = cKDTree(np.column_stack([x, y]))
     y_floor = np.polyval(floor[:2], 0.5 * w)
     for name, env, side in (("left", left, -1), ("right", right, +1)):
         # Centres on x = a + b y; the face is r further out along the normal.
@@ -802,7 +824,7 @@ def find_frame(grey, cell_width_mm, bead_d_mm, guesses=(), k1=None, tolerance=0.
                           "from": "beads resting on it"}
             continue
         t_lo, t_hi = (lo - p0[1]) / e[1], (hi - p0[1]) / e[1]
-        got = _sample_face(grey, (p0, e), t_lo, t_hi, inward, x, y, r, blur)
+        got = _sample_face(grey, (p0, e), t_lo, t_hi, inward, bed, r, blur)
         if got is None:
             raise PhotoError(f"no cell found: the {name} {'face' if name == 'floor' else 'wall'}"
                              f"'s inner face is hidden (fewer than 20 clean points beside the "
@@ -814,7 +836,7 @@ def find_frame(grey, cell_width_mm, bead_d_mm, guesses=(), k1=None, tolerance=0.
         e2 = np.array([-n[1], n[0]]) * np.sign(np.dot([-n[1], n[0]], e))
         q0 = np.array(c * n)
         t2 = (p0 + t_lo * e - q0) @ e2, (p0 + t_hi * e - q0) @ e2
-        again = _sample_face(grey, (q0, e2), t2[0], t2[1], inward, x, y, r, got[2],
+        again = _sample_face(grey, (q0, e2), t2[0], t2[1], inward, bed, r, got[2],
                              reach_d=(0.12, 0.12), polarity=polarity)
         got = again if again is not None else got
         faces[name], contrast, blur_fit = got
