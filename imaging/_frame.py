@@ -1039,18 +1039,18 @@ def rectify(grey, frame, x_range_mm, y_range_mm, step=16):
     gr = np.arange(0, nh + step, step, dtype=float)
     mx, my = frame.to_photo(x0 + gc[None, :] / s, y1 - gr[:, None] / s + 0 * gc[None, :])
     # In single precision, as remap takes the maps: 1e-4 px at 2000 px.
-    mx, my = mx.astype(np.float32), my.astype(np.float32)
-    map_x = _upsample(mx, nh, nw, step)
-    map_y = _upsample(my, nh, nw, step)
-    return cv2.remap(grey, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    samples = np.stack([mx, my], axis=-1).astype(np.float32)
+    return cv2.remap(grey, _upsample(samples, nh, nw, step), None, cv2.INTER_LINEAR,
+                     borderMode=cv2.BORDER_REPLICATE)
 
 
 @njit(cache=True)
 def _upsample(a, nh, nw, step):
-    # Bilinear interpolation of samples a every `step` px to every px of an
-    # (nh, nw) map, along rows then down columns, in a's float32. One pass
-    # (the numpy version's temporaries cost ~4 ms per MPix of map).
-    out = np.empty((nh, nw), dtype=a.dtype)
+    # Bilinear interpolation of the (x, y) samples a[..., :2] every `step`
+    # px to every px of an (nh, nw, 2) map, along rows then down columns, in
+    # a's float32. One pass for both (the numpy version's temporaries cost
+    # ~4 ms per MPix of map), into the two-channel map remap takes whole.
+    out = np.empty((nh, nw, 2), dtype=a.dtype)
     one = a.dtype.type(1.0)
     k = np.arange(nw) // step
     t = ((np.arange(nw) % step) / step).astype(a.dtype)
@@ -1058,7 +1058,8 @@ def _upsample(a, nh, nw, step):
         ki = i // step
         ti = a.dtype.type((i % step) / step)
         for j in range(nw):
-            top = a[ki, k[j]] * (one - t[j]) + a[ki, k[j] + 1] * t[j]
-            bottom = a[ki + 1, k[j]] * (one - t[j]) + a[ki + 1, k[j] + 1] * t[j]
-            out[i, j] = top * (one - ti) + bottom * ti
+            for c in range(2):
+                top = a[ki, k[j], c] * (one - t[j]) + a[ki, k[j] + 1, c] * t[j]
+                bottom = a[ki + 1, k[j], c] * (one - t[j]) + a[ki + 1, k[j] + 1, c] * t[j]
+                out[i, j, c] = top * (one - ti) + bottom * ti
     return out
