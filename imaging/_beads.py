@@ -219,7 +219,7 @@ def _ring_filter(image, r, half, radial):
                                                     pw:pw + image.shape[1]]
 
 
-@functools.lru_cache(maxsize=64)
+@functools.lru_cache(maxsize=32)
 def _kernel_spectrum(r, half, radial, shape):
     # The spectrum that correlates with a `_ring_kernels` kernel: the kernel
     # flipped, its centre at the origin (wrapped), single precision.
