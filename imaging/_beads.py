@@ -129,14 +129,15 @@ def find_candidates(grey, d_px, bounds, polarity=None, judge=None, px_per_bead=1
     # |response| <= sqrt(sum w * sum w |g|^2)), the response becomes the
     # coherence of the gradient with a centred circle, in [-1, 1]: a dim bead
     # scores as a bright one does, pixel noise ~1/sqrt(ring pixels). In
-    # place where it can be: each temporary of the whole copy costs as much
-    # as a filter's own arithmetic. The ring is float64, and so is the
-    # coherence.
+    # place, in float32: each temporary of the whole copy costs as much as a
+    # filter's own arithmetic, and the peaks' dilation and erosion of a
+    # float64 copy three times as much.
     np.multiply(gx, gx, out=gx)
     gx += np.multiply(gy, gy, out=gy)
     energy = _ring_filter(gx, round(r, 2), half, radial=False)
-    norm = np.multiply(np.maximum(energy, 1e-20, out=energy), ring.sum())
-    coherence = np.divide(response, np.sqrt(norm, out=norm), out=norm)
+    np.maximum(energy, 1e-20, out=energy)
+    energy *= np.float32(ring.sum())
+    coherence = np.divide(response, np.sqrt(energy, out=energy), out=energy)
     size = max(3, int(0.5 * d_px / f) | 1)
     footprint = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (size, size))
     # Peaks are taken at the copy's pixels inside bounds, a rectangle.
