@@ -464,6 +464,24 @@ def print_walls(width_err_px):
               f"{rms(w) / np.sqrt(2):.3f} px a wall, where phi_err takes {WALL_EDGE_ERR_PX} px")
 
 
+def print_calibration(measured):
+    # How phi_err's one sigma holds over the measured photos, per light and
+    # in all: the rms phi error against the rms phi_err (a calibrated sigma
+    # gives 1), and the share of photos within one and two phi_err of the
+    # truth (68% and 95% for a normal error).
+    groups = [(style, [r for r in measured if r["style"] == style])
+              for style in synthetic_rig.RIG_STYLES] + [("all", measured)]
+    cells = []
+    for name, part in groups:
+        if part:
+            err = np.array([r["ours"]["phi_err"] for r in part])
+            sigma = np.array([r["ours"]["phi_sigma"] for r in part])
+            z = np.abs(err) / sigma
+            cells.append(f"{name} {rms(sigma) / rms(err):.1f}x, {np.mean(z < 1):.0%} within "
+                         f"one, {np.mean(z < 2):.0%} two")
+    print("rms phi_err over rms phi error (within one and two phi_err): " + "; ".join(cells))
+
+
 def print_parts(parts):
     # Which of phi_err's parts (imaging._pipeline.phi_uncertainty) make it,
     # as rms over the photos (0 where a part does not apply).
@@ -474,7 +492,8 @@ def print_parts(parts):
             for name in names))
 
 
-def rig_table(sizes, seed, styles=None, effects=None, packings=False, camera=False):
+def rig_table(sizes, seed, styles=None, effects=None, packings=False, camera=False,
+              timed=True):
     # One row per style, size and effect: tapbed.imaging and HoughCircles
     # (tuned on a clean rig photo of another seed) scored in the cell's
     # frame; phi in the true window. With `packings`, every photo shows a
@@ -484,7 +503,7 @@ def rig_table(sizes, seed, styles=None, effects=None, packings=False, camera=Fal
     # shared by all photos cannot, at the cost of comparing the effects on
     # different beds. With `camera`, every photo is processed with the
     # renderer's camera as a lab's calibration gives it (focal length and
-    # lens: synthetic_rig.camera_model).
+    # lens: synthetic_rig.camera_model). Without `timed`, no speed passes.
     # The lab knows how many beads it poured (run.toml beads.count).
     config = ProcessConfig(cell_width_mm=CELL_MM, bead_count=N_BEADS)
     head = (f"{'effect':8} {'style':5} {'px/d':>4} {'MPix':>4} | {'status':7} {'recall':>6} "
@@ -563,8 +582,11 @@ def rig_table(sizes, seed, styles=None, effects=None, packings=False, camera=Fal
                 print(f"  {status}: rms |phi - true phi| "
                       f"{rms([r['ours']['phi_err'] for r in part]):.1e}, rms phi_err "
                       f"{rms([r['ours']['phi_sigma'] for r in part]):.1e}")
+        print_calibration(measured)
         print_parts([r["ours"]["phi_err_parts"] for r in measured])
         print_walls([r["ours"]["width_err_px"] for r in measured])
+    if not timed:
+        return rows
     # Speed, both paths timed alike in the same run: every rig photo and a
     # photo of `imaging.synthetic` (cropped to the cell) of each size, the
     # least of SPEED_PASSES runs, the runs of one photo a pass over all apart
@@ -649,7 +671,9 @@ def small_cell_table(seed, px_per_bead=24.0, n_photos=8, styles=None):
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="26 and 48 px per bead only")
-    parser.add_argument("--seed", type=int, default=11)
+    parser.add_argument("--seed", type=int, nargs="+", default=[11],
+                        help="packing and noise seed; with --rig several: a table each (speed "
+                             "timed on the first) and the phi_err calibration over all")
     parser.add_argument("--no-memory", action="store_true", help="skip the 12 MPix memory run")
     parser.add_argument("--rig", action="store_true",
                         help="only the rig photos' table (imaging.synthetic_rig, 26 and 48 px)")
@@ -671,11 +695,20 @@ def main(argv=None):
     args = parser.parse_args(argv)
     cv2.setNumThreads(1)
     if args.small_cell:
-        small_cell_table(args.seed, (args.sizes or [24.0])[0], styles=args.styles)
+        small_cell_table(args.seed[0], (args.sizes or [24.0])[0], styles=args.styles)
         return
     if args.rig:
-        rig_table(tuple(args.sizes or (26.0, 48.0)), args.seed, args.styles, args.effects,
-                  args.packings, args.camera)
+        pooled = []
+        for k, seed in enumerate(args.seed):
+            if k:
+                print(f"\n--- seed {seed}")
+            rows = rig_table(tuple(args.sizes or (26.0, 48.0)), seed, args.styles, args.effects,
+                             args.packings, args.camera, timed=k == 0)
+            pooled += [r for r in rows if r["status"] != "error"]
+        if len(args.seed) > 1 and pooled:
+            print(f"\nover the {len(pooled)} photos measured of seeds "
+                  + " ".join(str(v) for v in args.seed) + ":")
+            print_calibration(pooled)
         return
     sizes = (26.0, 48.0) if args.quick else (26.0, 48.0, 88.0)
     cases = [(style, px, 1.15) for px in sizes for style in synthetic.STYLES]
@@ -695,7 +728,7 @@ def main(argv=None):
     rows = []
     for k, (style, px, gap) in enumerate(cases):
         print(f"scoring photo {k + 1} of {len(cases)} ...", end="\r", file=sys.stderr, flush=True)
-        rows.append(measure(style, px, gap, args.seed))
+        rows.append(measure(style, px, gap, args.seed[0]))
     print("timing ...", " " * 20, end="\r", file=sys.stderr, flush=True)
     time_rows(rows)
     for row in rows:
@@ -717,7 +750,7 @@ def main(argv=None):
           f"|phi err| {max(abs(o['phi_err']) for o in ours):.1e}, "
           f"{max(o['s_per_mpix'] for o in ours):.3f} s/MPix (CPU time, one thread)")
     for style in synthetic.STYLES:
-        p, by_phase = locking(style, args.seed + 7)
+        p, by_phase = locking(style, args.seed[0] + 7)
         print(f"pixel locking, {style:5} at 26 px/d, random packing: KS p of fractional parts "
               f"{p:.3f}; x error by true phase (0-0.2 ... 0.8-1) minus mean: "
               + " ".join(f"{v:+.4f}" for v in by_phase) + " px")
