@@ -203,6 +203,12 @@ def _ring_kernels(r, half):
     return ring, radial
 
 
+# FFT sizes of the ring filters are whole multiples of this, [px of the copy];
+# the kernels' spectra are kept for copies of at least KEPT_SPECTRUM_PX.
+FFT_BLOCK = 32
+KEPT_SPECTRUM_PX = 128 * 128
+
+
 def _ring_filter(image, r, half, radial):
     # cv2.filter2D(image, -1, kernel, borderType=cv2.BORDER_REPLICATE) for
     # the ring's radial kernel or the ring itself (`_ring_kernels`), by a
@@ -213,9 +219,17 @@ def _ring_filter(image, r, half, radial):
     kernel = _ring_kernels(r, half)[0 if not radial else 1]
     ph, pw = kernel.shape[0] // 2, kernel.shape[1] // 2
     padded = cv2.copyMakeBorder(image, ph, ph, pw, pw, cv2.BORDER_REPLICATE)
-    shape = tuple(fft.next_fast_len(n, real=True) for n in padded.shape)
+    # Sizes rounded up to whole FFT_BLOCKs: the photos of a run, whose beds
+    # differ in height by a few rows of the copy, share the spectra (each
+    # costs an FFT of its own: taken in turn, 15 rig and plain photos whose
+    # every cell had spectra of its own took 10-25% longer each). Small
+    # tiles' are not kept.
+    shape = tuple(fft.next_fast_len(-(-n // FFT_BLOCK) * FFT_BLOCK, real=True)
+                  for n in padded.shape)
     spectrum = fft.rfft2(padded, s=shape, workers=1)
-    spectrum *= _kernel_spectrum(r, half, radial, shape)
+    kept = padded.size >= KEPT_SPECTRUM_PX
+    spectrum *= (_kernel_spectrum if kept else _kernel_spectrum.__wrapped__)(r, half, radial,
+                                                                            shape)
     return fft.irfft2(spectrum, s=shape, workers=1)[ph:ph + image.shape[0],
                                                     pw:pw + image.shape[1]]
 
