@@ -216,7 +216,7 @@ def _ring_filter(image, r, half, radial):
     # spectrum, which a series' photos share: 2.6 ms instead of 6.0 for a
     # whole rig photo's 0.33 MPix copy, no slower for a tile of 60 px. The
     # same to float32 rounding (8e-7 of the largest response).
-    kernel = _ring_kernels(r, half)[0 if not radial else 1]
+    kernel = _ring_kernels(r, half)[1 if radial else 0]
     ph, pw = kernel.shape[0] // 2, kernel.shape[1] // 2
     padded = cv2.copyMakeBorder(image, ph, ph, pw, pw, cv2.BORDER_REPLICATE)
     # Sizes rounded up to whole FFT_BLOCKs: the photos of a run, whose beds
@@ -238,7 +238,7 @@ def _ring_filter(image, r, half, radial):
 def _kernel_spectrum(r, half, radial, shape):
     # The spectrum that correlates with a `_ring_kernels` kernel: the kernel
     # flipped, its centre at the origin (wrapped), single precision.
-    kernel = _ring_kernels(r, half)[0 if not radial else 1]
+    kernel = _ring_kernels(r, half)[1 if radial else 0]
     kh, kw = kernel.shape
     grid = np.zeros(shape, dtype=np.float32)
     grid[:kh, :kw] = kernel[::-1, ::-1]

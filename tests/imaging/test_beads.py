@@ -2,6 +2,7 @@
 
 import math
 
+import cv2
 import numpy as np
 import pytest
 from scipy import ndimage
@@ -25,6 +26,26 @@ def test_sample_is_linear_interpolation(rng):
     # Broadcasting keeps the shape; outside the grid is 0.
     assert _beads._sample(t, qy[:3, None], qx[None, :4]).shape == (3, 4)
     assert _beads._sample(t, np.array([-1.0, 10.0]), np.array([5.0, 37.5])).tolist() == [0, 0]
+
+
+@pytest.mark.parametrize("shape", [(31, 44), (200, 173), (577, 641)])
+@pytest.mark.parametrize("radial", [True, False])
+def test_ring_filter_is_filter2d_with_replicated_borders(rng, shape, radial):
+    # The FFT against the kernel's spectrum stands for cv2.filter2D: the
+    # same correlation, the border replicated, whatever the copy's size (a
+    # tile smaller than one FFT block, sizes of no block's multiple). Both
+    # work in float32, so they agree to its rounding: 1e-6 of the largest
+    # response over a few hundred terms (the spectra are kept between
+    # calls, so a second call must agree as the first does).
+    image = cv2.GaussianBlur(rng.random(shape).astype(np.float32), (0, 0), 1.5)
+    image[:, : shape[1] // 3] += 0.5
+    ring, radial_kernel = _beads._ring_kernels(6.0, 9)
+    expected = cv2.filter2D(image, -1, radial_kernel if radial else ring,
+                            borderType=cv2.BORDER_REPLICATE)
+    for _ in range(2):
+        got = _beads._ring_filter(image, 6.0, 9, radial)
+        assert got.shape == image.shape and got.dtype == np.float32
+        assert np.max(np.abs(got - expected)) <= 1e-6 * np.max(np.abs(expected))
 
 
 def test_a_template_without_an_edge_has_no_silhouette():

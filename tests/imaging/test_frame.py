@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from scipy import ndimage
 from scipy.spatial import cKDTree
 
 from imaging import (PhotoError, PhotoSetup, ProcessConfig, process_image, process_photo,
@@ -67,6 +68,36 @@ def test_rig_photo_measured_in_the_cell_frame(style, rotation, walls_alone_in_do
     back = synthetic_rig.photo_to_cell(truth, result.x_px, result.y_px)
     assert np.max(np.hypot(back[0] - result.x_mm, back[1] - result.y_mm)) < 0.05
 
+
+def test_face_profiles_are_scipys_bilinear_samples():
+    # The faces' profiles (`_frame._profiles`) stand for scipy's order-1
+    # map_coordinates with mode "nearest", point by point along each normal,
+    # beyond the photo's edge included: the same arithmetic, so the same
+    # float32 values to the bit.
+    rng = np.random.default_rng(5)
+    grey = rng.random((120, 150)).astype(np.float32)
+    pts = np.column_stack([rng.uniform(-4, 154, 300), rng.uniform(-4, 124, 300)])
+    s = np.arange(-20.0, 8.0, 0.5)
+    inward = np.array([0.6, -0.8])
+    coords = pts[:, None, :] + s[None, :, None] * inward[None, None, :]
+    expected = ndimage.map_coordinates(grey, [coords[..., 1].ravel(), coords[..., 0].ravel()],
+                                       order=1, mode="nearest").reshape(coords.shape[:2])
+    assert np.array_equal(_frame._profiles(grey, pts, s, inward), expected)
+
+def test_rectifying_map_is_bilinear_between_its_samples():
+    # rectify samples the photo -> cell map every `step` px and fills the
+    # two-channel map remap takes by bilinear interpolation: the samples
+    # themselves at the nodes, their plain averages halfway between (to
+    # float32's rounding, 3e-5 an operation at 500 px).
+    rng = np.random.default_rng(2)
+    step, ny, nx = 16, 4, 5
+    samples = rng.uniform(0, 500, (ny, nx, 2)).astype(np.float32)
+    out = _frame._upsample(samples, (ny - 1) * step, (nx - 1) * step, step)
+    assert out.shape == ((ny - 1) * step, (nx - 1) * step, 2) and out.dtype == np.float32
+    assert np.array_equal(out[::step, ::step], samples[:-1, :-1])
+    half = step // 2
+    middle = 0.25 * (samples[:-1, :-1] + samples[1:, :-1] + samples[:-1, 1:] + samples[1:, 1:])
+    assert np.allclose(out[half::step, half::step], middle, rtol=0, atol=1e-4)
 
 def test_matches_apart_from_the_bed_are_not_beads():
     # A settled bed is one network of beads a bead apart. Three spots in a
