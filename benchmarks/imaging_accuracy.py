@@ -45,11 +45,45 @@ status error (walls found on outer faces or the frame: "beads look 0.75 mm
 across", "no cell walls found", "no room for a window").
 
 Last rig runs (`OMP_NUM_THREADS=1 python benchmarks/imaging_accuracy.py --rig
-[--seed 0] [--camera] [--packings]`, 2 cores, one run at a time; speeds are
-the least of 3 runs, rig path against the plain path in the same run), with
-bright beads' scale taken halfway between the walls' edges and the beads
-leaning on them, and a back-lit crystal grown into the bed the frame is read
-from:
+--seed 11 0 23`, ~13 min, then `--packings`, `--camera`; 2 cores), with the
+bead candidates' ring filters by FFT and the coherence in float32 (commits
+7b5041f-7e16d83; outcomes as before to ~1e-5 in phi):
+  seeds 11, 0, 23: 144 of 144 measured (35, 36, 33 ok), none ok and wrong;
+    on the 108 photos without a keystone recall = precision = 1 but one
+    (seed 23, rotated -1.5 degrees, front light at 26 px: one bead too
+    many, a warning by the count), centroid rms <= 0.0038 d, |phi - true
+    phi| <= 1.7e-4; every keystone and all-effects photo a warning (the
+    contacts fix the scale along y to ~3e-4: up to 0.0066 d and 3.2e-4 on
+    seed 11, 0.019 d and 9.4e-4 on seed 23). phi_err's calibration (rms
+    phi_err over rms phi error, photos within one and two phi_err): seed 11
+    2.8x (100%, 100%), seed 0 2.3x (98%, 100%), seed 23 1.1x (77%, 98%);
+    over the 144: 1.6x, 92% within one, 99% within two; front 1.3x, back
+    1.9x, ring 1.4x. The back-lit look part (the beads leaning on the
+    walls disagree with the edges on the scale; phi_err carries all of
+    it) is what keeps back light above the others: over 4 x 48 rig photos
+    and 48 of the 12 mm cell that reading correlated with the scale's true
+    error by 0.09-0.23 (0.87-0.90 for bright beads), but nothing in a
+    photo tells a wall's edge off from the silhouettes beside it.
+  Speed (seed 11): plain path 0.072 s/MPix at 26 px per bead and 0.021
+    at 48, rig path median 0.081 (1.1x) and 0.032 (1.5x). Timed side by
+    side with the code of the day the rig photos were first asked for
+    (15dc7cb, before the rig path; 15 photos at 48 px per bead, each the
+    least of 12 runs, the versions in turn): its plain path 0.0218-0.0238
+    s/MPix (back, ring, front), today's rig path median 0.032 (0.029-0.043:
+    1.36x), today's plain path 0.020-0.022 (front, back) and 0.034 (ring:
+    the hole search's rounds round a patch of dim beads, 1.44x). Before
+    these commits (2e8a51b, the same 15 photos): rig path 0.035-0.039,
+    rotated 0.047-0.051.
+  --packings: 48 of 48 measured (27 ok), none ok and wrong, ok ones within
+    2.7e-4; nine with a bead or two missed or too many (warnings by the
+    count or a hole); 1.5x, 83% within one phi_err, 96% within two (two
+    keystone photos 2.0 and 2.2 phi_err off).
+  --camera: 48 of 48 measured (47 ok), recall = precision = 1, centroid
+    rms <= 0.0038 d and |phi - true phi| <= 1.3e-4 on every photo, the
+    keystone's too; 3.6x (back light 6.5x: its look part).
+The runs before (commit 2e8a51b), with bright beads' scale taken halfway
+between the walls' edges and the beads leaning on them, and a back-lit
+crystal grown into the bed the frame is read from:
   seed 11: 48 of 48 measured (35 ok, 13 warning), recall = precision = 1 on
     every photo, |phi - true phi| <= 2.8e-4, none ok and wrong; centroid
     rms <= 0.005 d but for one all-effects photo (front, 48 px, 0.0070 d:
@@ -604,7 +638,7 @@ def rig_table(sizes, seed, styles=None, effects=None, packings=False, camera=Fal
         rig = [r["best"] for r in rows if r["px"] == p["px"] and r["status"] != "error"]
         print(f"{p['px']:.0f} px per bead, least of {SPEED_PASSES} runs: plain path "
               f"{p['best']:.3f} s/MPix, rig path median {np.median(rig):.3f} s/MPix "
-              f"({np.median(rig) / p['best']:.1f}x; {min(rig):.3f}-{max(rig):.3f})")
+              f"({np.median(rig) / p['best']:.2f}x; {min(rig):.3f}-{max(rig):.3f})")
     return rows
 
 
