@@ -247,7 +247,16 @@ the least of seven runs of each photo taken a pass over all photos apart):
   cv2.HoughCircles, tuned: front light recall 1.000 but rms 0.019-0.077 d
     and |phi error| 8.5e-5-2.0e-3; back and ring light recall 0.002-1.0,
     rms 0.006-0.16 d, phi off by 2e-4 to 0.87.
-Goals: all met. The speed of this machine's cores swings by up to 50%
+Goals: all met then. This round's run (commit 7e16d83, the same command):
+  recall and precision 1.000, centroid rms 0.00053-0.00257 d, |phi error|
+  <= 1.0e-4 (unchanged); 0.064-0.104 s/MPix at 26 px per bead, 0.019-0.033
+  at 48, 0.009-0.010 at 88; peak memory 0.36 GB. The speed goal is missed
+  by the ring-lit photo of the 1.44 d gap at 26 px (0.104; 0.120 with the
+  code before this round, 2e8a51b, timed beside it): the hole search's
+  later rounds, added for back-lit crystals, look closer round its patches
+  of dim beads. Ring light at 48 px costs 0.033 against front light's 0.021
+  for the same reason.
+The speed of this machine's cores swings by up to 50%
 within seconds (the same run timed back to back read up to 0.115 s/MPix at
 26 px per bead), hence the spread-out runs. The cost follows the beads,
 not the pixels (~1000 beads per MPix at 26 px per bead): per 0.9 MPix
