@@ -67,13 +67,13 @@ bead candidates' ring filters by FFT and the coherence in float32 (commits
   Speed (seed 11): plain path 0.072 s/MPix at 26 px per bead and 0.021
     at 48, rig path median 0.081 (1.1x) and 0.032 (1.5x). Timed side by
     side with the code of the day the rig photos were first asked for
-    (15dc7cb, before the rig path; 15 photos at 48 px per bead, each the
-    least of 12 runs, the versions in turn): its plain path 0.0218-0.0238
-    s/MPix (back, ring, front), today's rig path median 0.032 (0.029-0.043:
-    1.36x), today's plain path 0.020-0.022 (front, back) and 0.034 (ring:
-    the hole search's rounds round a patch of dim beads, 1.44x). Before
-    these commits (2e8a51b, the same 15 photos): rig path 0.035-0.039,
-    rotated 0.047-0.051.
+    (`python benchmarks/speed_against.py`: 15dc7cb, before the rig path,
+    and this checkout in turn, 15 photos at 48 px per bead, each the least
+    of 12 runs; twice): its plain path median 0.0233-0.0237 s/MPix, today's
+    0.0224-0.0236 (ring light 0.035-0.037 against 0.023-0.024: the hole
+    search's later rounds round a patch of dim beads), today's rig path
+    median 0.032-0.034: 1.37-1.45x. Before these commits (2e8a51b, the same
+    photos): rig path 0.035-0.039, rotated 0.047-0.051.
   --packings: 48 of 48 measured (27 ok), none ok and wrong, ok ones within
     2.7e-4; nine with a bead or two missed or too many (warnings by the
     count or a hole); 1.5x, 83% within one phi_err, 96% within two (two
