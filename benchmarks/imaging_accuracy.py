@@ -19,7 +19,10 @@ packing and noise seed) of the same style and size.
 
 Run:  python benchmarks/imaging_accuracy.py            (~4 min on one core)
       python benchmarks/imaging_accuracy.py --quick    (26 and 48 px only)
-      python benchmarks/imaging_accuracy.py --rig      (~10 min: the rig table)
+      python benchmarks/imaging_accuracy.py --rig      (~5 min: the rig table)
+      python benchmarks/imaging_accuracy.py --rig --seed 11 0 23
+                                                       (~13 min: three packings, phi_err's
+                                                        calibration over all)
       python benchmarks/imaging_accuracy.py --rig --styles front --sizes 48 --effects all
                                                        (rows of it)
       python benchmarks/imaging_accuracy.py --rig --camera
