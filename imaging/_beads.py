@@ -123,8 +123,10 @@ def find_candidates(grey, d_px, bounds, polarity=None, judge=None, px_per_bead=1
     # The Sobel sums scaled by 1/8 (a power of two: exact).
     gx = cv2.Sobel(small, cv2.CV_32F, 1, 0, ksize=3, scale=0.125)
     gy = cv2.Sobel(small, cv2.CV_32F, 0, 1, ksize=3, scale=0.125)
-    ring, _ = _ring_kernels(round(r, 2), half)
-    response = _ring_filter(small, round(r, 2), half, radial=True)
+    # The kernels keyed by r to 0.01 px (`_ring_kernels`).
+    r_key = round(r, 2)
+    ring, _ = _ring_kernels(r_key, half)
+    response = _ring_filter(small, r_key, half, radial=True)
     # Normalised by the gradient energy on the same ring (Cauchy-Schwarz:
     # |response| <= sqrt(sum w * sum w |g|^2)), the response becomes the
     # coherence of the gradient with a centred circle, in [-1, 1]: a dim bead
@@ -134,7 +136,7 @@ def find_candidates(grey, d_px, bounds, polarity=None, judge=None, px_per_bead=1
     # float64 copy three times as much.
     np.multiply(gx, gx, out=gx)
     gx += np.multiply(gy, gy, out=gy)
-    energy = _ring_filter(gx, round(r, 2), half, radial=False)
+    energy = _ring_filter(gx, r_key, half, radial=False)
     np.maximum(energy, 1e-20, out=energy)
     energy *= np.float32(ring.sum())
     coherence = np.divide(response, np.sqrt(energy, out=energy), out=energy)

@@ -23,6 +23,7 @@ faces are touched by the beads and bound the bed, so the beads find them:
 
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import cv2
 import numpy as np
@@ -234,6 +235,29 @@ def pieces(pairs, n):
     return connected_components(graph, directed=False)[1]
 
 
+class Bed(NamedTuple):
+    """The bed's bead candidates in a photo (`find_bed`).
+
+    Attributes
+    ----------
+    x, y : (N,) float ndarray, [px]
+        Candidate centres of the bed's beads (to ~0.05 d).
+    polarity : int
+        +1 for dark beads, -1 for bright.
+    grown : (N,) bool ndarray
+        Those taken in growing the bed down (`_grown_down`): beads fainter
+        than the bed's, whose ring peaks their interstices may outrank.
+    d_px : float, [px]
+        The median distance between neighbouring candidates.
+    """
+
+    x: np.ndarray
+    y: np.ndarray
+    polarity: int
+    grown: np.ndarray
+    d_px: float
+
+
 def find_bed(grey, d_px):
     """The bed: bead candidates over the whole photo, in their largest cluster.
 
@@ -245,15 +269,7 @@ def find_bed(grey, d_px):
 
     Returns
     -------
-    x, y : (N,) float ndarray, [px]
-        Candidate centres of the bed's beads (to ~0.05 d).
-    grown : (N,) bool ndarray
-        Those taken in growing the bed down (`_grown_down`): beads fainter
-        than the bed's, whose ring peaks their interstices may outrank.
-    d_px : float, [px]
-        The median distance between neighbouring candidates.
-    polarity : int
-        +1 for dark beads, -1 for bright.
+    Bed
     """
     h, w = grey.shape
     # The beads' contrast is judged in the photo's central part, where the
@@ -336,7 +352,7 @@ def find_bed(grey, d_px):
         raise PhotoError(f"no bead bed found: the largest cluster of bead-like spots of "
                          f"{d_px:.1f} px holds {x.size}")
     nn, _ = cKDTree(np.column_stack([x, y])).query(np.column_stack([x, y]), 2)
-    return x, y, np.arange(x.size) >= core, float(np.median(nn[:, 1])), polarity
+    return Bed(x, y, polarity, np.arange(x.size) >= core, float(np.median(nn[:, 1])))
 
 
 def _grown_down(x, y, spots_x, spots_y, d_px):
@@ -691,18 +707,20 @@ def _width(left, right, y, d_px):
 
 
 def _bed_lines(grey, d_px, expected=None, tolerance=0.06):
-    # The bed at bead size d_px and the lines through the beads lining its
-    # walls and floor; a string saying what failed otherwise. A bed whose
+    # The bed at bead size d_px (`Bed`) and the lines through the beads
+    # lining its walls and floor, then the bed's width in beads between the
+    # walls' lines; a string saying what failed otherwise. A bed whose
     # walls' lines are not `expected` beads apart (to `tolerance`) may have
     # a column of glints in a wall a bead outside its face, linked to the
     # beads against it: the lines most of the bed's extremes lie on are
     # tried too.
     try:
-        x, y, grown, d_nn, polarity = find_bed(grey, d_px)
-        if abs(d_nn / d_px - 1.0) > 0.1:
-            x, y, grown, d_nn, polarity = find_bed(grey, d_nn)
+        bed = find_bed(grey, d_px)
+        if abs(bed.d_px / d_px - 1.0) > 0.1:
+            bed = find_bed(grey, bed.d_px)
     except PhotoError as err:
         return str(err)
+    x, y, d_nn = bed.x, bed.y, bed.d_px
     left, right = _walls(x, y, d_nn)
     if (expected is not None and left is not None and right is not None
             and abs(_width(left, right, y, d_nn) / expected - 1.0) > tolerance):
@@ -716,7 +734,7 @@ def _bed_lines(grey, d_px, expected=None, tolerance=0.06):
     for name, env in (("left wall", left), ("right wall", right), ("floor", floor)):
         if env is None:
             return f"the bed's {x.size} beads of {d_nn:.1f} px do not line up along a {name}"
-    return x, y, grown, polarity, d_nn, left, right, floor, _width(left, right, y, d_nn)
+    return bed, left, right, floor, _width(left, right, y, d_nn)
 
 
 def find_frame(grey, cell_width_mm, bead_d_mm, guesses=(), k1=None, tolerance=0.06,
@@ -747,9 +765,8 @@ def find_frame(grey, cell_width_mm, bead_d_mm, guesses=(), k1=None, tolerance=0.
     Returns
     -------
     frame : CellFrame
-    bed : tuple
-        The bed's candidate centres ``(x_px, y_px)``, the polarity, and
-        which centres were grown into it (`find_bed`).
+    bed : Bed
+        The bed the frame was found from (`find_bed`).
 
     Raises
     ------
@@ -784,8 +801,8 @@ def find_frame(grey, cell_width_mm, bead_d_mm, guesses=(), k1=None, tolerance=0.
             if abs(width_beads / expected - 1.0) <= tolerance:
                 found = bed
                 break
-            wrong_width.append(f"{source}: the bed is {width_beads:.1f} beads of {bed[3]:.1f} px "
-                               "wide")
+            wrong_width.append(f"{source}: the bed is {width_beads:.1f} beads of "
+                               f"{bed[0].d_px:.1f} px wide")
         if found is not None:
             break
     if found is None:
@@ -793,13 +810,14 @@ def find_frame(grey, cell_width_mm, bead_d_mm, guesses=(), k1=None, tolerance=0.
             f"no cell found: a {cell_width_mm} mm cell of {bead_d_mm} mm beads holds "
             f"{expected:.1f} beads across; " + "; ".join((wrong_width + seen)[:3])
             + ": check cell.width_mm and beads.diameter_mm, and that the cell is in view")
-    x, y, grown, polarity, d_px, left, right, floor, width_beads = found
+    bed, left, right, floor, width_beads = found
+    x, y, polarity, d_px = bed.x, bed.y, bed.polarity, bed.d_px
     r = 0.5 * d_px
 
     faces, info = {}, {}
     blur = max(0.8, 0.03 * d_px)
     specs = {}
-    bed = cKDTree(np.column_stack([x, y]))
+    bed_tree = cKDTree(np.column_stack([x, y]))
     y_floor = np.polyval(floor[:2], 0.5 * w)
     for name, env, side in (("left", left, -1), ("right", right, +1)):
         # Centres on x = a + b y; the face is r further out along the normal.
@@ -824,7 +842,7 @@ def find_frame(grey, cell_width_mm, bead_d_mm, guesses=(), k1=None, tolerance=0.
                           "from": "beads resting on it"}
             continue
         t_lo, t_hi = (lo - p0[1]) / e[1], (hi - p0[1]) / e[1]
-        got = _sample_face(grey, (p0, e), t_lo, t_hi, inward, bed, r, blur)
+        got = _sample_face(grey, (p0, e), t_lo, t_hi, inward, bed_tree, r, blur)
         if got is None:
             raise PhotoError(f"no cell found: the {name} {'face' if name == 'floor' else 'wall'}"
                              f"'s inner face is hidden (fewer than 20 clean points beside the "
@@ -836,7 +854,7 @@ def find_frame(grey, cell_width_mm, bead_d_mm, guesses=(), k1=None, tolerance=0.
         e2 = np.array([-n[1], n[0]]) * np.sign(np.dot([-n[1], n[0]], e))
         q0 = np.array(c * n)
         t2 = (p0 + t_lo * e - q0) @ e2, (p0 + t_hi * e - q0) @ e2
-        again = _sample_face(grey, (q0, e2), t2[0], t2[1], inward, bed, r, got[2],
+        again = _sample_face(grey, (q0, e2), t2[0], t2[1], inward, bed_tree, r, got[2],
                              reach_d=(0.12, 0.12), polarity=polarity)
         got = again if again is not None else got
         faces[name], contrast, blur_fit = got
@@ -902,7 +920,7 @@ def find_frame(grey, cell_width_mm, bead_d_mm, guesses=(), k1=None, tolerance=0.
     return CellFrame(homography=frame["h"], k1=float(k1), centre_px=centre,
                      half_diagonal_px=half, px_per_mm=s, blur_px=blur,
                      scale_rel_err=scale_rel, face_err_mm=face_err,
-                     diagnostics=diagnostics, camera=camera), (x, y, polarity, grown)
+                     diagnostics=diagnostics, camera=camera), bed
 
 
 def _homography(lines, width_mm, centre, x_bed, y_bed, k1, half, camera_matrix=None):

@@ -1072,12 +1072,10 @@ def _rig_cell(grey, guesses, config, clock):
         guesses = [("the camera's scale", config.px_per_mm * config.bead_d_mm)]
     setup = config.setup or PhotoSetup()
     if setup.corners_px is not None:
-        frame, (bx, by, bed_polarity, grown) = frame_from_corners(
-            grey, setup, config.cell_width_mm, config.bead_d_mm)
+        frame, bed = frame_from_corners(grey, setup, config.cell_width_mm, config.bead_d_mm)
     else:
-        frame, (bx, by, bed_polarity, grown) = find_frame(
-            grey, config.cell_width_mm, config.bead_d_mm, guesses=guesses,
-            tolerance=config.bead_size_tolerance, camera=setup.camera)
+        frame, bed = find_frame(grey, config.cell_width_mm, config.bead_d_mm, guesses=guesses,
+                                tolerance=config.bead_size_tolerance, camera=setup.camera)
     s = frame.px_per_mm
     d_px = s * config.bead_d_mm
     if d_px < 8:
@@ -1086,7 +1084,7 @@ def _rig_cell(grey, guesses, config, clock):
     # The cell's span in view: the faces plus a guard, up to the bed's top
     # (the highest candidate) and a bead and a half above.
     guard = max(0.5 * config.bead_d_mm, 3.0 * frame.blur_px / s)
-    _, bed_y = frame.to_cell(bx, by)
+    _, bed_y = frame.to_cell(bed.x, bed.y)
     top = float(bed_y.max()) + 1.5 * config.bead_d_mm
     rect = rectify(grey, frame, (-guard, config.cell_width_mm + guard), (-guard, top))
     cell = CellEdges(left_px=guard * s, right_px=(guard + config.cell_width_mm) * s,
@@ -1094,15 +1092,15 @@ def _rig_cell(grey, guesses, config, clock):
     clock["cell"] = time.perf_counter()
     # Dark beads on a bright plate are back-lit glass: fitted on their
     # silhouettes alone.
-    interior_r = BACK_LIT_INTERIOR_R if bed_polarity > 0 else None
+    interior_r = BACK_LIT_INTERIOR_R if bed.polarity > 0 else None
     # The beads' polarity is the bed's, judged over the bed where it found
     # the cell: within the cell alone a front lamp's shadows on the plate,
     # dark spots a bead apart, may outvote the beads.
     # The beads the bed was grown by are the first candidates there.
-    gx, gy = frame.to_cell(bx[grown], by[grown])
+    gx, gy = frame.to_cell(bed.x[bed.grown], bed.y[bed.grown])
     seeds = ((np.asarray(gx) + guard) * s, (top - np.asarray(gy)) * s)
     xr, yr, quality, diagnostics = _detect(rect, cell, d_px, config, clock,
-                                           interior_r=interior_r, polarity=bed_polarity,
+                                           interior_r=interior_r, polarity=bed.polarity,
                                            seeds=seeds)
     alone = _detached(xr, yr, d_px)
     diagnostics["rejected"]["isolated"] = int(alone.sum())
@@ -1246,7 +1244,7 @@ def _rig_cell(grey, guesses, config, clock):
     # uncertainty moves the beads by more than K1_WARN_D rms.
     if frame.diagnostics["k1_fitted"]:
         k1_move_d = (frame.diagnostics["k1_sigma"]
-                     * _k1_displacement(bx, by, frame.centre_px, frame.half_diagonal_px) / d_px)
+                     * _k1_displacement(bed.x, bed.y, frame.centre_px, frame.half_diagonal_px) / d_px)
         diagnostics["k1_move_d"] = k1_move_d
         if k1_move_d > K1_WARN_D:
             warnings.append(f"lens distortion k1 = {frame.k1:+.4f} fitted to the walls' bow, "

@@ -211,9 +211,8 @@ def frame_from_corners(grey, setup, cell_width_mm, bead_d_mm):
     frame : CellFrame
         The homography from the four corners (undistorted by the camera
         model when there is one); uncertainties from ``corners_err_px``.
-    bed : tuple
-        The bed's candidate centres ``(x_px, y_px)``, polarity and which
-        were grown into it (`imaging._frame.find_bed` at the corners' scale).
+    bed : imaging._frame.Bed
+        The bed at the corners' scale (`imaging._frame.find_bed`).
     """
     h, w = grey.shape
     corners = np.asarray(setup.corners_px)
@@ -224,7 +223,7 @@ def frame_from_corners(grey, setup, cell_width_mm, bead_d_mm):
     homography = cv2.getPerspectiveTransform(cell.astype(np.float32),
                                              corners.astype(np.float32)).astype(float)
     s = float(np.linalg.norm(corners[1] - corners[0]) / cell_width_mm)
-    x, y, grown, _, polarity = find_bed(grey, s * bead_d_mm)
+    bed = find_bed(grey, s * bead_d_mm)
     left, right = corners[3] - corners[0], corners[2] - corners[1]
     cos = float(np.dot(left, right) / (np.linalg.norm(left) * np.linalg.norm(right)))
     err = setup.corners_err_px
@@ -232,7 +231,7 @@ def frame_from_corners(grey, setup, cell_width_mm, bead_d_mm):
                    "corners_px": [list(c) for c in setup.corners_px],
                    "faces": {"walls_converge_deg": math.degrees(math.acos(min(1.0, cos)))},
                    "k1": 0.0, "k1_fitted": False, "bead_d_px": s * bead_d_mm,
-                   "bed_candidates": int(x.size)}
+                   "bed_candidates": int(bed.x.size)}
     frame = CellFrame(
         homography=homography, k1=0.0, centre_px=(0.5 * (w - 1), 0.5 * (h - 1)),
         half_diagonal_px=0.5 * math.hypot(w, h), px_per_mm=s,
@@ -243,4 +242,4 @@ def frame_from_corners(grey, setup, cell_width_mm, bead_d_mm):
         scale_rel_err=math.sqrt(2) * err / (s * cell_width_mm),
         face_err_mm={name: err / s for name in ("left", "right", "floor")},
         diagnostics=diagnostics, camera=setup.camera)
-    return frame, (x, y, polarity, grown)
+    return frame, bed

@@ -1,6 +1,7 @@
 """The cell found in photos of the whole rig (imaging._frame and the rig path)."""
 
 import dataclasses
+import re
 import functools
 from pathlib import Path
 
@@ -132,6 +133,18 @@ def test_the_bed_at_the_true_size_lines_up_along_both_walls():
     # spacing to ~1%.
     assert abs(bed[-1] / 28.0 - 1.0) < 0.02
 
+
+def test_a_bed_of_the_wrong_width_is_named_with_its_bead_size():
+    # A 12 mm cell taken for a 16 mm one: no bead size makes a bed 16 beads
+    # across, and the error names each bed seen by its width in beads and
+    # the bead size it was found at (24 px per bead here, the candidates'
+    # spacing good to a few percent), not by another of its figures.
+    image, _ = _rig_photo("front", 0.0)
+    with pytest.raises(PhotoError, match="no cell found") as err:
+        process_image(image, ProcessConfig(cell_width_mm=16.0, margin_mm=2.0))
+    sizes = [float(m) for m in re.findall(r"the bed is [0-9.]+ beads of ([-0-9.]+) px wide",
+                                          str(err.value))]
+    assert sizes and all(abs(v / 24.0 - 1.0) < 0.05 for v in sizes), str(err.value)
 
 def test_matches_resting_on_nothing_are_peeled_off_the_top():
     # Under gravity every bead rests on the floor or on a bead it touches
