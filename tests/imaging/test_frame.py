@@ -6,6 +6,7 @@ import functools
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 from scipy import ndimage
 from scipy.spatial import cKDTree
@@ -584,8 +585,7 @@ def test_a_match_under_the_bottom_row_neither_tilts_the_floor_nor_counts():
     # fitted trimmed, what lies under it dropped: every bead of the 180 and
     # phi within the run's phi_err_max of the truth.
     root = Path(__file__).resolve().parents[2] / "sample_data" / "experiment" / "nu50hz_g03.0"
-    truth = {int(t): phi for t, phi in np.genfromtxt(root / "truth" / "phi.csv", delimiter=",",
-                                                   names=True, usecols=(0, 4))}
+    truth = pd.read_csv(root / "truth" / "phi.csv").set_index("tap")["phi"]
     result = process_photo(root / "images" / "tap_000026.jpg", ProcessConfig(
         cell_width_mm=CELL_MM, margin_mm=2.0, bead_count=180, px_per_mm=26.0,
         phi_err_max=1e-3))
