@@ -346,7 +346,36 @@ def dense_packing(n_beads, cell_width_mm, d_mm=1.0, *, gap_mm=None, crystal_frac
     pos = np.vstack([sites + rng.normal(0, 0.01 * d_mm, sites.shape), loose])
     z = rng.uniform(r, gap - r, n_beads) if gap > d_mm else np.full(n_beads, r)
     _settle(pos, z, d_mm, cell_width_mm, rng)
+    _land(pos, z, d_mm)
     return pos[:, 0].copy(), pos[:, 1].copy(), z - r
+
+
+# Gap to every other bead beyond which a bead the settling left is in mid-air
+# and falls the rest of the way, [d]: the fall slows to nothing by the last
+# step, and one bead in 800 was left more than that from every other (68 of
+# 54000 in 60 packings of 900; six of them 1.07-1.5 d from every other in
+# projection, touching nothing in a photo either). Below 0.01 d (half a
+# pixel at 48 px per bead) a gap is not seen.
+LANDING_GAP_D = 0.01
+
+
+def _land(pos, z, d):
+    # Each bead touching nothing (a gap over LANDING_GAP_D to every other
+    # bead, off the floor) falls straight down onto the first bead or the
+    # floor in its way, lowest first, so a bead lands on beads that have.
+    r = 0.5 * d
+    tree = cKDTree(np.column_stack([pos, z]))
+    gap = tree.query(np.column_stack([pos, z]), 2)[0][:, 1] - d
+    for i in np.argsort(pos[:, 1], kind="stable"):
+        if gap[i] <= LANDING_GAP_D * d or pos[i, 1] <= r + LANDING_GAP_D * d:
+            continue
+        dz = z - z[i]
+        allowed2 = d * d - dz * dz
+        dx = pos[:, 0] - pos[i, 0]
+        below = (pos[:, 1] < pos[i, 1]) & (dx * dx < allowed2)
+        below[i] = False
+        rest = pos[below, 1] + np.sqrt(allowed2[below] - dx[below] ** 2)
+        pos[i, 1] = max(r, float(rest.max())) if rest.size else r
 
 
 def _settle(pos, z, d, width, rng, steps=200, sweeps=4, final_steps=40):

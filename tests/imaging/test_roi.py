@@ -47,11 +47,12 @@ def _config(**setup):
 def test_clutter_outside_the_region_is_not_looked_at(walls_alone_in_doubt):
     clutter, truth = _cluttered()
     # Without a region the photo is an error, never the tray measured as the bed.
-    # Which wrong bed the message names (too wide, not lined up along a wall)
-    # depends on the size tried: under this ring light the tray's spots at 24
-    # px per bead are beads or beads mixed with the interstices' glints by a
-    # few tenths of a px of the trial size.
-    with pytest.raises(PhotoError, match="no cell found.*the bed's"):
+    # Which wrong bed the message names (too wide, not lined up along a wall,
+    # or none at the sizes the spots' spacings suggest) depends on the sizes
+    # tried: under this ring light the tray's spots at 24 px per bead are
+    # beads or beads mixed with the interstices' glints by a few tenths of a
+    # px of the trial size.
+    with pytest.raises(PhotoError, match="no cell found"):
         process_image(clutter, ProcessConfig(cell_width_mm=CELL_MM, margin_mm=2.0))
     h, w = _rig()[0].shape
     # The rig's own part of the photo as a polygon (a pentagon: a corner of

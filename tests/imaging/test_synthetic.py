@@ -100,6 +100,19 @@ def test_dense_packing_respects_walls_floor_and_depth_overlaps():
         assert 300 * np.pi / 4 / (12.0 * top) > 0.75
 
 
+def test_dense_packing_leaves_no_bead_in_mid_air():
+    # Settled, every bead touches another or the floor. Before beads the
+    # fall left behind landed, seed 48 held a bead 1.51 d from every other
+    # in projection, against the right wall.
+    x, y, z = synthetic.dense_packing(900, 28.0, seed=48)
+    centres = np.column_stack([x, y, z])
+    gap = cKDTree(centres).query(centres, 2)[0][:, 1] - 1.0
+    # The landing's own criterion, and overlaps the settling leaves (< 1e-3 d).
+    off_floor = y > 0.5 + synthetic.LANDING_GAP_D
+    assert gap[off_floor].max() <= synthetic.LANDING_GAP_D
+    assert gap.min() > -1e-3
+
+
 def test_score_detection_counts_and_measures(photo):
     _, truth = photo()
     x, y = np.array(truth["x_px"]), np.array(truth["y_px"])
