@@ -942,6 +942,15 @@ K1_WARN_D = 0.005
 # per bead) leaving out 0.7-0.8 of the radius takes the rms from 0.010-0.032
 # d to 0.001-0.004 d; 0.9 leaves too few pixels to fit at 26 px per bead.
 BACK_LIT_INTERIOR_R = 0.7
+# The cell's span above the bed's highest candidate, [d]. The bed is the
+# 3-core of the candidates' neighbour graph (`_frame.find_bed`), which peels
+# a top bead with fewer than three neighbours, a wall's column of them with
+# it: on a front-lit rig photo the highest bead stood 1.44 d above the bed's
+# top and was fitted on the half of it the span held. A match within
+# TOP_CLEAR_D of the span's top (its bead reaching a template's footprint,
+# 1.3 r, past it) has the span raised and the beads found again.
+TOP_MARGIN_D = 1.5
+TOP_CLEAR_D = 1.0
 # Convergence of the walls above which a keystone is reported, [degree]: the
 # walls' directions are measured to ~0.002 degrees (300 edge points each).
 KEYSTONE_WARN_DEG = 0.03
@@ -1082,26 +1091,35 @@ def _rig_cell(grey, guesses, config, clock):
         raise PhotoError(f"beads are {d_px:.1f} px across at the scale the walls give "
                          f"({s:.2f} px/mm); expected at least 8 px per bead")
     # The cell's span in view: the faces plus a guard, up to the bed's top
-    # (the highest candidate) and a bead and a half above.
+    # (its highest candidate) and TOP_MARGIN_D above.
     guard = max(0.5 * config.bead_d_mm, 3.0 * frame.blur_px / s)
     _, bed_y = frame.to_cell(bed.x, bed.y)
-    top = float(bed_y.max()) + 1.5 * config.bead_d_mm
-    rect = rectify(grey, frame, (-guard, config.cell_width_mm + guard), (-guard, top))
-    cell = CellEdges(left_px=guard * s, right_px=(guard + config.cell_width_mm) * s,
-                     floor_px=top * s, blur_px=frame.blur_px, coherence=1.0)
-    clock["cell"] = time.perf_counter()
+    top = float(bed_y.max()) + TOP_MARGIN_D * config.bead_d_mm
     # Dark beads on a bright plate are back-lit glass: fitted on their
     # silhouettes alone.
     interior_r = BACK_LIT_INTERIOR_R if bed.polarity > 0 else None
-    # The beads' polarity is the bed's, judged over the bed where it found
-    # the cell: within the cell alone a front lamp's shadows on the plate,
-    # dark spots a bead apart, may outvote the beads.
-    # The beads the bed was grown by are the first candidates there.
     gx, gy = frame.to_cell(bed.x[bed.grown], bed.y[bed.grown])
-    seeds = ((np.asarray(gx) + guard) * s, (top - np.asarray(gy)) * s)
-    xr, yr, quality, diagnostics = _detect(rect, cell, d_px, config, clock,
-                                           interior_r=interior_r, polarity=bed.polarity,
-                                           seeds=seeds)
+    for attempt in range(2):
+        rect = rectify(grey, frame, (-guard, config.cell_width_mm + guard), (-guard, top))
+        cell = CellEdges(left_px=guard * s, right_px=(guard + config.cell_width_mm) * s,
+                         floor_px=top * s, blur_px=frame.blur_px, coherence=1.0)
+        clock["cell"] = time.perf_counter()
+        # The beads' polarity is the bed's, judged over the bed where it
+        # found the cell: within the cell alone a front lamp's shadows on the
+        # plate, dark spots a bead apart, may outvote the beads.
+        # The beads the bed was grown by are the first candidates there.
+        seeds = ((np.asarray(gx) + guard) * s, (top - np.asarray(gy)) * s)
+        xr, yr, quality, diagnostics = _detect(rect, cell, d_px, config, clock,
+                                               interior_r=interior_r, polarity=bed.polarity,
+                                               seeds=seeds)
+        highest = top - float(yr.min()) / s
+        if attempt or highest < top - TOP_CLEAR_D * config.bead_d_mm:
+            break
+        # A match that close to the span's top was fitted on the part of its
+        # bead the span holds: the span raised over it and the beads found
+        # again.
+        top = highest + TOP_MARGIN_D * config.bead_d_mm
+    diagnostics["span_raised"] = bool(attempt)
     alone = _detached(xr, yr, d_px)
     diagnostics["rejected"]["isolated"] = int(alone.sum())
     xr, yr, quality = xr[~alone], yr[~alone], quality[~alone]

@@ -163,6 +163,32 @@ def test_matches_resting_on_nothing_are_peeled_off_the_top():
     assert floating.tolist() == [False] * (x.size + 1) + [True, True]
 
 
+def test_a_column_standing_over_the_bed_is_found_to_its_top(monkeypatch):
+    # The bed the frame is read from is its candidates' 3-core, which peels
+    # a column of beads standing against a wall over the rest of the bed
+    # (each touches two): the cell's span then ended 1.5 d over the bed's
+    # top and missed the column's top bead. A match near the span's top
+    # raises it, and every bead is found; without the raise the top bead
+    # is missed (what makes this test one of the raise).
+    x, y, z = synthetic.dense_packing(260, CELL_MM, seed=3)
+    for _ in range(5):
+        dx, allowed2 = x - 0.5, 1.0 - z ** 2
+        under = dx ** 2 < allowed2
+        landing = (y[under] + np.sqrt(allowed2[under] - dx[under] ** 2)).max()
+        x, y, z = np.r_[x, 0.5], np.r_[y, landing], np.r_[z, 0.0]
+    assert y[-1] > np.max(y[:-5]) + 1.0
+    image, truth = synthetic_rig.render_rig(x, y, 1.0, z, cell_width_mm=CELL_MM, style="front",
+                                            px_per_mm=24.0, seed=10, margin_mm=2.0)
+    config = ProcessConfig(cell_width_mm=CELL_MM, margin_mm=2.0)
+    result = process_image(image, config)
+    score = synthetic_rig.score_rig(result.x_mm, result.y_mm, truth)
+    assert result.diagnostics["span_raised"]
+    assert score["recall"] == 1.0 and score["precision"] == 1.0
+    monkeypatch.setattr(_pipeline, "TOP_CLEAR_D", -np.inf)
+    unraised = process_image(image, config)
+    assert synthetic_rig.score_rig(unraised.x_mm, unraised.y_mm, truth)["n_matched"] == x.size - 1
+
+
 def test_a_frame_whose_matches_all_rest_on_nothing_is_an_error(monkeypatch):
     # Beads found in the cell's frame that all rest on nothing (a frame from a
     # wrong bead size) leave no bed to place the floor by: the rig path says
