@@ -1003,24 +1003,28 @@ def _detached(x, y, d_px):
 
 
 # A bead with another above it within so many d is inside the bed, not on top
-# (none of the 46400 beads of 80 settled packings, `imaging.synthetic.
-# dense_packing` of 260 and 900 beads, is taken for floating; at 1.5 d, two
-# beads with a gap above them were).
+# (`imaging.synthetic.dense_packing` of 260 and 900 beads: at 1.5 d, two
+# beads with a gap above them were taken for floating).
 COVER_D = 2.0
 
 
 def _floating_tops(x_mm, y_mm, d_mm):
-    """Matches on top of the bed that rest on nothing (``(N,)`` bool).
+    """Matches that rest on nothing held up, directly or through others (``(N,)`` bool).
 
     Under gravity every bead rests on the floor or on a bead below it, one it
     touches: 0.93-1.07 d away in projection (`_frame.TOUCH_LO_D`), its centre
-    at least a quarter bead lower. A match with nothing above it within
-    COVER_D that does not (two spots of a glare line 0.86 d apart, 1.1 d from
-    the beads below them, on a rig photo) is none; the tops are peeled until
-    each rests. A match inside the bed is left to the other checks: a bead
-    leaning on a wall may rest on a bead barely below it, and one whose
-    support was missed still holds up those above it.
+    at least a quarter bead lower. Held up are the bottom row, every match
+    resting on one held up, and every match with one held up above it
+    within COVER_D: inside the bed a bead whose support was missed still
+    holds up those above it, and a bead leaning on a wall may rest on one
+    barely below it. The rest is none: spots above the free surface, alone
+    or in a chain (two spots of a glare line 0.95 d apart, the lower 1.2 d
+    from the bed's top bead, the upper resting on it, on a front-lit rig
+    photo: 902 beads of 900). Of 46400 beads in 80 settled packings none is
+    taken for floating, 3 with 1% of them missed at random, 12 with 3%.
     """
+    if x_mm.size == 0:
+        return np.zeros(0, dtype=bool)
     n = x_mm.size
     pairs = cKDTree(np.column_stack([x_mm, y_mm])).query_pairs(COVER_D * d_mm,
                                                                output_type="ndarray")
@@ -1029,16 +1033,18 @@ def _floating_tops(x_mm, y_mm, d_mm):
     dy = y_mm[j] - y_mm[i]
     dist = np.hypot(x_mm[j] - x_mm[i], dy)
     touch = (dist > TOUCH_LO_D * d_mm) & (dist < TOUCH_HI_D * d_mm)
-    on_floor = y_mm < 0.6 * d_mm
-    floating = np.zeros(n, dtype=bool)
+    below = touch & (dy < -0.25 * d_mm)
+    above = dy > 0.25 * d_mm
+    # On the floor: the bottom row, which the floor's fit (after this) puts
+    # at half a bead; before it, the frame's floor may be 0.1 d off.
+    held = y_mm < max(0.6 * d_mm, float(np.percentile(y_mm, 1)) + 0.25 * d_mm)
     while True:
-        live = ~floating[j]
-        above = np.bincount(i[live & (dy > 0.25 * d_mm)], minlength=n) > 0
-        rests = on_floor | (np.bincount(i[live & touch & (dy < -0.25 * d_mm)], minlength=n) > 0)
-        peel = ~floating & ~above & ~rests
-        if not peel.any():
-            return floating
-        floating |= peel
+        rests = np.bincount(i[below & held[j]], minlength=n) > 0
+        covered = np.bincount(i[above & held[j]], minlength=n) > 0
+        grown = held | rests | covered
+        if np.array_equal(grown, held):
+            return ~held
+        held = grown
 
 
 def _touching_none(x_mm, y_mm, d_mm):

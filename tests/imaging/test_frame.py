@@ -189,6 +189,25 @@ def test_a_column_standing_over_the_bed_is_found_to_its_top(monkeypatch):
     assert synthetic_rig.score_rig(unraised.x_mm, unraised.y_mm, truth)["n_matched"] == x.size - 1
 
 
+def test_a_chain_resting_on_nothing_goes_and_beads_over_a_missed_one_stay():
+    # Held up is what rests on the floor or, in turn, on a bead held up. Two
+    # glare spots 0.95 d apart, the upper resting on the lower and the lower
+    # 1.2 d above the bed's top row, hold each other up only: both go. Beads
+    # over a bead missed inside the bed (two rows up: it held those above
+    # it) stay, and the bottom row is the floor's though the frame put the
+    # floor 0.1 d low.
+    rows, cols = np.mgrid[0:10, 0:12]
+    x = (cols + 0.5 * (rows % 2) + 0.5).ravel()
+    y = (rows * np.sqrt(3) / 2 + 0.6).ravel()
+    missed = 2 * 12 + 5
+    x, y = np.delete(x, missed), np.delete(y, missed)
+    top = y.max()
+    chain_x = np.array([4.5, 4.5 + 0.95 * np.cos(1.2)])
+    chain_y = np.array([top + 1.2, top + 1.2 + 0.95 * np.sin(1.2)])
+    floating = _floating_tops(np.r_[x, chain_x], np.r_[y, chain_y], 1.0)
+    assert floating.tolist() == [False] * x.size + [True, True]
+
+
 def test_a_frame_whose_matches_all_rest_on_nothing_is_an_error(monkeypatch):
     # Beads found in the cell's frame that all rest on nothing (a frame from a
     # wrong bead size) leave no bed to place the floor by: the rig path says
