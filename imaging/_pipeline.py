@@ -312,23 +312,31 @@ def _missed_in_holes(x_mm, y_mm, config):
     # around a bead 1.73 d deep), which no settled bed leaves empty.
     # Returns [[x, y, beads], ...] [mm].
     d = config.bead_d_mm
-    if x_mm.size < 10:
-        return []
     # Where a bead's centre may lie, in the frame `_holes` takes (y down
     # from the bed's top: y = -y_mm).
     bounds = (0.5 * d, config.cell_width_mm - 0.5 * d, -np.inf, -0.5 * d)
-    (px, py, depth), _ = _holes(x_mm, -y_mm, d, bounds)
+    px, py, depth_d = _deep_holes(x_mm, -y_mm, d, bounds)
+    return [[float(a), float(-b), int(np.rint(2.3 * k ** 2))]
+            for a, b, k in zip(px, py, depth_d)]
+
+
+def _deep_holes(x, y, d, centre_bounds):
+    # The holes of `_holes` deeper than 1.1 d with two beads or more within
+    # 1.3 d of their deepest point, one point per hole: (x, y, depth [d]).
+    none = np.empty(0), np.empty(0), np.empty(0)
+    if x.size < 10:
+        return none
+    (px, py, depth), _ = _holes(x, y, d, centre_bounds)
     if px.size == 0:
-        return []
+        return none
     # One per hole: a flat-bottomed hole has several deepest points.
     order = np.argsort(-depth, kind="stable")
     one = order[suppress_close(px[order], py[order], 0.6 * d)]
-    px, py, depth = px[one], py[one], depth[one]
-    around = cKDTree(np.column_stack([x_mm, -y_mm])).query_ball_point(
+    px, py, depth = px[one], py[one], depth[one] / d
+    around = cKDTree(np.column_stack([x, y])).query_ball_point(
         np.column_stack([px, py]), 1.3 * d, return_length=True)
-    depth_d = depth / d
-    return [[float(a), float(-b), int(np.rint(2.3 * k ** 2))]
-            for a, b, k, m in zip(px, py, depth_d, around) if k >= 1.1 and m >= 2]
+    deep = (depth >= 1.1) & (around >= 2)
+    return px[deep], py[deep], depth[deep]
 
 
 def _inside(holes_mm, window):
@@ -819,6 +827,11 @@ def _detect(grey, cell, d_px, config, clock, spacing_check=False, interior_r=Non
             break
         x, y, quality, anchor, found = again
         recovered += found
+        # After the first round, the closer look also where a hole deeper
+        # than a bead is left: a crystal's three beads round an interstice
+        # that rang for them (its peak 0.58 d from each hid theirs).
+        if round_ == 0 and found < HOLE_PATCH and _deep_holes(x, y, d_px, centre_bounds)[0].size:
+            continue
         if found == 0 or (round_ == 0 and found < HOLE_PATCH):
             break
     # Refined, two matches closer than beads can be: keep the better.

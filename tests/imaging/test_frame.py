@@ -189,6 +189,26 @@ def test_a_column_standing_over_the_bed_is_found_to_its_top(monkeypatch):
     assert synthetic_rig.score_rig(unraised.x_mm, unraised.y_mm, truth)["n_matched"] == x.size - 1
 
 
+def test_crystal_beads_hidden_by_their_interstices_are_found(monkeypatch):
+    # Ring light at 48 px per bead: in a crystal of the paper's cell the
+    # ring filter rang at interstices, whose peaks (0.58 d from three beads)
+    # hid the beads', and the first hole round, finding fewer than a patch,
+    # ended the search with a hole deeper than a bead left. A hole that deep
+    # goes on to the closer look (the ring's every peak near it): every bead
+    # found, where without it seven were missed.
+    x, y, z = synthetic.dense_packing(900, 28.0, seed=58)
+    d = 1.0 + 0.01 * np.random.default_rng(58).standard_normal(900)
+    image, truth = synthetic_rig.render_rig(x, y, d, z, cell_width_mm=28.0, style="ring",
+                                            px_per_mm=48.0, seed=1058)
+    config = ProcessConfig(cell_width_mm=28.0, bead_count=900)
+    result = process_image(image, config)
+    score = synthetic_rig.score_rig(result.x_mm, result.y_mm, truth)
+    assert score["recall"] == 1.0 and score["precision"] == 1.0
+    monkeypatch.setattr(_pipeline, "_deep_holes", lambda *a: (np.empty(0),) * 3)
+    shallow = process_image(image, config)
+    assert synthetic_rig.score_rig(shallow.x_mm, shallow.y_mm, truth)["recall"] < 1.0
+
+
 def test_a_chain_resting_on_nothing_goes_and_beads_over_a_missed_one_stay():
     # Held up is what rests on the floor or, in turn, on a bead held up. Two
     # glare spots 0.95 d apart, the upper resting on the lower and the lower
