@@ -354,12 +354,14 @@ def _inside(holes_mm, window):
 # every bead (+10-15% of a back-lit photo's time when it finds nothing).
 HOLE_ROUNDS = 12
 HOLE_PATCH = 10
-# Smallest contrast, relative to the typical bead's, of a bead recovered in a
-# hole. On the benchmark's photos (5 seeds, every style, 26 and 48 px per
-# bead: 433 hole candidates) an empty hole fits a gain within 0.06 of zero
-# (the background's own structure) and the dimmest bead 0.41 (a ring-lit bead
-# deep in the gap): 0.2 is 3x clear of the one and 2x of the other.
-HOLE_MIN_GAIN = 0.2
+# Smallest contrast, relative to the typical bead's, of a match. On the
+# benchmark's photos (5 seeds, every style, 26 and 48 px per bead: 433 hole
+# candidates) an empty hole fits a gain within 0.06 of zero (the background's
+# own structure) and the dimmest bead 0.41 (a ring-lit bead deep in the gap):
+# 0.2 is 3x clear of the one and 2x of the other. A glare line's spots above
+# the bed of a front-lit rig photo, matched well enough (quality 0.55-0.69)
+# in a chain of three 0.95 d apart that held each other up, have 0.06.
+MIN_GAIN = 0.2
 # Closest two beads may sit in projection, [d]. Two touching in a gap of
 # 1.15 d are 0.99 d apart, and 0.85 d allows a gap of 1.5 d: of two matches
 # nearer, one is the background between beads (0.6 d from three beads, on a
@@ -378,14 +380,14 @@ def _last_round(grey, x, y, hx, hy, d_px, bounds, min_quality, light, interior_r
                                interior_r=interior_r)
     # A bead in a hole may be dim (lit from its depth in the gap, its own
     # albedo): it needs the sign of a bead and a contrast g of at least
-    # HOLE_MIN_GAIN of the typical one, and to match half as well as a bead
+    # MIN_GAIN of the typical one, and to match half as well as a bead
     # must once its lower contrast is allowed for. The quality is the share
     # of the pixels' variance the match explains, S / (S + N); a bead of
     # contrast g has g^2 the signal S of a typical one over the same noise N.
     g = info["gain"][n:] / np.median(info["gain"][:n])
     q_min = 0.5 * min_quality
     signal_to_noise = g ** 2 * q_min / (1.0 - q_min)
-    good = ((g >= HOLE_MIN_GAIN) & (aq[n:] >= signal_to_noise / (1.0 + signal_to_noise))
+    good = ((g >= MIN_GAIN) & (aq[n:] >= signal_to_noise / (1.0 + signal_to_noise))
             & (np.hypot(ax[n:] - hx, ay[n:] - hy) <= 0.3 * d_px))
     # Best matches first; one that converged onto a bead already kept, or
     # that would overlap one, is none.
@@ -781,10 +783,14 @@ def _detect(grey, cell, d_px, config, clock, spacing_check=False, interior_r=Non
 
     rejected = {}
     weak = quality < config.min_quality
+    gain = coarse["gain"]
+    faint = ~weak & (gain < MIN_GAIN * (np.median(gain[~weak]) if (~weak).any() else 1.0))
     drifted = np.hypot(x - x0, y - y0) > 0.3 * d_px
     outside = ((x < centre_bounds[0]) | (x > centre_bounds[1]) | (y > centre_bounds[3])
                | (y < -0.5 * d_px))
     rejected["weak_match"] = int(weak.sum())
+    rejected["faint"] = int(faint.sum())
+    weak |= faint
     rejected["drifted"] = int((drifted & ~weak).sum())
     rejected["outside_cell"] = int((outside & ~weak & ~drifted).sum())
     keep = ~(weak | drifted | outside)

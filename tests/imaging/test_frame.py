@@ -209,6 +209,26 @@ def test_crystal_beads_hidden_by_their_interstices_are_found(monkeypatch):
     assert synthetic_rig.score_rig(shallow.x_mm, shallow.y_mm, truth)["recall"] < 1.0
 
 
+def test_glare_spots_of_a_tenth_of_a_beads_contrast_are_none(monkeypatch):
+    # A front-lit rig photo of the paper's cell, tilted 2 degrees: a glare
+    # line above the bed rang at three spots 0.95 d apart, which matched the
+    # mean bead well enough, held each other up and were three beads too
+    # many. Their contrast is 0.06 of the typical bead's, the dimmest bead's
+    # 0.41: under MIN_GAIN they are none, and without that floor they stay.
+    x, y, z = synthetic.dense_packing(900, 28.0, seed=23)
+    d = 1.0 + 0.001 * np.random.default_rng(23).standard_normal(900)
+    image, truth = synthetic_rig.render_rig(x, y, d, z, cell_width_mm=28.0, style="front",
+                                            px_per_mm=48.0, keystone_deg=2.0, seed=1023)
+    config = ProcessConfig(cell_width_mm=28.0, bead_count=900)
+    result = process_image(image, config)
+    score = synthetic_rig.score_rig(result.x_mm, result.y_mm, truth)
+    assert score["recall"] == 1.0 and score["precision"] == 1.0
+    assert result.diagnostics["rejected"]["faint"] >= 3
+    monkeypatch.setattr(_pipeline, "MIN_GAIN", 0.0)
+    unfloored = process_image(image, config)
+    assert synthetic_rig.score_rig(unfloored.x_mm, unfloored.y_mm, truth)["precision"] < 1.0
+
+
 def test_a_chain_resting_on_nothing_goes_and_beads_over_a_missed_one_stay():
     # Held up is what rests on the floor or, in turn, on a bead held up. Two
     # glare spots 0.95 d apart, the upper resting on the lower and the lower
@@ -648,14 +668,16 @@ def test_a_match_under_the_bottom_row_neither_tilts_the_floor_nor_counts():
     # for the floor, which came out tilted, and the photo was an error ("the
     # floor found is not the face the beads touch", -1.04 d). The floor is
     # fitted trimmed, what lies under it dropped: every bead of the 180 and
-    # phi within the run's phi_err_max of the truth.
+    # phi within the run's phi_err_max of the truth. The glints (two, of 0.1
+    # a bead's contrast) now go before the floor's fit, as faint matches.
     root = Path(__file__).resolve().parents[2] / "sample_data" / "experiment" / "nu50hz_g03.0"
     truth = pd.read_csv(root / "truth" / "phi.csv").set_index("tap")["phi"]
     result = process_photo(root / "images" / "tap_000026.jpg", ProcessConfig(
         cell_width_mm=CELL_MM, margin_mm=2.0, bead_count=180, px_per_mm=26.0,
         phi_err_max=1e-3))
     assert result.status != "error", result.error
-    assert result.diagnostics["rejected"]["below_floor"] >= 1
+    rejected = result.diagnostics["rejected"]
+    assert rejected["faint"] + rejected["below_floor"] >= 1
     assert result.x_mm.size == 180
     assert abs(result.phi - truth[26]) < 1e-3
 
