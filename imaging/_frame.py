@@ -968,13 +968,21 @@ def _homography(lines, width_mm, centre, x_bed, y_bed, k1, half, camera_matrix=N
 TOUCH_LO_D, TOUCH_HI_D = 0.93, 1.07
 # A packing's own contacts need not be isotropic in projection (beads resting
 # in the dips below them overlap their neighbours' projections more than
-# those side by side, a crystal's rows are not its diagonals): in their true
-# positions the contacts of settled packings (`imaging.synthetic.dense_packing`)
-# read a stretch of rms 3.1e-4 over ten of 900 beads (~1430 contacts each,
-# seeds 11-20) and 6.0e-4 over twelve of 260 (~420, seeds 1-12): the rms
-# times the square root of the contacts, FABRIC_STRETCH, is the floor of the
-# stretch's uncertainty.
-FABRIC_STRETCH = 0.012
+# those side by side, a crystal's rows are not its diagonals), and the
+# centroids' scatter blurs the contacts' peak into the neighbours a hair
+# apart beside it (a crystal's rows 0.002 d, more of them side by side than
+# one over another). The contacts of settled packings (`imaging.synthetic.
+# dense_packing`, seeds 11-30, twenty of 900 beads and twenty of 260), in
+# their true positions and with 0.0007-0.0028 d of scatter added along each
+# axis, read a stretch whose rms times the square root of the contacts used
+# grows with the peak's width w (the fit's robust sigma, [d]) as
+# FABRIC_STRETCH + FABRIC_PER_WIDTH w, to within 14% (0.009-0.012 at w =
+# 0.001 d, true positions; 0.028 at 0.0048 d, rms 6.1e-4 and mean -5.2e-4
+# over the 900-bead packings): the floor of the stretch's uncertainty. At
+# 0.012 flat, a 2-degree keystone's phi came out more than one phi_err off
+# on 18 of 48 tilted rig benchmark photos and 2.2-2.7 phi_err off on two.
+FABRIC_STRETCH = 0.0049
+FABRIC_PER_WIDTH = 4.7
 
 
 def lattice_aspect(x_mm, y_mm, d_mm):
@@ -999,8 +1007,9 @@ def lattice_aspect(x_mm, y_mm, d_mm):
         1 / (1 + a) to undo it.
     sigma : float
         One-sigma uncertainty of ``a``: the contacts' scatter and the
-        packing's own anisotropy (`FABRIC_STRETCH` / sqrt(n)) in
-        quadrature.
+        packing's own anisotropy as that scatter shows it
+        ((`FABRIC_STRETCH` + `FABRIC_PER_WIDTH` w) / sqrt(n), w the scatter
+        in d) in quadrature.
     n : int
         Contacts used.
     """
@@ -1026,7 +1035,7 @@ def lattice_aspect(x_mm, y_mm, d_mm):
         keep = np.abs(res) < 2.5 * sigma
     spread = float(np.std(sin2[keep]))
     err = sigma / math.sqrt(keep.sum()) / max(spread, 1e-6) / coef[0]
-    fabric = FABRIC_STRETCH / math.sqrt(keep.sum())
+    fabric = (FABRIC_STRETCH + FABRIC_PER_WIDTH * sigma / coef[0]) / math.sqrt(keep.sum())
     return float(coef[1] / coef[0]), float(math.hypot(err, fabric)), int(keep.sum())
 
 

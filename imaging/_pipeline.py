@@ -974,14 +974,14 @@ TOP_CLEAR_D = 1.0
 # walls' directions are measured to ~0.002 degrees (300 edge points each).
 KEYSTONE_WARN_DEG = 0.03
 # A stretch along y the contacts show is taken as real past so many of its
-# sigmas when the walls do not converge (3: about 1e-3, what a 2.6-degree
-# tilt or a back light's parallax fitted on the beads' interiors gives).
+# sigmas when the walls do not converge (3: about 1.9e-3 for 900 beads, what
+# a 3.5-degree tilt gives, 3.5e-3 for 260).
 STRETCH_SIGNIFICANT = 3.0
 # Largest error of the heights, at the bed's top, that the contacts' fit of
 # a keystone's foreshortening may leave for the photo to be ok, [d]: the
-# stretch is good to ~3e-4 (the packing's own anisotropy), 0.009 d at the
-# top of a 30 mm bed, so a tilted camera is a warning unless the bed is
-# under ~16 mm high.
+# stretch is good to ~6e-4 for 900 beads (the packing's own anisotropy as
+# the centroids' scatter shows it), 0.018 d at the top of a 30 mm bed, so a
+# tilted camera is a warning unless the bed is under ~8 mm high.
 STRETCH_WARN_D = 0.005
 
 

@@ -13,8 +13,8 @@ from scipy.spatial import cKDTree
 
 from imaging import (PhotoError, PhotoSetup, ProcessConfig, process_image, process_photo,
                      synthetic, synthetic_rig)
-from imaging._frame import (FABRIC_STRETCH, WALL_EDGE_ERR_PX, _bead_across, _bed_lines,
-                            _envelope, distort, lattice_aspect, undistort)
+from imaging._frame import (FABRIC_PER_WIDTH, FABRIC_STRETCH, WALL_EDGE_ERR_PX, _bead_across,
+                            _bed_lines, _envelope, distort, lattice_aspect, undistort)
 from imaging._load import to_grey
 from imaging import _frame, _pipeline
 from imaging._pipeline import KEYSTONE_WARN_DEG, _detached, _floating_tops, _touching_none
@@ -428,7 +428,7 @@ def test_keystone_foreshortening_measured_by_contacts_and_reported():
     # Tilted 2 degrees, the cell is foreshortened along y by 1 - cos(2 deg)
     # = 6e-4, which the three lines cannot see; the contacts' stretch is
     # applied, and with ~500 contacts in this small bed it is good only to
-    # ~4e-4 (0.008 d at the bed's top): a warning that says so, never ok.
+    # ~1.3e-3 (0.027 d at the bed's top): a warning that says so, never ok.
     image, truth = _rig_photo("ring", 0.0, keystone_deg=2.0)
     result = process_image(image, ProcessConfig(cell_width_mm=CELL_MM, margin_mm=2.0))
     stretch = result.diagnostics["contacts_stretch_y"]
@@ -442,13 +442,13 @@ def test_keystone_through_the_lab_camera_model_is_read_from_the_walls():
     # The same tilt through the camera's model (its focal length): the
     # walls' convergence gives the tilt, and the frame is the plane's own.
     # The contacts find no stretch left and none is applied; the heights
-    # are right without their ~4e-4.
+    # are right without their ~1.3e-3.
     image, truth = _rig_photo("ring", 0.0, keystone_deg=2.0)
     setup = PhotoSetup(camera=synthetic_rig.camera_model(truth))
     result = process_image(image, ProcessConfig(cell_width_mm=CELL_MM, margin_mm=2.0,
                                                 setup=setup))
     faces = result.diagnostics["frame"]["faces"]
-    # The walls fix the foreshortening better than the contacts' ~4e-4 on
+    # The walls fix the foreshortening better than the contacts' ~1.3e-3 on
     # this bed (the test above), and the tilt to within its own sigma.
     assert faces["foreshortening_sigma"] < 4e-4
     assert abs(faces["tilt_deg"] - 2.0) < 3.0 * faces["tilt_sigma_deg"]
@@ -465,13 +465,14 @@ def test_keystone_through_the_lab_camera_model_is_read_from_the_walls():
 def test_lattice_aspect_reads_a_stretch_along_y():
     # A settled packing's contacts, stretched along y by 2e-3 (a 3.6-degree
     # tilt's foreshortening): the fit returns it within its sigma (whose
-    # floor is the packings' own anisotropy, FABRIC_STRETCH); unstretched,
-    # within the same of zero.
+    # floor is the packings' own anisotropy, growing with the contacts'
+    # scatter); unstretched, within the same of zero.
     x, y, _ = synthetic.dense_packing(260, CELL_MM, seed=5)
     plain, sigma, n = lattice_aspect(x, y, 1.0)
-    fabric = FABRIC_STRETCH / np.sqrt(n)
-    assert n > 300 and fabric <= sigma < 1.5 * fabric
-    # This packing's own stretch is -8.8e-4, 1.5 sigma.
+    # In true positions the contacts' peak is ~0.001 d wide (their depths).
+    fabric = (FABRIC_STRETCH + FABRIC_PER_WIDTH * np.array([0.0, 0.002])) / np.sqrt(n)
+    assert n > 300 and fabric[0] <= sigma < 1.5 * fabric[1]
+    # This packing's own stretch is -9.0e-4, 1.7 sigma.
     assert abs(plain) < 2 * sigma
     stretched, sigma, _ = lattice_aspect(x, y * 1.002, 1.0)
     assert abs(stretched - 0.002 - plain) < 2e-4
@@ -684,19 +685,19 @@ def test_a_match_under_the_bottom_row_neither_tilts_the_floor_nor_counts():
 
 def test_a_stretch_applied_on_its_significance_alone_is_uncertain_by_half_of_it(monkeypatch):
     # A ring-lit 12 mm cell at 24 px per bead, square to the camera: its
-    # packing's contacts read a stretch along y of -1.9e-3 at 2.99 sigmas.
-    # Let a stretch count from 2.5 sigmas: applied, phi comes out 1.8e-3 low,
-    # 2.3 phi_err were the stretch's part its sigma alone (at 3.1 sigmas,
-    # the walls placed a little otherwise, it was 2.4). A fluke undone costs
-    # phi the whole stretch: half of it is taken in, and phi is within two
-    # phi_err.
-    monkeypatch.setattr(_pipeline, "STRETCH_SIGNIFICANT", 2.5)
+    # packing's contacts read a stretch along y of -1.9e-3 at 1.4 sigmas
+    # (at 3 sigmas when the stretch's floor was the packings' true
+    # positions' anisotropy alone, `_frame.FABRIC_STRETCH`). Let a stretch
+    # count from 1.2 sigmas: applied, phi comes out 1.6e-3 low (1.3 phi_err
+    # were the stretch's part its sigma alone). A fluke undone costs phi the
+    # whole stretch: half of it is taken in, and phi is within two phi_err.
+    monkeypatch.setattr(_pipeline, "STRETCH_SIGNIFICANT", 1.2)
     image, truth = _rig_photo("ring", 0.24876732149455005, seed=17)
     result = process_image(image, ProcessConfig(cell_width_mm=CELL_MM, margin_mm=2.0,
                                                 bead_count=260))
     stretch = result.diagnostics["contacts_stretch_y"]
     assert result.diagnostics["frame"]["faces"]["walls_converge_deg"] < KEYSTONE_WARN_DEG
-    assert stretch["applied"] and abs(stretch["value"]) > 2.5 * stretch["sigma"]
+    assert stretch["applied"] and abs(stretch["value"]) > 1.2 * stretch["sigma"]
     part = result.diagnostics["phi_err_parts"]["stretch"]
     # The same arithmetic, to its rounding.
     assert part == pytest.approx(result.phi * np.hypot(stretch["sigma"], 0.5 * stretch["value"]),
