@@ -262,9 +262,13 @@ def _hole_candidates(x, y, hx, hy, d_px, centre_bounds, peaks_near=None):
     # 0.6 d hid (hx, hy keep one per 0.6 d): a crystal's interstice, 0.58 d
     # from three beads, may ring as they do and hide all three.
     if x.size < 10:
-        return np.empty(0), np.empty(0)
+        return np.empty(0), np.empty(0), 0.0
     tree = cKDTree(np.column_stack([x, y]))
-    (pit_x, pit_y, _), (depth, rows, cols, nearest) = _holes(x, y, d_px, centre_bounds)
+    (pit_x, pit_y, pit_depth), (depth, rows, cols, nearest) = _holes(x, y, d_px, centre_bounds)
+    # The deepest hole a bead or more under the bed's top (a dip of the free
+    # surface is as deep as a hole), [px]: beads found only make it shallower.
+    under = pit_y > y.min() + d_px
+    deepest = float(pit_depth[under].max()) if under.any() else 0.0
     # The candidates and the distance within which a bead found must touch
     # two of them, [d]: a hole in the bed has beads around it (a settled bead
     # rests on at least two and touches more), an empty stretch of cell does
@@ -294,11 +298,11 @@ def _hole_candidates(x, y, hx, hy, d_px, centre_bounds, peaks_near=None):
         kept_x.append(cx[around >= 2])
         kept_y.append(cy[around >= 2])
     if not kept_x:
-        return np.empty(0), np.empty(0)
+        return np.empty(0), np.empty(0), deepest
     hx, hy = np.concatenate(kept_x), np.concatenate(kept_y)
     # A ring peak and a pit in one hole are one candidate, the peak first.
     keep = suppress_close(hx, hy, 0.3 * d_px)
-    return hx[keep], hy[keep]
+    return hx[keep], hy[keep], deepest
 
 
 def _missed_in_holes(x_mm, y_mm, config):
@@ -320,8 +324,13 @@ def _missed_in_holes(x_mm, y_mm, config):
             for a, b, k in zip(px, py, depth_d)]
 
 
+# A hole whose deepest point lies this far from the beads round it, [d], has
+# room for a bead (`_missed_in_holes`).
+DEEP_HOLE_D = 1.1
+
+
 def _deep_holes(x, y, d, centre_bounds):
-    # The holes of `_holes` deeper than 1.1 d with two beads or more within
+    # The holes of `_holes` deeper than DEEP_HOLE_D with two beads or more within
     # 1.3 d of their deepest point, one point per hole: (x, y, depth [d]).
     none = np.empty(0), np.empty(0), np.empty(0)
     if x.size < 10:
@@ -335,7 +344,7 @@ def _deep_holes(x, y, d, centre_bounds):
     px, py, depth = px[one], py[one], depth[one] / d
     around = cKDTree(np.column_stack([x, y])).query_ball_point(
         np.column_stack([px, py]), 1.3 * d, return_length=True)
-    deep = (depth >= 1.1) & (around >= 2)
+    deep = (depth >= DEEP_HOLE_D) & (around >= 2)
     return px[deep], py[deep], depth[deep]
 
 
@@ -822,8 +831,8 @@ def _detect(grey, cell, d_px, config, clock, spacing_check=False, interior_r=Non
     # kept). A few dim beads here and there, as most photos have, start none.
     recovered = 0
     for round_ in range(HOLE_ROUNDS):
-        hx, hy = _hole_candidates(x, y, x_ring, y_ring, d_px, centre_bounds,
-                                  peaks_near if round_ else None)
+        hx, hy, deepest = _hole_candidates(x, y, x_ring, y_ring, d_px, centre_bounds,
+                                           peaks_near if round_ else None)
         if round_ and hx.size == 0:
             break
         again = _last_round(grey, x, y, hx, hy, d_px, bounds, config.min_quality,
@@ -834,10 +843,18 @@ def _detect(grey, cell, d_px, config, clock, spacing_check=False, interior_r=Non
         x, y, quality, anchor, found = again
         recovered += found
         # After the first round, the closer look also where a hole deeper
-        # than a bead is left: a crystal's three beads round an interstice
-        # that rang for them (its peak 0.58 d from each hid theirs).
-        if round_ == 0 and found < HOLE_PATCH and _deep_holes(x, y, d_px, centre_bounds)[0].size:
-            continue
+        # than a bead is left a bead or more under the bed's top (a dip of
+        # the free surface is as deep) with a clear ring peak at its deepest
+        # point: a crystal's three beads round an interstice that rang for
+        # them (its peak 0.58 d from each hid theirs), not an arch's empty
+        # void against a wall.
+        if round_ == 0 and found < HOLE_PATCH and deepest >= DEEP_HOLE_D * d_px:
+            pit_x, pit_y, _ = _deep_holes(x, y, d_px, centre_bounds)
+            under = pit_y > y.min() + d_px
+            if under.any() and clear.any() and (cKDTree(np.column_stack(
+                    [x_ring[clear], y_ring[clear]])).query(np.column_stack(
+                        [pit_x[under], pit_y[under]]))[0] < 0.5 * d_px).any():
+                continue
         if found == 0 or (round_ == 0 and found < HOLE_PATCH):
             break
     # Refined, two matches closer than beads can be: keep the better.
