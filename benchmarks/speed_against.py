@@ -18,6 +18,8 @@ Run:  python benchmarks/speed_against.py              (~3 min: against 15dc7cb,
                                                         the day rig photos were
                                                         first asked for)
       python benchmarks/speed_against.py --rev HEAD~3 --pairs 6
+      python benchmarks/speed_against.py --rev a97aa30 --rig
+                                                       (the rig photos timed by both)
 
 Last runs (2 cores, nothing else running; commit 24829fe against 15dc7cb, 4
 pairs, twice): 15dc7cb's plain path median 0.0233-0.0237 s/MPix, the
@@ -100,11 +102,14 @@ def main(argv=None):
     parser.add_argument("--runs", type=int, default=3, help="passes over the photos per turn")
     parser.add_argument("--px", type=float, default=48.0, help="px per bead")
     parser.add_argument("--seed", type=int, default=11)
+    parser.add_argument("--rig", action="store_true",
+                        help="the earlier commit times the rig photos too (one with the rig path)")
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         photos = draw(tmp, args.px, args.seed)
-        plain = {n: p for n, p in photos.items() if n.startswith("plain")}
+        plain = photos if args.rig else {n: p for n, p in photos.items()
+                                         if n.startswith("plain")}
         earlier = tmp / "earlier"
         subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", "-q",
                         str(earlier), args.rev], check=True)
@@ -129,12 +134,16 @@ def main(argv=None):
         before = best["earlier"].get(name)
         print(f"{name:22} {'' if before is None else f'{before:9.4f}':>9} "
               f"{best['now'][name]:9.4f}")
-    old = np.median(list(best["earlier"].values()))
-    rig = np.median([v for n, v in best["now"].items() if n.startswith("rig")])
-    now_plain = np.median([v for n, v in best["now"].items() if n.startswith("plain")])
+    def median(version, path):
+        return np.median([v for n, v in best[version].items() if n.startswith(path)])
+
+    old, now_plain, rig = median("earlier", "plain"), median("now", "plain"), median("now", "rig")
     print(f"plain path median: {args.rev} {old:.4f}, now {now_plain:.4f} "
           f"({now_plain / old:.2f}x); rig path median now {rig:.4f}: {rig / old:.2f}x "
           f"{args.rev}'s plain path, {rig / now_plain:.2f}x today's")
+    if args.rig:
+        old_rig = median("earlier", "rig")
+        print(f"rig path median: {args.rev} {old_rig:.4f}, now {rig:.4f} ({rig / old_rig:.2f}x)")
 
 
 if __name__ == "__main__":
