@@ -6,6 +6,8 @@ from dataclasses import dataclass, field, replace
 
 import cv2
 import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import breadth_first_order
 from scipy.spatial import cKDTree
 
 from ._beads import (BEAD_SEPARATION_D, CANDIDATE_SIGMA, CRYSTAL_SEPARATION_D, SYMMETRIC_BELOW,
@@ -1069,18 +1071,18 @@ def _floating_tops(x_mm, y_mm, d_mm):
     dy = y_mm[j] - y_mm[i]
     dist = np.hypot(x_mm[j] - x_mm[i], dy)
     touch = (dist > TOUCH_LO_D * d_mm) & (dist < TOUCH_HI_D * d_mm)
-    below = touch & (dy < -0.25 * d_mm)
-    above = dy > 0.25 * d_mm
+    # j holds i up: i rests on j, or j stands above i.
+    holds = (touch & (dy < -0.25 * d_mm)) | (dy > 0.25 * d_mm)
     # On the floor: the bottom row, which the floor's fit (after this) puts
     # at half a bead; before it, the frame's floor may be 0.1 d off.
-    held = y_mm < max(0.6 * d_mm, float(np.percentile(y_mm, 1)) + 0.25 * d_mm)
-    while True:
-        rests = np.bincount(i[below & held[j]], minlength=n) > 0
-        covered = np.bincount(i[above & held[j]], minlength=n) > 0
-        grown = held | rests | covered
-        if np.array_equal(grown, held):
-            return ~held
-        held = grown
+    floor = np.nonzero(y_mm < max(0.6 * d_mm, float(np.percentile(y_mm, 1)) + 0.25 * d_mm))[0]
+    # Held up is what the floor (node n) reaches along those links.
+    src = np.r_[np.full(floor.size, n), j[holds]]
+    dst = np.r_[floor, i[holds]]
+    graph = csr_matrix((np.ones(src.size, dtype=np.int8), (src, dst)), shape=(n + 1, n + 1))
+    held = np.zeros(n + 1, dtype=bool)
+    held[breadth_first_order(graph, n, directed=True, return_predecessors=False)] = True
+    return ~held[:n]
 
 
 def _touching_none(x_mm, y_mm, d_mm):
