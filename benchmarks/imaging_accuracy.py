@@ -49,8 +49,45 @@ across", "no cell walls found", "no room for a window").
 
 Last rig runs (`OMP_NUM_THREADS=1 python benchmarks/imaging_accuracy.py --rig
 --seed 11 0 23`, ~13 min, then `--packings`, `--camera`; 2 cores), with the
-bead candidates' ring filters by FFT and the coherence in float32 (commits
-7b5041f-7e16d83; outcomes as before to ~1e-5 in phi):
+packings' beads left in mid-air landed, the cell's span raised over a match
+near its top, what rests on nothing held up from the floor dropped, faint
+matches none, the closer hole search where a deep hole is left, and the
+contacts' stretch as uncertain as their scatter shows (commits d32288a-
+6e5f043):
+  seeds 11, 0, 23: 144 of 144 measured (35, 36, 34 ok), none ok and wrong,
+    recall = precision = 1 on every photo; without a keystone centroid rms
+    <= 0.0038 d and |phi - true phi| <= 1.7e-4; every keystone and
+    all-effects photo a warning (the contacts fix the scale along y to
+    ~5e-4: up to 0.0067 d and 2.7e-4 on seed 11, 0.0060 d and 6.2e-4 on
+    seed 0, 0.019 d and 9.2e-4 on seed 23, within 1.9 phi_err). phi_err's
+    calibration: seed 11 3.1x (100% within one phi_err, 100% within two),
+    seed 0 2.2x (98%, 100%), seed 23 1.1x (79%, 100%); over the 144 1.6x,
+    92%, 100% (front 1.2x, back 1.9x, ring 1.4x); of the 36 keystone photos
+    11 beyond one phi_err, none beyond two (18 of 48 and two before).
+  --packings: 48 of 48 measured (36 ok), recall = precision = 1 on every
+    photo (nine photos 1-3 beads off before: six with a bead the packing
+    left touching nothing, one with a crystal's three beads hidden by their
+    interstices, one with a top bead cut by the cell's span, one with two
+    glare spots over the bed), none ok and wrong; 1.2x, 81% within one phi_err, 100% within two; one back-lit
+    photo (sd 1%, 26 px) ok with centroid rms 0.0060 d (its beads 0.005 d
+    low on average) and phi 2.2e-4 off.
+  --camera: 48 of 48 measured (47 ok), recall = precision = 1, centroid rms
+    <= 0.0038 d and |phi - true phi| <= 1.4e-4 on every photo; 3.7x (back
+    light 6.8x).
+  --small-cell: 24 of 24 measured (12 ok), none ok and wrong, none off by
+    more than two phi_err; one front-lit photo a bead short (a bead the
+    packing left hanging on the side of another, 0.2 d lower, taken for
+    resting on nothing; a warning by the count).
+  Speed (seed 11): plain path 0.050 s/MPix at 26 px per bead and 0.016 at
+    48, rig path median 0.056 (1.1x) and 0.024 (1.4x). Against 15dc7cb
+    (`python benchmarks/speed_against.py`, three runs): the rig path
+    1.36x, 1.40x and 1.69x that day's plain path (the machine's speed moved
+    by up to 30% within a run: the plain paths alone read 0.95-1.32x);
+    against this round's start (`--rev a97aa30 --rig`, three runs) 1.01x,
+    1.07x and 1.31x on the rig photos, 0.96-1.22x on the plain.
+The runs before (commit a97aa30), with the bead candidates' ring filters by
+FFT and the coherence in float32 (commits 7b5041f-7e16d83; outcomes as
+before to ~1e-5 in phi):
   seeds 11, 0, 23: 144 of 144 measured (35, 36, 33 ok), none ok and wrong;
     on the 108 photos without a keystone recall = precision = 1 but one
     (seed 23, rotated -1.5 degrees, front light at 26 px: one bead too
@@ -258,7 +295,10 @@ Goals: all met then. This round's run (commit 7e16d83, the same command):
   code before this round, 2e8a51b, timed beside it): the hole search's
   later rounds, added for back-lit crystals, look closer round its patches
   of dim beads. Ring light at 48 px costs 0.033 against front light's 0.021
-  for the same reason.
+  for the same reason. The next round (commit 6e5f043, `--quick`): recall
+  and precision 1.000, centroid rms <= 0.00253 d, |phi error| <= 1.0e-4;
+  0.053-0.086 s/MPix at 26 px per bead (the 1.44 d ring-lit photo 0.086),
+  0.018-0.028 at 48; peak memory 0.36 GB.
 The speed of this machine's cores swings by up to 50%
 within seconds (the same run timed back to back read up to 0.115 s/MPix at
 26 px per bead), hence the spread-out runs. The cost follows the beads,
