@@ -80,11 +80,12 @@ contacts' stretch as uncertain as their scatter shows (commits d32288a-
     resting on nothing; a warning by the count).
   Speed (seed 11): plain path 0.050 s/MPix at 26 px per bead and 0.016 at
     48, rig path median 0.056 (1.1x) and 0.024 (1.4x). Against 15dc7cb
-    (`python benchmarks/speed_against.py`, three runs): the rig path
-    1.36x, 1.40x and 1.69x that day's plain path (the machine's speed moved
-    by up to 30% within a run: the plain paths alone read 0.95-1.32x);
-    against this round's start (`--rev a97aa30 --rig`, three runs) 1.01x,
-    1.07x and 1.31x on the rig photos, 0.96-1.22x on the plain.
+    (`python benchmarks/speed_against.py`, three runs of the last code):
+    the rig path 1.28x, 1.61x and, over 10 pairs, 1.54x that day's plain
+    path (the machine's speed moved by up to 30% within a run: the plain
+    paths alone read 0.89-1.14x): at the issue's 1.5x, not clearly within
+    it. Against this round's start (`--rev a97aa30 --rig`, three runs)
+    1.01x, 1.06x and 1.31x on the rig photos, 0.96-1.22x on the plain.
 The runs before (commit a97aa30), with the bead candidates' ring filters by
 FFT and the coherence in float32 (commits 7b5041f-7e16d83; outcomes as
 before to ~1e-5 in phi):
