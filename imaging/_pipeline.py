@@ -350,6 +350,21 @@ def _deep_holes(x, y, d, centre_bounds):
     return px[deep], py[deep], depth[deep]
 
 
+def _rung_hole(x, y, peak_x, peak_y, d_px, centre_bounds):
+    # Whether a hole deeper than a bead lies a bead or more under the bed's
+    # top (a dip of the free surface is as deep) with a clear ring peak
+    # (peak_x, peak_y) within 0.5 d of its deepest point: a crystal's three
+    # beads round an interstice that rang for them (its peak 0.58 d from each
+    # hid theirs), not an arch's empty void against a wall. [px, y down]
+    pit_x, pit_y, _ = _deep_holes(x, y, d_px, centre_bounds)
+    under = pit_y > y.min() + d_px
+    if not under.any() or peak_x.size == 0:
+        return False
+    dist, _ = cKDTree(np.column_stack([peak_x, peak_y])).query(
+        np.column_stack([pit_x[under], pit_y[under]]))
+    return bool((dist < 0.5 * d_px).any())
+
+
 def _inside(holes_mm, window):
     # The holes ([x, y, beads], [mm]) whose deepest point lies in the window.
     xmin, xmax, ymin, ymax = window
@@ -844,19 +859,13 @@ def _detect(grey, cell, d_px, config, clock, spacing_check=False, interior_r=Non
             break
         x, y, quality, anchor, found = again
         recovered += found
-        # After the first round, the closer look also where a hole deeper
-        # than a bead is left a bead or more under the bed's top (a dip of
-        # the free surface is as deep) with a clear ring peak at its deepest
-        # point: a crystal's three beads round an interstice that rang for
-        # them (its peak 0.58 d from each hid theirs), not an arch's empty
-        # void against a wall.
-        if round_ == 0 and found < HOLE_PATCH and deepest >= DEEP_HOLE_D * d_px:
-            pit_x, pit_y, _ = _deep_holes(x, y, d_px, centre_bounds)
-            under = pit_y > y.min() + d_px
-            if under.any() and clear.any() and (cKDTree(np.column_stack(
-                    [x_ring[clear], y_ring[clear]])).query(np.column_stack(
-                        [pit_x[under], pit_y[under]]))[0] < 0.5 * d_px).any():
-                continue
+        # After the first round, the closer look also where a crystal's
+        # beads may hide round a rung interstice (`_rung_hole`); the first
+        # round's deepest hole, which beads found only make shallower, says
+        # when there can be none.
+        if (round_ == 0 and found < HOLE_PATCH and deepest >= DEEP_HOLE_D * d_px
+                and _rung_hole(x, y, x_ring[clear], y_ring[clear], d_px, centre_bounds)):
+            continue
         if found == 0 or (round_ == 0 and found < HOLE_PATCH):
             break
     # Refined, two matches closer than beads can be: keep the better.
