@@ -793,16 +793,16 @@ def find_frame(grey, cell_width_mm, bead_d_mm, guesses=(), k1=None, tolerance=0.
         for trial in trials:
             if not (trial >= MIN_D_PX):
                 continue
-            bed = _bed_lines(grey, trial, expected, tolerance)
-            if isinstance(bed, str):
-                seen.append(f"{source}: {bed}")
+            lines = _bed_lines(grey, trial, expected, tolerance)
+            if isinstance(lines, str):
+                seen.append(f"{source}: {lines}")
                 continue
-            width_beads = bed[-1]
+            bed, width_beads = lines[0], lines[-1]
             if abs(width_beads / expected - 1.0) <= tolerance:
-                found = bed
+                found = lines
                 break
             wrong_width.append(f"{source}: the bed is {width_beads:.1f} beads of "
-                               f"{bed[0].d_px:.1f} px wide")
+                               f"{bed.d_px:.1f} px wide")
         if found is not None:
             break
     if found is None:
