@@ -364,11 +364,11 @@ def _land(pos, z, d):
     # bead, off the floor) falls straight down onto the first bead or the
     # floor in its way, lowest first, so a bead lands on beads that have.
     r = 0.5 * d
-    tree = cKDTree(np.column_stack([pos, z]))
-    gap = tree.query(np.column_stack([pos, z]), 2)[0][:, 1] - d
-    for i in np.argsort(pos[:, 1], kind="stable"):
-        if gap[i] <= LANDING_GAP_D * d or pos[i, 1] <= r + LANDING_GAP_D * d:
-            continue
+    centres = np.column_stack([pos, z])
+    gap = cKDTree(centres).query(centres, 2)[0][:, 1] - d
+    falling = (gap > LANDING_GAP_D * d) & (pos[:, 1] > r + LANDING_GAP_D * d)
+    order = np.argsort(pos[:, 1], kind="stable")
+    for i in order[falling[order]]:
         dz = z - z[i]
         allowed2 = d * d - dz * dz
         dx = pos[:, 0] - pos[i, 0]
