@@ -23,6 +23,8 @@ crystal_fraction=0.5, vacancy_fraction=0.02, seed=0) -> (x_mm, y_mm, z_mm)``
 
 import json
 import math
+import struct
+import zlib
 from pathlib import Path
 
 import cv2
@@ -254,7 +256,9 @@ def write_photo(path, image, truth, truth_path=None):
     image : (H, W) uint8 or uint16 ndarray
         From `render`.
     truth : dict
-        From `render`.
+        From `render`, or from `imaging.synthetic_rig.render_rig`, whose
+        camera's lens is then written into PNG and JPEG files as a camera
+        writes it, in EXIF tags (`imaging.synthetic_rig.stated_lens`).
     truth_path : path-like or None
         Where to write the truth (JSON); ``<photo stem>.truth.json`` beside
         the photo when None.
@@ -276,11 +280,44 @@ def write_photo(path, image, truth, truth_path=None):
         raise ValueError(f"{path}: unsupported photo format {suffix!r}, "
                          "expected .png, .tif, .tiff, .jpg or .jpeg")
     path.parent.mkdir(parents=True, exist_ok=True)
-    if not cv2.imwrite(str(path), image, params):
-        raise OSError(f"{path}: could not write the photo")
+    ok, buf = cv2.imencode(suffix, image, params)
+    if not ok:
+        raise OSError(f"{path}: could not encode the photo")
+    data = buf.tobytes()
+    if "pixel_pitch_um" in truth and suffix != ".tif" and suffix != ".tiff":
+        data = _with_exif(data, suffix, _lens_exif(truth, image.shape))
+    path.write_bytes(data)
     truth_path = path.with_name(path.stem + ".truth.json") if truth_path is None else Path(truth_path)
     truth_path.write_text(json.dumps(truth))
     return truth_path
+
+
+def _lens_exif(truth, shape):
+    # The EXIF block (TIFF-structured, with its "Exif\0\0" header) a camera
+    # writes: FocalLength, FocalPlaneX/YResolution in px per cm, the
+    # photo's size.
+    from PIL import Image
+
+    from .synthetic_rig import stated_lens
+
+    focal, pitch_mm = stated_lens(truth)
+    exif = Image.Exif()
+    tags = exif.get_ifd(0x8769)
+    tags.update({0x920A: focal, 0xA20E: 10.0 / pitch_mm, 0xA20F: 10.0 / pitch_mm, 0xA210: 3,
+                 0xA002: int(shape[1]), 0xA003: int(shape[0])})
+    return exif.tobytes()
+
+
+def _with_exif(data, suffix, exif):
+    # JPEG: an APP1 segment right after the start of image. PNG: an eXIf
+    # chunk (the TIFF structure without the "Exif\0\0" header) after IHDR.
+    if suffix in (".jpg", ".jpeg"):
+        return data[:2] + b"\xff\xe1" + struct.pack(">H", len(exif) + 2) + exif + data[2:]
+    tiff = exif[6:] if exif.startswith(b"Exif\0\0") else exif
+    chunk = b"eXIf" + tiff
+    ihdr_end = 8 + 4 + 4 + 13 + 4
+    return (data[:ihdr_end] + struct.pack(">I", len(tiff)) + chunk
+            + struct.pack(">I", zlib.crc32(chunk)) + data[ihdr_end:])
 
 
 def dense_packing(n_beads, cell_width_mm, d_mm=1.0, *, gap_mm=None, crystal_fraction=0.5,

@@ -35,6 +35,9 @@ seed=0, ...) -> (image uint8, truth dict)``
     The true maps between cell mm and photo px (distortion included).
 ``camera_model(truth)``
     The camera as an OpenCV model, as a lab's calibration would give it.
+``stated_lens(truth)``
+    The lens as the camera's EXIF states it (`synthetic.write_photo` writes
+    it into PNG and JPEG files): the focal length rounded to whole mm.
 ``score_rig(x_mm, y_mm, truth, match_d=0.25) -> dict``
     Recall, precision and rms in the cell's frame.
 """
@@ -51,7 +54,7 @@ from acquisition import CameraModel
 from ._window import measurement_window, packing_fraction
 
 __all__ = ["RIG_STYLES", "camera_model", "cell_to_photo", "photo_to_cell", "render_rig",
-           "score_rig"]
+           "score_rig", "stated_lens"]
 
 RIG_STYLES = ("front", "back", "ring")
 
@@ -144,6 +147,29 @@ def camera_model(truth):
                        source="imaging.synthetic_rig")
 
 
+def stated_lens(truth):
+    """The lens the renderer's camera states in its photos' EXIF.
+
+    Parameters
+    ----------
+    truth : dict
+        A photo's truth (`render_rig`): its scale and the sensor's pixels.
+
+    Returns
+    -------
+    focal_length_mm : float, [mm]
+        The thin lens that images the cell, at the camera's distance, onto
+        the pinhole's focal length, rounded to whole mm as zoom lenses
+        write it.
+    pixel_pitch_mm : float, [mm]
+    """
+    pitch = truth["pixel_pitch_um"] * 1e-3
+    image_mm = _focal_px(truth) * pitch
+    # 1/F = 1/distance + 1/image distance.
+    focal = 1.0 / (1.0 / _DISTANCE_MM + 1.0 / image_mm)
+    return float(round(focal)), pitch
+
+
 def cell_to_photo(truth, x_mm, y_mm):
     """Map cell points to the photo, as the rendering camera does.
 
@@ -224,7 +250,7 @@ def render_rig(x_mm, y_mm, d_mm, z_mm=None, *, cell_width_mm=28.0, style="front"
                px_per_mm=26.0, rotation_deg=0.0, keystone_deg=0.0, k1=0.0, jpeg_quality=None,
                seed=0, nominal_d_mm=1.0, margin_mm=4.0, wall_mm=4.0, gap_mm=1.15,
                blur_px=None, noise=1.0, glare=True, n_specks=None, albedo_spread=0.05,
-               headroom_mm=6.0):
+               headroom_mm=6.0, pixel_pitch_um=4.0):
     """Render a packing as a rig's camera photographs the whole cell.
 
     Parameters
@@ -276,6 +302,9 @@ def render_rig(x_mm, y_mm, d_mm, z_mm=None, *, cell_width_mm=28.0, style="front"
         Relative sd of the beads' brightness.
     headroom_mm : float, [mm]
         Empty cell shown above the highest bead.
+    pixel_pitch_um : float, [um]
+        The sensor's pixels: with the camera's distance it sets the lens
+        the photo's EXIF states (`stated_lens`).
 
     Returns
     -------
@@ -316,6 +345,7 @@ def render_rig(x_mm, y_mm, d_mm, z_mm=None, *, cell_width_mm=28.0, style="front"
     geom = {
         "px_per_mm": s, "rotation_deg": float(rotation_deg), "keystone_deg": float(keystone_deg),
         "k1": float(k1), "centre_mm": [0.5 * width, 0.5 * (ya + yb)],
+        "pixel_pitch_um": float(pixel_pitch_um),
         # A random sub-pixel placement of the optical axis.
         "principal_px": [0.5 * (w_px - 1) + rng.uniform(-0.5, 0.5),
                          0.5 * (h_px - 1) + rng.uniform(-0.5, 0.5)],
