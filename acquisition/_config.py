@@ -5,7 +5,8 @@ A run folder's ``run.toml`` (DESIGN section 4) has these tables::
     [cell]           width_mm, height_mm, gap_mm
     [beads]          diameter_mm, count
     [pulse]          nu_hz, gamma, shape = "half-sine"
-    [camera]         px_per_mm, model                (optional table and keys)
+    [camera]         px_per_mm, model, focal_length_mm, pixel_pitch_um
+                     (optional table and keys)
     [window]         margin_mm = 4, phi_err_max = 5e-4  (optional)
     [accelerometer]  units = "g" | "m/s2" | "V", sensitivity_mv_per_g (for "V")
     [video]          settle_s, offset_s              (optional)
@@ -14,7 +15,10 @@ A run folder's ``run.toml`` (DESIGN section 4) has these tables::
 
 ``camera.model`` is the path of a camera model file (``tapbed calibrate``,
 `acquisition.read_camera_model`), relative to the run folder; several runs
-(a whole lab) may name one file. ``[roi]`` is in photo px (x = column, y =
+(a whole lab) may name one file. Without one, ``camera.focal_length_mm``
+and ``camera.pixel_pitch_um`` (the lens's nominal focal length and the
+photos' pixels on the sensor, from a data sheet; a photo's EXIF tags give
+them otherwise) make a keystone's foreshortening known. ``[roi]`` is in photo px (x = column, y =
 row, pixel (0, 0) centred at 0): ``rect = [x0, y0, x1, y1]`` or ``polygon =
 [[x, y], ...]``, the region of interest (nothing outside it is looked at);
 ``corners = [[x, y] x 4]``, the cell's inner corners by hand (bottom-left,
@@ -78,6 +82,8 @@ _SPEC = {
         "px_per_mm": (lambda v: check_number(v, "px/mm", 0, lo_open=True), False, None),
         "model": (lambda v: check_text(v, "the path of a camera model file (tapbed calibrate), "
                                           "relative to the run folder"), False, None),
+        "focal_length_mm": (lambda v: check_number(v, "mm", 0, lo_open=True), False, None),
+        "pixel_pitch_um": (lambda v: check_number(v, "um", 0, lo_open=True), False, None),
     },
     "window": {
         "margin_mm": (lambda v: check_number(v, "mm", 0), False, 4.0),
@@ -196,7 +202,21 @@ def _cross_checks(t):
     if acc.get("units") == "V" and acc.get("sensitivity_mv_per_g") is None:
         problems.append(("accelerometer.sensitivity_mv_per_g",
                          'missing; expected a number > 0 mV/g when units = "V"'))
-    return problems + _roi_checks(t["roi"], height)
+    return problems + _camera_checks(t["camera"]) + _roi_checks(t["roi"], height)
+
+
+def _camera_checks(camera):
+    focal, pitch = camera.get("focal_length_mm"), camera.get("pixel_pitch_um")
+    if (focal is None) != (pitch is None):
+        given, missing = (("focal_length_mm", "pixel_pitch_um") if pitch is None
+                          else ("pixel_pitch_um", "focal_length_mm"))
+        return [(f"camera.{missing}", f"missing; expected a number > 0 "
+                                      f"{'um' if pitch is None else 'mm'} with camera.{given}")]
+    if focal is not None and camera.get("model") is not None:
+        return [("camera.focal_length_mm", "expected either camera.model or camera."
+                                           "focal_length_mm, got both (the model's camera "
+                                           "matrix has the focal length)")]
+    return []
 
 
 def _roi_checks(roi, cell_height):
@@ -267,13 +287,20 @@ class PulseConfig:
 class CameraConfig:
     """The camera: ``px_per_mm`` (> 0) or None when imaging should measure the scale;
     ``model``, the path of a camera model file (`read_camera_model`) relative
-    to the run folder, or None."""
+    to the run folder, or None; without one, ``focal_length_mm`` (> 0, mm) and
+    ``pixel_pitch_um`` (> 0, um), the lens's nominal focal length and the
+    photos' pixels on the sensor, or None (the photos' EXIF tags then)."""
 
     px_per_mm: float | None = None
     model: str | None = None
+    focal_length_mm: float | None = None
+    pixel_pitch_um: float | None = None
 
     def __post_init__(self):
         _validate("camera", self)
+        problems = _camera_checks(_as_plain(self))
+        if problems:
+            raise InputError(None, *problems[0], more=problems[1:])
 
 
 @dataclass(frozen=True)

@@ -83,8 +83,8 @@ PHOTO_SETTINGS = {"cell.width_mm": "cell_width_mm", "beads.diameter_mm": "bead_d
                   "beads.count": "bead_count", "window.phi_err_max": "phi_err_max"}
 # run.toml keys that make a run's `imaging._setup.PhotoSetup`: part of the
 # key too (the camera model as its file's digest, beside its path).
-SETUP_SETTINGS = ("camera.model", "roi.rect", "roi.polygon", "roi.corners",
-                  "roi.corners_height_mm", "roi.corners_err_px")
+SETUP_SETTINGS = ("camera.model", "camera.focal_length_mm", "camera.pixel_pitch_um", "roi.rect",
+                  "roi.polygon", "roi.corners", "roi.corners_height_mm", "roi.corners_err_px")
 
 
 def _stamp(path):
@@ -144,23 +144,27 @@ def _run_setup(run):
         A camera model file that is missing or bad, or for photos of
         another size; a region or corners outside the first photo.
     """
+    from ._lens import Lens
     from ._setup import PhotoSetup, check_inside
 
     cam, roi = run.config.camera, run.config.roi
-    camera, sha = None, None
+    camera, sha, lens = None, None, None
     if cam.model is not None:
         path = run.path / cam.model
         camera = acquisition.read_camera_model(path)
         sha = _digest(path.read_bytes())
+    if cam.focal_length_mm is not None:
+        lens = Lens(focal_length_mm=cam.focal_length_mm, pixel_pitch_mm=1e-3 * cam.pixel_pitch_um,
+                    source=f"{run.path / 'run.toml'} camera.focal_length_mm, pixel_pitch_um")
     polygon = roi.polygon
     if roi.rect is not None:
         x0, y0, x1, y1 = roi.rect
         polygon = [[x0, y0], [x1, y0], [x1, y1], [x0, y1]]
-    if camera is None and polygon is None and roi.corners is None:
+    if camera is None and lens is None and polygon is None and roi.corners is None:
         return None, None
     setup = PhotoSetup(camera=camera, roi_px=polygon, corners_px=roi.corners,
                        corners_height_mm=roi.corners_height_mm,
-                       corners_err_px=roi.corners_err_px or 1.0)
+                       corners_err_px=roi.corners_err_px or 1.0, lens=lens)
     first = next(iter(run.images.values()), None)
     try:
         shape = None if first is None else imaging.load_photo(str(first))[0].shape

@@ -738,7 +738,7 @@ def _bed_lines(grey, d_px, expected=None, tolerance=0.06):
 
 
 def find_frame(grey, cell_width_mm, bead_d_mm, guesses=(), k1=None, tolerance=0.06,
-               camera=None):
+               camera=None, lens=None):
     """Find the cell's inner faces and the map photo -> cell.
 
     Parameters
@@ -761,6 +761,10 @@ def find_frame(grey, cell_width_mm, bead_d_mm, guesses=(), k1=None, tolerance=0.
     camera : acquisition.CameraModel or None
         A calibrated lens: the faces' points and the bed are undistorted
         with it (``k1`` is then 0, not fitted).
+    lens : imaging._lens.Lens or None
+        Without ``camera``, the lens's nominal focal length: a pinhole with
+        it at the photo's centre gives a keystone's foreshortening
+        (``k1`` still fitted).
 
     Returns
     -------
@@ -890,20 +894,21 @@ def find_frame(grey, cell_width_mm, bead_d_mm, guesses=(), k1=None, tolerance=0.
                           angle_sigma_rad=rms / max(math.sqrt(keep.sum()) * along.std(), 1e-12))
         if name != "floor" and abs(info[name]["contrast"]) < 1e-3:
             raise PhotoError(f"no cell found: the {name} wall's inner face shows no edge")
-    frame = _homography(lines, cell_width_mm, centre, bed_u, bed_v, k1, half,
-                        None if camera is None else camera.camera_matrix)
+    pinhole = None if camera is None else (camera.camera_matrix, 0.0)
+    frame = _homography(lines, cell_width_mm, centre, bed_u, bed_v, k1, half, pinhole, lens)
     # The walls' convergence: a keystone tilt of the cell (0 when square).
     cos = abs(float(np.dot(lines["left"][:2], lines["right"][:2])))
     info["walls_converge_deg"] = math.degrees(math.acos(min(1.0, cos)))
-    if camera is not None:
-        # What the walls' directions leave of the tilt and of its
-        # foreshortening along y, 1 - cos(tilt): the convergence is
-        # ~ width_px tan(tilt) / f.
-        tilt = frame["tilt"]
+    if frame["tilt"] is not None:
+        # What the walls' directions and the focal length's uncertainty
+        # leave of the tilt and of its foreshortening along y, 1 - cos(tilt):
+        # the convergence is ~ width_px tan(tilt) / f.
+        tilt, (k, focal_rel_err) = frame["tilt"], frame["pinhole"]
         converge_sigma = math.hypot(info["left"]["angle_sigma_rad"],
                                     info["right"]["angle_sigma_rad"])
-        tilt_sigma = (converge_sigma * camera.camera_matrix[0][0]
-                      / (frame["px_per_mm"] * cell_width_mm))
+        tilt_sigma = math.hypot(converge_sigma * k[0][0] / (frame["px_per_mm"] * cell_width_mm),
+                                math.sin(tilt) * math.cos(tilt) * focal_rel_err)
+        info["focal_px"] = float(k[0][0])
         info["tilt_deg"] = math.degrees(tilt)
         info["tilt_sigma_deg"] = math.degrees(tilt_sigma)
         info["foreshortening_sigma"] = math.sin(tilt) * tilt_sigma + 0.5 * tilt_sigma ** 2
@@ -923,7 +928,7 @@ def find_frame(grey, cell_width_mm, bead_d_mm, guesses=(), k1=None, tolerance=0.
                      diagnostics=diagnostics, camera=camera), bed
 
 
-def _homography(lines, width_mm, centre, x_bed, y_bed, k1, half, camera_matrix=None):
+def _homography(lines, width_mm, centre, x_bed, y_bed, k1, half, pinhole=None, lens=None):
     # H = [h1 h2 h3] (cell mm -> undistorted px): h3 the bottom-left corner,
     # h1 along the floor to the bottom-right corner (its vanishing point at
     # infinity: no tilt about the vertical axis; three lines would read one
@@ -935,7 +940,10 @@ def _homography(lines, width_mm, centre, x_bed, y_bed, k1, half, camera_matrix=N
     #   keystone tilt);
     # - with K, as the plane's map K [r1 r2 t] is, r1 and r2 of one length:
     #   the walls' convergence and the focal length then give the tilt and
-    #   its foreshortening.
+    #   its foreshortening. K is the calibration's (``pinhole``: K and the
+    #   focal length's relative error), else a lens's nominal focal length
+    #   at the photo's centre (its principal point's offset moves the
+    #   foreshortening by ~ offset / distance to the vanishing point).
     bl = np.cross(lines["left"], lines["floor"])
     br = np.cross(lines["right"], lines["floor"])
     bl, br = bl[:2] / bl[2], br[:2] / br[2]
@@ -944,11 +952,15 @@ def _homography(lines, width_mm, centre, x_bed, y_bed, k1, half, camera_matrix=N
     h1 = np.r_[(br - bl) / width_mm, 0.0]
     h3 = np.r_[bl, 1.0]
     tilt = None
-    if camera_matrix is None:
+    s = float(np.linalg.norm(br - bl) / width_mm)
+    if pinhole is None and lens is not None:
+        f = lens.focal_px(s)
+        pinhole = ([[f, 0.0, centre[0]], [0.0, f, centre[1]], [0.0, 0.0, 1.0]], lens.rel_err)
+    if pinhole is None:
         c = np.asarray(centre)
         lam = np.linalg.norm(h1[:2]) / np.linalg.norm(vp[:2] - vp[2] * c)
     else:
-        k_inv = np.linalg.inv(np.asarray(camera_matrix, dtype=float))
+        k_inv = np.linalg.inv(np.asarray(pinhole[0], dtype=float))
         lam = np.linalg.norm(k_inv @ h1) / np.linalg.norm(k_inv @ vp)
         # The plane's tilt from the camera's axis: its normal is r1 x r2.
         normal = np.cross(k_inv @ h1, k_inv @ vp)
@@ -958,7 +970,7 @@ def _homography(lines, width_mm, centre, x_bed, y_bed, k1, half, camera_matrix=N
     u, v = undistort(np.median(x_bed), np.median(y_bed), k1, centre, half)
     if _apply(np.linalg.inv(h), u, v)[1] < 0:
         h[:, 1] *= -1
-    return {"h": h, "px_per_mm": float(np.linalg.norm(br - bl) / width_mm), "tilt": tilt}
+    return {"h": h, "px_per_mm": s, "tilt": tilt, "pinhole": pinhole}
 
 
 # Pairs of beads counted as touching in `lattice_aspect`, [d]: in projection

@@ -10,11 +10,14 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import breadth_first_order
 from scipy.spatial import cKDTree
 
+from acquisition import frame_address
+
 from ._beads import (BEAD_SEPARATION_D, CANDIDATE_SIGMA, CRYSTAL_SEPARATION_D, SYMMETRIC_BELOW,
                      find_candidates, refine_centres, suppress_close)
 from ._cell import CellEdges, find_cell, refine_edges
 from ._frame import (LINK_D, TOUCH_HI_D, TOUCH_LO_D, find_frame, lattice_aspect, pieces,
                      rectify)
+from ._lens import read_lens
 from ._load import PhotoError, load_photo, to_grey
 from ._setup import PhotoSetup, frame_from_corners, prepare_photo
 from ._window import SURFACE_COLUMN_D, measurement_window, packing_fraction
@@ -1137,7 +1140,8 @@ def _rig_cell(grey, guesses, config, clock):
         frame, bed = frame_from_corners(grey, setup, config.cell_width_mm, config.bead_d_mm)
     else:
         frame, bed = find_frame(grey, config.cell_width_mm, config.bead_d_mm, guesses=guesses,
-                                tolerance=config.bead_size_tolerance, camera=setup.camera)
+                                tolerance=config.bead_size_tolerance, camera=setup.camera,
+                                lens=None if setup.camera is not None else setup.lens)
     s = frame.px_per_mm
     d_px = s * config.bead_d_mm
     if d_px < 8:
@@ -1285,6 +1289,12 @@ def _rig_cell(grey, guesses, config, clock):
         def to_photo(u, v):
             return frame.to_photo(u, np.asarray(v) * (1.0 + stretch))
     height = float(np.percentile(y_mm, 99)) + 0.5 * config.bead_d_mm
+    if setup.camera is None and setup.lens is not None and setup.corners_px is None:
+        lens = setup.lens
+        diagnostics["lens"] = {"focal_length_mm": lens.focal_length_mm,
+                               "pixel_pitch_um": 1e3 * lens.pixel_pitch_mm,
+                               "focal_px": faces["focal_px"], "rel_err": lens.rel_err,
+                               "source": lens.source}
     diagnostics.update({"frame": frame.diagnostics, "blur_px": frame.blur_px,
                         "homography": frame.homography.tolist(), "k1": frame.k1,
                         "silhouette_d_mm": diagnostics["silhouette_d_px"] / s})
@@ -1348,6 +1358,8 @@ def process_photo(path, config):
     path : path-like
         PNG, TIFF (8/16-bit) or JPEG.
     config : ProcessConfig
+        Without a camera model or a lens in its setup, the lens the photo's
+        EXIF states (`imaging._lens.read_lens`) is used.
 
     Returns
     -------
@@ -1357,6 +1369,11 @@ def process_photo(path, config):
     """
     try:
         grey, bit_depth = load_photo(path)
+        setup = config.setup or PhotoSetup()
+        if setup.camera is None and setup.lens is None and frame_address(path) is None:
+            lens = read_lens(path, grey.shape)
+            if lens is not None:
+                config = replace(config, setup=replace(setup, lens=lens))
         result = process_image(grey, config)
     except PhotoError as err:
         message = str(err)

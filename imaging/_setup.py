@@ -1,10 +1,13 @@
 """What a lab tells imaging about its rig beyond the cell: lens, region of interest, corners.
 
 ``PhotoSetup(camera=None, roi_px=None, corners_px=None, corners_height_mm=None,
-corners_err_px=1.0)`` is `ProcessConfig.setup`:
+corners_err_px=1.0, lens=None)`` is `ProcessConfig.setup`:
 
 - ``camera``: the calibrated lens (`acquisition.CameraModel`), applied to
   points (`imaging._camera`); the photos must have the model's size.
+- ``lens``: without a calibration, the lens's nominal focal length and the
+  pixel pitch (`imaging._lens`, from run.toml or the photo's EXIF): what
+  makes a keystone's foreshortening known.
 - ``roi_px``: a polygon (a rectangle is four vertices) in photo px outside
   which nothing is looked at: `prepare_photo` cuts the photo to the
   region's bounding box and fills the rest outside it with the region's
@@ -27,6 +30,7 @@ from acquisition import CameraModel, InputError, corners_problem
 
 from ._camera import undistort_points
 from ._frame import CellFrame, find_bed
+from ._lens import Lens
 from ._load import PhotoError
 
 __all__ = ["Crop", "PhotoSetup", "check_inside", "frame_from_corners", "prepare_photo"]
@@ -65,6 +69,8 @@ class PhotoSetup:
     corners_err_px : float, [px]
         One-sigma placement error of each hand-given corner (default 1 px: a
         corner clicked on a zoomed photo); enters phi_err.
+    lens : imaging._lens.Lens or None
+        The lens's nominal focal length, for a photo without ``camera``.
     """
 
     camera: CameraModel | None = None
@@ -72,6 +78,7 @@ class PhotoSetup:
     corners_px: tuple | None = None
     corners_height_mm: float | None = None
     corners_err_px: float = 1.0
+    lens: Lens | None = None
 
     def __post_init__(self):
         if self.camera is not None and not isinstance(self.camera, CameraModel):
@@ -92,6 +99,8 @@ class PhotoSetup:
                 raise ValueError("corners_height_mm must be > 0 mm with corners_px, got "
                                  f"{self.corners_height_mm!r}")
             object.__setattr__(self, "corners_px", corners)
+        if self.lens is not None and not isinstance(self.lens, Lens):
+            raise TypeError(f"lens must be an imaging._lens.Lens, got {type(self.lens).__name__}")
         if not (math.isfinite(self.corners_err_px) and self.corners_err_px > 0):
             raise ValueError(f"corners_err_px must be > 0 px, got {self.corners_err_px!r}")
 
