@@ -27,6 +27,8 @@ Run:  python benchmarks/imaging_accuracy.py            (~4 min on one core)
                                                        (rows of it)
       python benchmarks/imaging_accuracy.py --rig --camera
                                                        (through the camera's model)
+      python benchmarks/imaging_accuracy.py --rig --lens --seed 11 0 23
+                                                       (with the lens the EXIF states)
       python benchmarks/imaging_accuracy.py --small-cell [--sizes 48]
                                                        (~1 min: a 12 mm cell's photos)
 
@@ -328,6 +330,7 @@ from scipy.spatial import cKDTree
 from imaging import (PhotoError, PhotoSetup, ProcessConfig, measurement_window, packing_fraction,
                      process_image, synthetic, synthetic_rig)
 from imaging._frame import WALL_EDGE_ERR_PX
+from imaging._lens import read_lens
 
 CELL_MM = 28.0
 N_BEADS = 900
@@ -579,8 +582,24 @@ def print_parts(parts):
             for name in names))
 
 
+def rig_setup(image, truth, camera=False, lens=False):
+    # What the lab tells imaging about the photo's camera: nothing, its
+    # calibration (`camera`: synthetic_rig.camera_model), or (`lens`) the
+    # lens the photo's EXIF states, read back from the photo written as a
+    # PNG (synthetic_rig.stated_lens: the focal length to whole mm; the
+    # lens's bow still fitted to the walls).
+    if camera:
+        return PhotoSetup(camera=synthetic_rig.camera_model(truth))
+    if not lens:
+        return None
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "photo.png"
+        synthetic.write_photo(path, image, truth)
+        return PhotoSetup(lens=read_lens(path, image.shape))
+
+
 def rig_table(sizes, seed, styles=None, effects=None, packings=False, camera=False,
-              timed=True):
+              timed=True, lens=False):
     # One row per style, size and effect: tapbed.imaging and HoughCircles
     # (tuned on a clean rig photo of another seed) scored in the cell's
     # frame; phi in the true window. With `packings`, every photo shows a
@@ -590,7 +609,8 @@ def rig_table(sizes, seed, styles=None, effects=None, packings=False, camera=Fal
     # shared by all photos cannot, at the cost of comparing the effects on
     # different beds. With `camera`, every photo is processed with the
     # renderer's camera as a lab's calibration gives it (focal length and
-    # lens: synthetic_rig.camera_model). Without `timed`, no speed passes.
+    # lens: synthetic_rig.camera_model); with `lens`, with the lens its
+    # EXIF states (`rig_setup`). Without `timed`, no speed passes.
     # The lab knows how many beads it poured (run.toml beads.count).
     config = ProcessConfig(cell_width_mm=CELL_MM, bead_count=N_BEADS)
     head = (f"{'effect':8} {'style':5} {'px/d':>4} {'MPix':>4} | {'status':7} {'recall':>6} "
@@ -612,8 +632,7 @@ def rig_table(sizes, seed, styles=None, effects=None, packings=False, camera=Fal
             for name in effects or RIG_EFFECTS:
                 photo_seed = seed + 1 + len(rows) if packings else seed
                 image, truth = make_rig_photo(style, px, RIG_EFFECTS[name], photo_seed)
-                photo_config = (replace(config, setup=PhotoSetup(
-                    camera=synthetic_rig.camera_model(truth))) if camera else config)
+                photo_config = replace(config, setup=rig_setup(image, truth, camera, lens))
                 start = time.process_time()
                 try:
                     result = process_image(image, photo_config)
@@ -776,6 +795,9 @@ def main(argv=None):
     parser.add_argument("--camera", action="store_true",
                         help="with --rig: every photo through the renderer's camera model "
                              "(a lab's calibration: focal length and lens)")
+    parser.add_argument("--lens", action="store_true",
+                        help="with --rig: every photo with the lens its EXIF states (focal "
+                             "length and pixel pitch; no calibration)")
     parser.add_argument("--small-cell", action="store_true",
                         help="only the small cell's table (the sample experiment's 12 mm cell "
                              "as a rig takes it: 8 photos a lighting style)")
@@ -790,7 +812,7 @@ def main(argv=None):
             if k:
                 print(f"\n--- seed {seed}")
             rows = rig_table(tuple(args.sizes or (26.0, 48.0)), seed, args.styles, args.effects,
-                             args.packings, args.camera, timed=k == 0)
+                             args.packings, args.camera, timed=k == 0, lens=args.lens)
             pooled += [r for r in rows if r["status"] != "error"]
         if len(args.seed) > 1 and pooled:
             print(f"\nover the {len(pooled)} photos measured of seeds "
