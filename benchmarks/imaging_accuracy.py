@@ -76,6 +76,14 @@ contacts' stretch as uncertain as their scatter shows (commits d32288a-
   --camera: 48 of 48 measured (47 ok), recall = precision = 1, centroid rms
     <= 0.0038 d and |phi - true phi| <= 1.4e-4 on every photo; 3.7x (back
     light 6.8x).
+  --lens --seed 11 0 23 (the lens each photo's EXIF states, commit eafe42e):
+    144 of 144 measured (138 ok, 6 back-lit warnings for phi_err > 5e-4),
+    none ok and wrong, recall = precision = 1 on every photo; the 36
+    keystone and all-effects photos |phi - true phi| <= 2.4e-4 and centroid
+    rms <= 0.0046 d but one (all, front, 26 px, seed 23: 0.0060 d, the tilt
+    read 2.19 degrees from walls JPEG 60 bent by ~1e-4 rad); the rest as
+    above. phi_err 3.3x over the 144 (99% within one, 100% within two;
+    front 2.1x, back 5.0x, ring 2.3x).
   --small-cell: 24 of 24 measured (12 ok), none ok and wrong, none off by
     more than two phi_err; one front-lit photo a bead short (a bead the
     packing left hanging on the side of another, 0.2 d lower, taken for
