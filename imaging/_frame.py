@@ -1087,18 +1087,23 @@ def rectify(grey, frame, x_range_mm, y_range_mm, step=16):
 def _upsample(a, nh, nw, step):
     # Bilinear interpolation of the (x, y) samples a[..., :2] every `step`
     # px to every px of an (nh, nw, 2) map, along rows then down columns, in
-    # a's float32. One pass for both (the numpy version's temporaries cost
-    # ~4 ms per MPix of map), into the two-channel map remap takes whole.
+    # a's float32, into the two-channel map remap takes whole. Each row of
+    # samples is interpolated along the row once, not for every map row
+    # between it and the next (3x faster, the same sums).
     out = np.empty((nh, nw, 2), dtype=a.dtype)
     one = a.dtype.type(1.0)
     k = np.arange(nw) // step
     t = ((np.arange(nw) % step) / step).astype(a.dtype)
+    along = np.empty((a.shape[0], nw, 2), dtype=a.dtype)
+    for r in range(min(a.shape[0], (nh - 1) // step + 2)):
+        for j in range(nw):
+            for c in range(2):
+                along[r, j, c] = a[r, k[j], c] * (one - t[j]) + a[r, k[j] + 1, c] * t[j]
     for i in range(nh):
         ki = i // step
         ti = a.dtype.type((i % step) / step)
+        top, bottom = along[ki], along[ki + 1]
         for j in range(nw):
             for c in range(2):
-                top = a[ki, k[j], c] * (one - t[j]) + a[ki, k[j] + 1, c] * t[j]
-                bottom = a[ki + 1, k[j], c] * (one - t[j]) + a[ki + 1, k[j] + 1, c] * t[j]
-                out[i, j, c] = top * (one - ti) + bottom * ti
+                out[i, j, c] = top[j, c] * (one - ti) + bottom[j, c] * ti
     return out
