@@ -488,7 +488,9 @@ def phi_uncertainty(x_mm, y_mm, config, window, phi, scale_rel_err, face_err_mm,
         window).
     look_rel_err : float
         Relative change of lengths a centring bias of the bead look may
-        bring where it varies across the bed (0 when not measured).
+        bring where it varies across the bed, beyond ``scale_rel_err``: what
+        the beads beside the walls, disagreeing with the edges on the
+        scale, add to it in quadrature (0 when not measured).
     centroid_err_d : float or None, [d]
         The centroids' one-sigma error; ``config.centroid_err_d`` when None
         (and `RIG_CENTROID_ERR_D` when that is None too).
@@ -1227,12 +1229,20 @@ def _rig_cell(grey, guesses, config, clock):
     # light on the rig benchmark's 28 mm cell: the bulk's contraction across
     # matches the walls' to 1e-5) or the beads leaning on a wall are off
     # where the bulk is not. Neither known the better, the scale is taken
-    # halfway, along x and y alike, good to half their difference and to the
-    # two readings' errors halved. A back-lit bead's silhouette, its interior
-    # left out, meets the wall's edge on one side: the beads leaning on the
-    # walls show a contraction the bulk has not (1-3e-4 against 2-4e-5 on
-    # the same benchmark, 7.8e-4 against 1e-4 in a 12 mm cell), and the
-    # edges' scale is kept, good to all of it.
+    # halfway, along x and y alike. A back-lit bead's silhouette, its
+    # interior left out, meets the wall's edge on one side: the beads leaning
+    # on the walls show a contraction the bulk has not (1-3e-4 against 2-4e-5
+    # on the same benchmark, 7.8e-4 against 1e-4 in a 12 mm cell), and the
+    # edges' scale is kept. Either way the two readings are taken as good as
+    # each other: each off by at least the edges' own error and by at least
+    # the disagreement shared between them, |slope| / sqrt(2) (with its
+    # statistical error). The scale found, (1 - w) edges + w beads, is good
+    # to sqrt((1 - w)^2 + w^2) times that: halfway, to half the difference,
+    # what it is off by where one reading is right. The disagreement is
+    # counted once, not again beside the edges' error (through the lens, on
+    # the rig benchmark's 144 photos, phi_err came out 3.3 times the rms phi
+    # error that way; front-lit photos' errors followed -0.47 times the
+    # disagreement, half of it, their edges being off).
     r = 0.5 * d
     lining = _lining(x_mm, y_mm, config)
     offsets = {"left": lining["left wall"][1] - r, "right": r - lining["right wall"][1]}
@@ -1252,10 +1262,16 @@ def _rig_cell(grey, guesses, config, clock):
     # the floor's fit placed, up.
     x_mm = x_mm - shift - taken * (x_mm - 0.5 * config.cell_width_mm)
     y_mm = y_mm - taken * (y_mm - r)
-    # One wall alone cannot tell a contraction: its offset may be one by up
-    # to all of it.
-    look_rel_err = (math.hypot(slope - taken, math.hypot(*bias_err.values()) / span)
-                    if len(bias) == 2 else abs(shift) / config.cell_width_mm)
+    # look_rel_err: what the disagreement adds to the edges' error (in
+    # quadrature, `phi_uncertainty`). One wall alone cannot tell a
+    # contraction: its offset may be one by up to all of it.
+    share = math.hypot(1.0 - beads_weight, beads_weight)
+    if len(bias) == 2:
+        each = max(frame.scale_rel_err,
+                   math.hypot(slope, math.hypot(*bias_err.values()) / span) / math.sqrt(2))
+        look_rel_err = share * math.sqrt(each ** 2 - frame.scale_rel_err ** 2)
+    else:
+        look_rel_err = abs(shift) / config.cell_width_mm
     diagnostics["bias_across_mm"] = shift
     diagnostics["bias_at_walls_mm"] = bias
     diagnostics["look_contraction_x"] = -slope
@@ -1345,7 +1361,7 @@ def _rig_cell(grey, guesses, config, clock):
         diagnostics["stretch_rel_err"] = foreshortening_sigma
     # The beads' reading of the scale taken as good as the edges' (in a 12 mm
     # ring-lit cell both were off alike by 2.6e-4).
-    scale_rel_err = math.hypot(1.0 - beads_weight, beads_weight) * frame.scale_rel_err
+    scale_rel_err = share * frame.scale_rel_err
     return (x_px, y_px, x_mm, y_mm, quality, s, diagnostics, scale_rel_err, face_err,
             to_photo)
 

@@ -62,9 +62,16 @@ def test_rig_photo_measured_in_the_cell_frame(style, rotation, walls_alone_in_do
     assert score["rms_d"] < 0.005
     assert abs(result.phi - truth["phi"]) < 5e-4
     # phi_err is the sum in quadrature of its parts, each > 0 but that of
-    # an ambiguous free surface (0 where the surface is clear).
+    # an ambiguous free surface (0 where the surface is clear) and the
+    # look's (0 where the beads beside the walls and the edges agree on the
+    # scale to within the edges' own error).
     parts = result.diagnostics["phi_err_parts"]
-    assert all(v > 0 for k, v in parts.items() if k != "surface") and parts["surface"] >= 0
+    assert all(v > 0 for k, v in parts.items() if k not in ("surface", "look"))
+    assert parts["surface"] >= 0 and parts["look"] >= 0
+    # The scale taken halfway between the two readings is good to no less
+    # than half their difference (what it is off by where one is right).
+    half = 0.5 * abs(result.diagnostics["look_contraction_x"])
+    assert np.hypot(parts["scale"], parts["look"]) >= 2.0 * result.phi * half
     assert result.phi_err == pytest.approx(np.sqrt(sum(v * v for v in parts.values())))
     # The centroids in px are the same beads as those in mm.
     back = synthetic_rig.photo_to_cell(truth, result.x_px, result.y_px)
