@@ -18,7 +18,7 @@ Prints per run: photos, how many ok, warning and error, the mean and rms of
 phi - true phi over the photos measured and the rms phi_err; then over all
 photos the median, 90th percentile and largest abs(phi - true phi) of the ok
 photos and of all measured, those ok and off by more than the runs'
-window.phi_err_max, and those off by more than two phi_err.
+window.phi_err_max, and those off by more than two phi_err (each named).
 ~15 s for the bundled photos on 2 cores, ~30 s more with ``--cropped``.
 """
 
@@ -86,8 +86,11 @@ def summary(table, limit):
           f"ok median {ok.median():.1e}, 90th percentile {ok.quantile(0.9):.1e}, largest "
           f"{ok.max():.1e}; all measured median {off.median():.1e}, 90th percentile "
           f"{off.quantile(0.9):.1e}, largest {off.max():.1e}")
+    beyond = measured[off > 2 * measured["phi_err"]]
     print(f"ok and off by more than window.phi_err_max ({limit:g}): {int((ok > limit).sum())}; "
-          f"off by more than 2 phi_err: {int((off > 2 * measured['phi_err']).sum())}")
+          f"off by more than 2 phi_err: {len(beyond)}"
+          + "".join(f"\n  {r.run} tap {r.tap}: {r.status}, phi {r.dphi:+.1e} off, phi_err "
+                    f"{r.phi_err:.1e}" for r in beyond.itertuples()))
 
 
 def main(argv=None):
