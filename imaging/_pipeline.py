@@ -1282,20 +1282,27 @@ def _rig_cell(grey, guesses, config, clock):
     # in the three lines), and a back light's parallax contracts heights as
     # it does widths. The beads' contacts, one diameter long in every
     # direction, measure it against the widths the walls fixed.
-    # With the lab's camera model the frame is the cell plane's own: the
-    # tilt follows from the walls' convergence and the focal length
-    # (`_frame._homography`), its foreshortening good to a few 1e-5 for a
-    # 2-degree keystone. The contacts then correct only a stretch past their
-    # noise (a back light's parallax).
+    # With the lab's camera model or the lens's focal length the frame is
+    # the cell plane's own: the tilt follows from the walls' convergence and
+    # the focal length (`_frame._homography`), its foreshortening good to a
+    # few 1e-5 for a 2-degree keystone. The contacts then correct only a
+    # back light's parallax, past their noise: under a lamp in front the
+    # walls leave nothing for a stretch to be, and one past the noise is the
+    # packing's own fabric (a settled bed's contacts lean toward the
+    # vertical: a front-lit 12 mm sample photo's read -1.5e-3 at 3.1 sigmas
+    # and, applied, put phi 1.8e-3 off).
     faces = frame.diagnostics["faces"]
     converge = faces["walls_converge_deg"]
-    # None unless the frame measured the tilt itself (a camera model, no
-    # hand-given corners).
+    # None unless the frame measured the tilt itself (a camera model or a
+    # lens, no hand-given corners).
     foreshortening_sigma = faces.get("foreshortening_sigma")
     stretch, stretch_err, contacts = lattice_aspect(x_mm, y_mm, config.bead_d_mm)
     keystone = converge > KEYSTONE_WARN_DEG and foreshortening_sigma is None
+    # What the frame cannot see: a tilt without the focal length, a back
+    # light's parallax.
+    unseen = foreshortening_sigma is None or interior_r is not None
     applied = (math.isfinite(stretch_err)
-               and (keystone or abs(stretch) > STRETCH_SIGNIFICANT * stretch_err))
+               and (keystone or (unseen and abs(stretch) > STRETCH_SIGNIFICANT * stretch_err)))
     diagnostics["contacts_stretch_y"] = {"value": stretch, "sigma": stretch_err,
                                          "contacts": contacts, "applied": bool(applied)}
     to_photo = frame.to_photo

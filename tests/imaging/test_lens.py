@@ -160,3 +160,27 @@ def test_process_with_the_lens_run_toml_states(tmp_path, keystone):
     phi = pd.read_csv(out / "phi.csv")
     assert abs(phi["phi"][0] - truth["phi"]) < min(5e-4, 2.0 * phi["phi_err"][0])
     assert "contacts" not in str(phi["error"][0])
+
+
+def test_a_front_lit_beds_own_fabric_is_not_taken_for_a_stretch(tmp_path):
+    # A bed whose contacts lean toward the vertical, 3e-3 shorter along y
+    # than across (heights squeezed about the bottom row), photographed
+    # square to the camera under a lamp in front. With the lens's focal
+    # length the walls leave no tilt to foreshorten the cell: the contacts'
+    # stretch, far past their noise, is the packing's own and phi is right.
+    # Without it the stretch may be a keystone seen through a long lens and
+    # is applied, heights and phi put off by it.
+    x, y, z = synthetic.dense_packing(260, CELL_MM, seed=3)
+    y = 0.5 + (y - 0.5) * (1.0 - 3e-3)
+    image, truth = synthetic_rig.render_rig(x, y, 1.0, z, cell_width_mm=CELL_MM, style="front",
+                                            px_per_mm=24.0, seed=12, margin_mm=2.0)
+    path = tmp_path / "tap_0001.png"
+    synthetic.write_photo(path, image, truth)
+    config = ProcessConfig(cell_width_mm=CELL_MM, margin_mm=2.0)
+    result = process_photo(path, config)
+    stretch = result.diagnostics["contacts_stretch_y"]
+    assert stretch["value"] < -3.0 * stretch["sigma"] and not stretch["applied"]
+    assert abs(result.phi - truth["phi"]) < min(5e-4, 2.0 * result.phi_err)
+    plain = process_image(image, config)
+    assert plain.diagnostics["contacts_stretch_y"]["applied"]
+    assert abs(plain.phi - truth["phi"]) > abs(result.phi - truth["phi"])
