@@ -21,12 +21,11 @@ Run:  python benchmarks/speed_against.py              (~3 min: against 15dc7cb,
       python benchmarks/speed_against.py --rev a97aa30 --rig
                                                        (the rig photos timed by both)
 
-Last runs (2 cores, nothing else running; commit 24829fe against 15dc7cb, 4
-pairs, twice): 15dc7cb's plain path median 0.0233-0.0237 s/MPix, the
-checkout's 0.0224-0.0236 (0.96-0.99x; ring light 0.035-0.037 against
-0.023-0.024, the hole search's later rounds); the checkout's rig path median
-0.032-0.034 (0.030-0.047): 1.37-1.45x 15dc7cb's plain path, 1.42-1.45x
-today's.
+Last runs (2 cores, nothing else running; commit 22d7f33 against 15dc7cb, 6
+pairs, twice, with find_cell's row sums and the rectifying map made faster
+in c0f441e): 15dc7cb's plain path median 0.0143-0.0153 s/MPix, the
+checkout's 0.0137-0.0140 (0.92-0.96x); the checkout's rig path median
+0.0201-0.0203: 1.33-1.41x 15dc7cb's plain path, 1.45-1.46x today's.
 """
 
 import argparse
