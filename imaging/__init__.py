@@ -30,10 +30,14 @@ phi_err_max=5e-4)``
     number found a warning; ``phi_err_max`` the largest ``phi_err`` of a
     photo marked ok (run.toml ``window.phi_err_max``).
 ``PhotoSetup(camera=None, roi_px=None, corners_px=None, corners_height_mm=None,
-corners_err_px=1.0)``, ``ProcessConfig(..., setup=PhotoSetup(...))``
+corners_err_px=1.0, lens=None)``, ``ProcessConfig(..., setup=PhotoSetup(...))``
     A calibrated lens (`acquisition.CameraModel`, applied to points), a
-    region of interest and hand-given inner corners (`imaging._setup`);
-    ``tapbed process`` builds it from run.toml's ``[camera] model`` and ``[roi]``.
+    region of interest and hand-given inner corners (`imaging._setup`), or
+    without a calibration the lens's nominal focal length
+    (``Lens(focal_length_mm, pixel_pitch_mm)``, `imaging._lens`: what makes
+    a keystone's foreshortening known); ``tapbed process`` builds it from
+    run.toml's ``[camera]`` and ``[roi]``, and `process_photo` reads the lens
+    from the photo's EXIF tags where the setup names none.
 ``calibrate_camera(paths, board, pattern, square_mm) -> (CameraModel, report)``,
 ``undistort_points(model, x, y)``, ``distort_points(model, u, v)``
     OpenCV's calibration from board photos, and the model on points, [px].
@@ -80,6 +84,7 @@ px_per_mm=26.0, rotation_deg=0.0, keystone_deg=0.0, k1=0.0, jpeg_quality=None,
 from . import synthetic, synthetic_rig
 from ._batch import process_run, process_runs
 from ._camera import calibrate_camera, distort_points, undistort_points
+from ._lens import Lens
 from ._load import PhotoError, load_photo, to_grey
 from ._overlay import draw_overlay, write_overlay
 from ._pipeline import PhotoResult, ProcessConfig, process_image, process_photo
@@ -88,6 +93,7 @@ from ._warm import warm_up
 from ._window import measurement_window, packing_fraction
 
 __all__ = [
+    "Lens",
     "PhotoError",
     "PhotoResult",
     "PhotoSetup",

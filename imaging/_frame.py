@@ -761,7 +761,7 @@ def find_frame(grey, cell_width_mm, bead_d_mm, guesses=(), k1=None, tolerance=0.
     camera : acquisition.CameraModel or None
         A calibrated lens: the faces' points and the bed are undistorted
         with it (``k1`` is then 0, not fitted).
-    lens : imaging._lens.Lens or None
+    lens : imaging.Lens or None
         Without ``camera``, the lens's nominal focal length: a pinhole with
         it at the photo's centre gives a keystone's foreshortening
         (``k1`` still fitted).

@@ -69,7 +69,7 @@ class PhotoSetup:
     corners_err_px : float, [px]
         One-sigma placement error of each hand-given corner (default 1 px: a
         corner clicked on a zoomed photo); enters phi_err.
-    lens : imaging._lens.Lens or None
+    lens : imaging.Lens or None
         The lens's nominal focal length, for a photo without ``camera``.
     """
 
@@ -100,7 +100,7 @@ class PhotoSetup:
                                  f"{self.corners_height_mm!r}")
             object.__setattr__(self, "corners_px", corners)
         if self.lens is not None and not isinstance(self.lens, Lens):
-            raise TypeError(f"lens must be an imaging._lens.Lens, got {type(self.lens).__name__}")
+            raise TypeError(f"lens must be an imaging.Lens, got {type(self.lens).__name__}")
         if not (math.isfinite(self.corners_err_px) and self.corners_err_px > 0):
             raise ValueError(f"corners_err_px must be > 0 px, got {self.corners_err_px!r}")
 
