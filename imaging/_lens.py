@@ -103,15 +103,19 @@ def read_lens(path, shape):
     path : path-like
         A JPEG, PNG or TIFF file (frames of stacks and videos carry none).
     shape : tuple of 2 int, [px]
-        The photo's (height, width) as loaded: the pixel pitch is scaled by
-        the EXIF's PixelXDimension over it when the photo was resized.
+        The photo's (height, width) as loaded, checked against the frame
+        the camera wrote (PixelXDimension, PixelYDimension).
 
     Returns
     -------
     Lens or None
         None without a FocalLength (0 is a camera's "unknown", as a manual
         lens leaves it), or without a FocalPlaneXResolution or a
-        FocalLengthIn35mmFilm to give the pitch.
+        FocalLengthIn35mmFilm to give the pitch, or when the photo is not
+        the frame the camera wrote: scaled, its pixels are not the
+        sensor's, and a scaling cannot be told from a cut of the same shape
+        (a focal length read 4 times short would leave a 2-degree keystone's
+        foreshortening 6e-4 uncorrected, said to 2e-5).
     """
     from PIL import Image, UnidentifiedImageError
 
@@ -121,15 +125,14 @@ def read_lens(path, shape):
     except (OSError, UnidentifiedImageError, SyntaxError, ValueError):
         return None
     focal = _number(tags.get(_FOCAL_LENGTH))
-    if focal is None:
+    stored = (_number(tags.get(_PIXEL_Y)), _number(tags.get(_PIXEL_X)))
+    if focal is None or (None not in stored and sorted(stored) != sorted(shape)):
         return None
-    photo = max(shape)
     rel_err = LENS_REL_ERR
     resolution = _number(tags.get(_PLANE_X_RES))
     unit = _UNIT_MM.get(tags.get(_PLANE_UNIT, 2))
-    stored = _number(max(tags.get(_PIXEL_X, 0) or 0, tags.get(_PIXEL_Y, 0) or 0))
     if resolution is not None and unit is not None:
-        pitch = unit / resolution * (stored / photo if stored else 1.0)
+        pitch = unit / resolution
         source = "EXIF FocalLength, FocalPlaneXResolution"
     else:
         focal_35 = _number(tags.get(_FOCAL_35MM))

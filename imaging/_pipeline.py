@@ -1335,6 +1335,16 @@ def _rig_cell(grey, guesses, config, clock):
             # the other way is something the camera's model lacks.
             warnings.append(f"the beads' contacts are {stretch:+.1e} longer along y than "
                             "across (a keystone or a back light's parallax shortens them)")
+    elif math.isfinite(stretch_err) and abs(stretch) > STRETCH_SIGNIFICANT * stretch_err:
+        # Left as the packing's own, but a focal length off (a zoom lens's
+        # EXIF, a calibration of another lens) would leave one too: a tilt
+        # read through twice the focal length foreshortens a 2-degree
+        # keystone's cell by 2.4e-3 instead of 6e-4.
+        source = "the camera model" if setup.camera is not None else setup.lens.source
+        warnings.append(f"the beads' contacts are {stretch:+.1e} longer along y than across "
+                        f"({abs(stretch) / stretch_err:.1f} sigma) where the walls' tilt through "
+                        f"the focal length ({source}) leaves none: the packing's own fabric, or "
+                        "that focal length off; not corrected")
     # A bias the same at both walls (a lamp's) is corrected in full; one that
     # varies across the cell halfway for bright beads, not for silhouettes.
     varying_d = 0.5 * abs(slope) * span / config.bead_d_mm

@@ -60,11 +60,17 @@ def test_exif_focal_plane_resolution_gives_the_pitch(tmp_path, suffix):
     assert read_lens(path, (200, 300)).pixel_pitch_mm == pytest.approx(0.004)
 
 
-def test_a_resized_photo_has_coarser_pixels(tmp_path):
-    # The camera's 1200 px wide frame saved at 300 px: each pixel spans four.
-    path = _photo(tmp_path / "small.jpg", FocalLength=35.0, FocalPlaneXResolution=2500.0,
-                  FocalPlaneResolutionUnit=3, PixelXDimension=1200, PixelYDimension=800)
-    assert read_lens(path, (200, 300)).pixel_pitch_mm == pytest.approx(0.016)
+def test_a_photo_other_than_the_cameras_frame_states_no_lens(tmp_path):
+    # The camera's 1200 x 800 px frame saved at 300 x 200 px: scaled (each
+    # pixel four of the sensor's) or cut to its middle quarter (the sensor's
+    # own), which its tags cannot tell; its own frame, turned on its side
+    # by the EXIF orientation, is the camera's.
+    tags = dict(FocalLength=35.0, FocalPlaneXResolution=2500.0, FocalPlaneResolutionUnit=3,
+                PixelXDimension=1200, PixelYDimension=800)
+    assert read_lens(_photo(tmp_path / "small.jpg", **tags), (200, 300)) is None
+    turned = read_lens(_photo(tmp_path / "turned.jpg", shape=(300, 200), **dict(
+        tags, PixelXDimension=300, PixelYDimension=200)), (300, 200))
+    assert turned.pixel_pitch_mm == pytest.approx(0.004)
 
 
 def test_the_35mm_equivalent_gives_the_pitch_through_the_crop(tmp_path):
@@ -167,9 +173,10 @@ def test_a_front_lit_beds_own_fabric_is_not_taken_for_a_stretch(tmp_path):
     # than across (heights squeezed about the bottom row), photographed
     # square to the camera under a lamp in front. With the lens's focal
     # length the walls leave no tilt to foreshorten the cell: the contacts'
-    # stretch, far past their noise, is the packing's own and phi is right.
-    # Without it the stretch may be a keystone seen through a long lens and
-    # is applied, heights and phi put off by it.
+    # stretch, far past their noise, is left as the packing's own and phi
+    # is right, but said (a focal length off would leave one too). Without
+    # it the stretch may be a keystone seen through a long lens and is
+    # applied, heights and phi put off by it.
     x, y, z = synthetic.dense_packing(260, CELL_MM, seed=3)
     y = 0.5 + (y - 0.5) * (1.0 - 3e-3)
     image, truth = synthetic_rig.render_rig(x, y, 1.0, z, cell_width_mm=CELL_MM, style="front",
@@ -181,6 +188,8 @@ def test_a_front_lit_beds_own_fabric_is_not_taken_for_a_stretch(tmp_path):
     stretch = result.diagnostics["contacts_stretch_y"]
     assert stretch["value"] < -3.0 * stretch["sigma"] and not stretch["applied"]
     assert abs(result.phi - truth["phi"]) < min(5e-4, 2.0 * result.phi_err)
+    assert result.status == "warning" and "packing's own fabric, or that focal length off" \
+        in result.error and "EXIF" in result.error
     plain = process_image(image, config)
     assert plain.diagnostics["contacts_stretch_y"]["applied"]
     assert abs(plain.phi - truth["phi"]) > abs(result.phi - truth["phi"])
