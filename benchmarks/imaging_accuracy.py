@@ -56,6 +56,14 @@ near its top, what rests on nothing held up from the floor dropped, faint
 matches none, the closer hole search where a deep hole is left, and the
 contacts' stretch as uncertain as their scatter shows (commits d32288a-
 6e5f043):
+  (After the disagreement of the beads beside the walls with the edges was
+  counted once in phi_err, 4ac7548, and find_cell and the rectifying map made
+  faster, c0f441e, the same runs: seeds 11, 0, 23 36 ok each, every other
+  figure the same but phi_err's calibration, 1.3x over the 144 (91% within
+  one phi_err, 100% within two; front 1.1x, back 1.4x, ring 1.3x);
+  --packings 36 ok, 1.0x (79%, 100%); --camera 48 ok, 2.7x; --lens 144 ok,
+  2.4x (97%, 100%; front 1.8x, back 3.3x, ring 2.0x); --small-cell 14 ok,
+  none beyond two phi_err. Before:)
   seeds 11, 0, 23: 144 of 144 measured (35, 36, 34 ok), none ok and wrong,
     recall = precision = 1 on every photo; without a keystone centroid rms
     <= 0.0038 d and |phi - true phi| <= 1.7e-4; every keystone and
