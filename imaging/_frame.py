@@ -1089,7 +1089,7 @@ def _upsample(a, nh, nw, step):
     # px to every px of an (nh, nw, 2) map, along rows then down columns, in
     # a's float32, into the two-channel map remap takes whole. Each row of
     # samples is interpolated along the row once, not for every map row
-    # between it and the next (3x faster, the same sums).
+    # between it and the next (2.4x faster, the same sums).
     out = np.empty((nh, nw, 2), dtype=a.dtype)
     one = a.dtype.type(1.0)
     k = np.arange(nw) // step
