@@ -32,13 +32,6 @@ LENS_REL_ERR = 0.05
 # The diagonal of a 35 mm film frame (36 x 24 mm), [mm]: what EXIF's
 # FocalLengthIn35mmFilm is scaled to.
 FILM_DIAGONAL_MM = math.hypot(36.0, 24.0)
-# EXIF tags (the Exif sub-IFD, 0x8769): FocalLength, FocalLengthIn35mmFilm,
-# FocalPlaneXResolution, FocalPlaneResolutionUnit, PixelXDimension,
-# PixelYDimension.
-_EXIF_IFD = 0x8769
-_FOCAL_LENGTH, _FOCAL_35MM = 0x920A, 0xA405
-_PLANE_X_RES, _PLANE_UNIT = 0xA20E, 0xA210
-_PIXEL_X, _PIXEL_Y = 0xA002, 0xA003
 # FocalPlaneResolutionUnit -> mm: inch (the standard's default), cm, and the
 # mm and um some cameras write.
 _UNIT_MM = {2: 25.4, 3: 10.0, 4: 1.0, 5: 1e-3}
@@ -118,24 +111,26 @@ def read_lens(path, shape):
         foreshortening 6e-4 uncorrected, said to 2e-5).
     """
     from PIL import Image, UnidentifiedImageError
+    from PIL.ExifTags import IFD, Base
 
     try:
         with Image.open(Path(path)) as image:
-            tags = image.getexif().get_ifd(_EXIF_IFD)
+            tags = image.getexif().get_ifd(IFD.Exif)
     except (OSError, UnidentifiedImageError, SyntaxError, ValueError):
         return None
-    focal = _number(tags.get(_FOCAL_LENGTH))
-    stored = (_number(tags.get(_PIXEL_Y)), _number(tags.get(_PIXEL_X)))
+    focal = _number(tags.get(Base.FocalLength))
+    # PixelX/YDimension, which Pillow names ExifImageWidth and ExifImageHeight.
+    stored = (_number(tags.get(Base.ExifImageHeight)), _number(tags.get(Base.ExifImageWidth)))
     if focal is None or (None not in stored and sorted(stored) != sorted(shape)):
         return None
     rel_err = LENS_REL_ERR
-    resolution = _number(tags.get(_PLANE_X_RES))
-    unit = _UNIT_MM.get(tags.get(_PLANE_UNIT, 2))
+    resolution = _number(tags.get(Base.FocalPlaneXResolution))
+    unit = _UNIT_MM.get(tags.get(Base.FocalPlaneResolutionUnit, 2))
     if resolution is not None and unit is not None:
         pitch = unit / resolution
         source = "EXIF FocalLength, FocalPlaneXResolution"
     else:
-        focal_35 = _number(tags.get(_FOCAL_35MM))
+        focal_35 = _number(tags.get(Base.FocalLengthIn35mmFilm))
         if focal_35 is None:
             return None
         # The 35 mm equivalent scales the focal length by the sensor's

@@ -284,7 +284,7 @@ def write_photo(path, image, truth, truth_path=None):
     if not ok:
         raise OSError(f"{path}: could not encode the photo")
     data = buf.tobytes()
-    if "pixel_pitch_um" in truth and suffix != ".tif" and suffix != ".tiff":
+    if "pixel_pitch_um" in truth and suffix not in (".tif", ".tiff"):
         data = _with_exif(data, suffix, _lens_exif(truth, image.shape))
     path.write_bytes(data)
     truth_path = path.with_name(path.stem + ".truth.json") if truth_path is None else Path(truth_path)
@@ -297,14 +297,16 @@ def _lens_exif(truth, shape):
     # writes: FocalLength, FocalPlaneX/YResolution in px per cm, the
     # photo's size.
     from PIL import Image
+    from PIL.ExifTags import IFD, Base
 
     from .synthetic_rig import stated_lens
 
     focal, pitch_mm = stated_lens(truth)
     exif = Image.Exif()
-    tags = exif.get_ifd(0x8769)
-    tags.update({0x920A: focal, 0xA20E: 10.0 / pitch_mm, 0xA20F: 10.0 / pitch_mm, 0xA210: 3,
-                 0xA002: int(shape[1]), 0xA003: int(shape[0])})
+    exif.get_ifd(IFD.Exif).update({
+        Base.FocalLength: focal, Base.FocalPlaneXResolution: 10.0 / pitch_mm,
+        Base.FocalPlaneYResolution: 10.0 / pitch_mm, Base.FocalPlaneResolutionUnit: 3,
+        Base.ExifImageWidth: int(shape[1]), Base.ExifImageHeight: int(shape[0])})
     return exif.tobytes()
 
 

@@ -7,6 +7,7 @@ import pandas as pd
 import pytest
 import tomli_w
 from PIL import Image
+from PIL.ExifTags import IFD, Base
 
 import acquisition
 from acquisition import InputError
@@ -19,12 +20,10 @@ CELL_MM = 12.0
 
 def _exif(**tags):
     # An EXIF block as Pillow writes it (not tapbed's writer): the tags go in
-    # the Exif sub-IFD, by their names in the EXIF standard.
-    ids = {"FocalLength": 0x920A, "FocalLengthIn35mmFilm": 0xA405,
-           "FocalPlaneXResolution": 0xA20E, "FocalPlaneResolutionUnit": 0xA210,
-           "PixelXDimension": 0xA002, "PixelYDimension": 0xA003}
+    # the Exif sub-IFD, by their names in Pillow (which calls the standard's
+    # PixelXDimension ExifImageWidth).
     exif = Image.Exif()
-    exif.get_ifd(0x8769).update({ids[name]: value for name, value in tags.items()})
+    exif.get_ifd(IFD.Exif).update({Base[name]: value for name, value in tags.items()})
     return exif
 
 
@@ -66,10 +65,10 @@ def test_a_photo_other_than_the_cameras_frame_states_no_lens(tmp_path):
     # own), which its tags cannot tell; its own frame, turned on its side
     # by the EXIF orientation, is the camera's.
     tags = dict(FocalLength=35.0, FocalPlaneXResolution=2500.0, FocalPlaneResolutionUnit=3,
-                PixelXDimension=1200, PixelYDimension=800)
+                ExifImageWidth=1200, ExifImageHeight=800)
     assert read_lens(_photo(tmp_path / "small.jpg", **tags), (200, 300)) is None
     turned = read_lens(_photo(tmp_path / "turned.jpg", shape=(300, 200), **dict(
-        tags, PixelXDimension=300, PixelYDimension=200)), (300, 200))
+        tags, ExifImageWidth=300, ExifImageHeight=200)), (300, 200))
     assert turned.pixel_pitch_mm == pytest.approx(0.004)
 
 
