@@ -1095,7 +1095,7 @@ def _upsample(a, nh, nw, step):
     k = np.arange(nw) // step
     t = ((np.arange(nw) % step) / step).astype(a.dtype)
     along = np.empty((a.shape[0], nw, 2), dtype=a.dtype)
-    for r in range(min(a.shape[0], (nh - 1) // step + 2)):
+    for r in range(a.shape[0]):
         for j in range(nw):
             for c in range(2):
                 along[r, j, c] = a[r, k[j], c] * (one - t[j]) + a[r, k[j] + 1, c] * t[j]

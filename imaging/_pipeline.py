@@ -270,9 +270,9 @@ def _hole_candidates(x, y, hx, hy, d_px, centre_bounds, peaks_near=None):
         return np.empty(0), np.empty(0), 0.0
     tree = cKDTree(np.column_stack([x, y]))
     (pit_x, pit_y, pit_depth), (depth, rows, cols, nearest) = _holes(x, y, d_px, centre_bounds)
-    # The deepest hole a bead or more under the bed's top (a dip of the free
-    # surface is as deep as a hole), [px]: beads found only make it shallower.
-    under = pit_y > y.min() + d_px
+    # The deepest hole a bead or more under the bed's top, [px]: beads found
+    # only make it shallower.
+    under = _under_top(pit_y, y, d_px)
     deepest = float(pit_depth[under].max()) if under.any() else 0.0
     # The candidates and the distance within which a bead found must touch
     # two of them, [d]: a hole in the bed has beads around it (a settled bead
@@ -353,14 +353,20 @@ def _deep_holes(x, y, d, centre_bounds):
     return px[deep], py[deep], depth[deep]
 
 
+def _under_top(pit_y, y, d):
+    # Holes whose deepest point lies a bead or more under the bed's top: a
+    # dip of the free surface is as deep as a hole. [y down]
+    return pit_y > y.min() + d
+
+
 def _rung_hole(x, y, peak_x, peak_y, d_px, centre_bounds):
-    # Whether a hole deeper than a bead lies a bead or more under the bed's
-    # top (a dip of the free surface is as deep) with a clear ring peak
+    # Whether a hole deeper than a bead lies under the bed's top
+    # (`_under_top`) with a clear ring peak
     # (peak_x, peak_y) within 0.5 d of its deepest point: a crystal's three
     # beads round an interstice that rang for them (its peak 0.58 d from each
     # hid theirs), not an arch's empty void against a wall. [px, y down]
     pit_x, pit_y, _ = _deep_holes(x, y, d_px, centre_bounds)
-    under = pit_y > y.min() + d_px
+    under = _under_top(pit_y, y, d_px)
     if not under.any() or peak_x.size == 0:
         return False
     dist, _ = cKDTree(np.column_stack([peak_x, peak_y])).query(
@@ -1138,12 +1144,14 @@ def _rig_cell(grey, guesses, config, clock):
     if config.px_per_mm is not None:
         guesses = [("the camera's scale", config.px_per_mm * config.bead_d_mm)]
     setup = config.setup or PhotoSetup()
+    # The lens's nominal focal length serves where no calibration or corners do.
+    lens = setup.lens if setup.camera is None and setup.corners_px is None else None
     if setup.corners_px is not None:
         frame, bed = frame_from_corners(grey, setup, config.cell_width_mm, config.bead_d_mm)
     else:
         frame, bed = find_frame(grey, config.cell_width_mm, config.bead_d_mm, guesses=guesses,
                                 tolerance=config.bead_size_tolerance, camera=setup.camera,
-                                lens=None if setup.camera is not None else setup.lens)
+                                lens=lens)
     s = frame.px_per_mm
     d_px = s * config.bead_d_mm
     if d_px < 8:
@@ -1312,8 +1320,7 @@ def _rig_cell(grey, guesses, config, clock):
         def to_photo(u, v):
             return frame.to_photo(u, np.asarray(v) * (1.0 + stretch))
     height = float(np.percentile(y_mm, 99)) + 0.5 * config.bead_d_mm
-    if setup.camera is None and setup.lens is not None and setup.corners_px is None:
-        lens = setup.lens
+    if lens is not None:
         diagnostics["lens"] = {"focal_length_mm": lens.focal_length_mm,
                                "pixel_pitch_um": 1e3 * lens.pixel_pitch_mm,
                                "focal_px": faces["focal_px"], "rel_err": lens.rel_err,
@@ -1340,7 +1347,7 @@ def _rig_cell(grey, guesses, config, clock):
         # EXIF, a calibration of another lens) would leave one too: a tilt
         # read through twice the focal length foreshortens a 2-degree
         # keystone's cell by 2.4e-3 instead of 6e-4.
-        source = "the camera model" if setup.camera is not None else setup.lens.source
+        source = "the camera model" if lens is None else lens.source
         warnings.append(f"the beads' contacts are {stretch:+.1e} longer along y than across "
                         f"({abs(stretch) / stretch_err:.1f} sigma) where the walls' tilt through "
                         f"the focal length ({source}) leaves none: the packing's own fabric, or "
