@@ -192,3 +192,21 @@ def test_a_front_lit_beds_own_fabric_is_not_taken_for_a_stretch(tmp_path):
     plain = process_image(image, config)
     assert plain.diagnostics["contacts_stretch_y"]["applied"]
     assert abs(plain.phi - truth["phi"]) > abs(result.phi - truth["phi"])
+
+
+def test_a_real_cameras_tags_give_its_pixels_within_the_error_claimed():
+    # The bundled photo of a photoelastic disk bed (data/real_images: a Nikon
+    # D90's, FocalLength 105 mm, FocalLengthIn35mmFilm 157, its frame 4288 x
+    # 2848 px) is a 900 x 800 px cut of that frame: it states no lens. Read
+    # as the camera's own frame, the 35 mm route gives the D90's pixels, its
+    # data sheet's 23.6 mm of sensor over 4288 px (5.50 um), within the error
+    # the lens claims (the crop of 1.5 behind the 157 mm is a nominal one).
+    from pathlib import Path
+
+    from imaging import load_photo
+
+    path = Path(__file__).resolve().parent / "data" / "real_images" / "PEGS_Step09-0001.jpg"
+    assert read_lens(path, load_photo(path)[0].shape) is None
+    lens = read_lens(path, (2848, 4288))
+    assert lens.focal_length_mm == 105.0 and "FocalLengthIn35mmFilm" in lens.source
+    assert abs(lens.pixel_pitch_mm / (23.6 / 4288) - 1.0) < lens.rel_err
