@@ -111,7 +111,8 @@ def test_keystone_read_through_the_lens_the_photos_exif_states(tmp_path, keyston
     result = process_photo(path, ProcessConfig(cell_width_mm=CELL_MM, margin_mm=2.0))
     assert result.diagnostics["lens"]["focal_length_mm"] == 22.0
     faces = result.diagnostics["frame"]["faces"]
-    # The pinhole's focal length within the stated one's rounding (2%).
+    # The pinhole's focal length within the stated one's rounding to whole mm
+    # (up to 0.5 mm of 22, 2.3%).
     assert abs(faces["focal_px"] / synthetic_rig._focal_px(truth) - 1.0) < 0.025
     assert abs(faces["tilt_deg"] - 2.0) < 3.0 * faces["tilt_sigma_deg"]
     assert faces["foreshortening_sigma"] < 4e-4
