@@ -55,7 +55,7 @@ class ProcessConfig:
         Smallest fraction of a bead's pixel variance the mean bead must
         explain for a candidate to count as a bead.
     centroid_err_d : float or None, [d]
-        One-sigma centroid error assumed in ``phi_err``; None for the
+        Centroids' rms error (over both axes) assumed in ``phi_err``; None for the
         detector's own on the path the photo takes (`SQUARE_CENTROID_ERR_D`
         for a photo cropped to a cell square to the camera,
         `RIG_CENTROID_ERR_D` for the whole rig in view).
@@ -458,8 +458,8 @@ def _touch_check(x_mm, y_mm, config, diagnostics):
     return warnings
 
 
-# The centroids' one-sigma error phi_err assumes when the configuration
-# gives none, [d]. Photos cropped to a square cell: 0.0005-0.0026 d rms on
+# The centroids' rms error (both axes, the benchmarks' figure) phi_err
+# assumes when the configuration gives none, [d]. Photos cropped to a square cell: 0.0005-0.0026 d rms on
 # the plain benchmark (every style and size), 0.0015-0.0027 d on the bundled
 # sample experiment. The whole rig in view: 0.001-0.005 d on the photos the
 # rig benchmark marks ok.
@@ -498,8 +498,9 @@ def phi_uncertainty(x_mm, y_mm, config, window, phi, scale_rel_err, face_err_mm,
         the beads beside the walls, disagreeing with the edges on the
         scale, add to it in quadrature (0 when not measured).
     centroid_err_d : float or None, [d]
-        The centroids' one-sigma error; ``config.centroid_err_d`` when None
-        (and `RIG_CENTROID_ERR_D` when that is None too).
+        The centroids' rms error (over both axes, as the benchmarks give
+        it); ``config.centroid_err_d`` when None (and `RIG_CENTROID_ERR_D`
+        when that is None too).
     stretch_rel_err : float
         Relative one-sigma uncertainty of a stretch along y applied to the
         heights (a keystone's foreshortening from the contacts; 0 for none).
@@ -534,7 +535,10 @@ def phi_uncertainty(x_mm, y_mm, config, window, phi, scale_rel_err, face_err_mm,
     if centroid_err_d is None:
         centroid_err_d = (RIG_CENTROID_ERR_D if config.centroid_err_d is None
                           else config.centroid_err_d)
-    centroids = float(np.sqrt(np.sum(chord ** 2)) * centroid_err_d * d / area)
+    # The rms error is over both axes; an edge of the window sees the part
+    # along its normal, one axis's.
+    across_mm = centroid_err_d * d / math.sqrt(2.0)
+    centroids = float(np.sqrt(np.sum(chord ** 2)) * across_mm / area)
     # Scale: every length in mm scales, the beads' d = 1 mm does not.
     scale = 2.0 * phi * scale_rel_err
     # Window: shifted with its faces, over beads that stay.
@@ -544,7 +548,7 @@ def phi_uncertainty(x_mm, y_mm, config, window, phi, scale_rel_err, face_err_mm,
         shifted.append(packing_fraction(x_mm, y_mm, d, moved) - phi)
     place = float(np.hypot(*shifted))
     look = 2.0 * phi * look_rel_err
-    surface = _surface_ambiguity(x_mm, y_mm, config, window, phi, centroid_err_d * d)
+    surface = _surface_ambiguity(x_mm, y_mm, config, window, phi, across_mm)
     parts = {"centroids": centroids, "scale": scale, "window": place, "look": look,
              "surface": surface}
     if stretch_rel_err > 0:
@@ -982,6 +986,15 @@ def _lining(x_mm, y_mm, config):
     return out
 
 
+# How many times further off than the walls' edges a back-lit bead's
+# silhouette beside a wall is taken to be, in the disagreement of the two
+# on the scale: on the rig benchmark's 144 photos through the lens the
+# edges kept were off by 2-4e-5 where the beads beside the walls read a
+# contraction of 1-3e-4 (the back-lit phi errors followed -0.24 times it);
+# a quarter of the disagreement (1 / hypot(1, 4)) stays in phi_err.
+SILHOUETTE_WALL_ERR_RATIO = 4.0
+
+
 # Half the difference of the centring bias at the two walls (measured on
 # the beads leaning on them) above which a look is reported, [d]: under 0.003
 # d under front and ring light on the rig benchmark, 0.012-0.028 d under back
@@ -1241,16 +1254,18 @@ def _rig_cell(grey, guesses, config, clock):
     # interior left out, meets the wall's edge on one side: the beads leaning
     # on the walls show a contraction the bulk has not (1-3e-4 against 2-4e-5
     # on the same benchmark, 7.8e-4 against 1e-4 in a 12 mm cell), and the
-    # edges' scale is kept. Either way the two readings are taken as good as
+    # edges' scale is kept. Bright beads' two readings are taken as good as
     # each other: each off by at least the edges' own error and by at least
     # the disagreement shared between them, |slope| / sqrt(2) (with its
-    # statistical error). The scale found, (1 - w) edges + w beads, is good
-    # to sqrt((1 - w)^2 + w^2) times that: halfway, to half the difference,
-    # what it is off by where one reading is right. The disagreement is
-    # counted once, not again beside the edges' error (through the lens, on
-    # the rig benchmark's 144 photos, phi_err came out 3.3 times the rms phi
-    # error that way; front-lit photos' errors followed -0.47 times the
-    # disagreement, half of it, their edges being off).
+    # statistical error). The scale found, halfway, is good to
+    # sqrt((1 - w)^2 + w^2) = 1 / sqrt(2) times that: to half the
+    # difference, what it is off by where one reading is right. The edges
+    # kept under back light carry SILHOUETTE_WALL_ERR_RATIO times less of it
+    # than the silhouettes. The disagreement is counted once, not again
+    # beside the edges' error (through the lens, on the rig benchmark's 144
+    # photos, phi_err came out 3.3 times the rms phi error that way; 2.4
+    # with back light's shared alike; front-lit photos' errors followed
+    # -0.47 times the disagreement, half of it, their edges being off).
     r = 0.5 * d
     lining = _lining(x_mm, y_mm, config)
     offsets = {"left": lining["left wall"][1] - r, "right": r - lining["right wall"][1]}
@@ -1275,8 +1290,11 @@ def _rig_cell(grey, guesses, config, clock):
     # contraction: its offset may be one by up to all of it.
     share = math.hypot(1.0 - beads_weight, beads_weight)
     if len(bias) == 2:
+        # The part of the disagreement each reading is taken to carry.
+        carried = (1.0 / math.sqrt(2.0) if interior_r is None
+                   else 1.0 / math.hypot(1.0, SILHOUETTE_WALL_ERR_RATIO))
         each = max(frame.scale_rel_err,
-                   math.hypot(slope, math.hypot(*bias_err.values()) / span) / math.sqrt(2))
+                   math.hypot(slope, math.hypot(*bias_err.values()) / span) * carried)
         look_rel_err = share * math.sqrt(each ** 2 - frame.scale_rel_err ** 2)
     else:
         look_rel_err = abs(shift) / config.cell_width_mm

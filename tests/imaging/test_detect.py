@@ -267,6 +267,24 @@ def test_phi_err_centroid_term_per_path(photo):
     assert given.phi_err > own.phi_err
 
 
+def test_centroid_part_of_phi_err_is_the_scatter_of_phi_under_centroid_errors():
+    # Beads displaced at random, isotropically, by an rms error of
+    # centroid_err_d over both axes (the benchmarks' figure): phi in the
+    # same window scatters by phi_err's centroid part, each window edge
+    # seeing one axis's share. 1000 draws give the sd to 2.2%; 7% is three
+    # of those.
+    x, y, _ = synthetic.dense_packing(260, 12.0, seed=4)
+    config = ProcessConfig(cell_width_mm=12.0, margin_mm=2.0)
+    window = measurement_window(x, y, 1.0, 12.0, 2.0)
+    phi = packing_fraction(x, y, 1.0, window)
+    err_d = 0.01
+    part = phi_uncertainty(x, y, config, window, phi, 0.0, 0.0, 0.0, err_d)[1]["centroids"]
+    rng = np.random.default_rng(6)
+    draws = [packing_fraction(x + dx, y + dy, 1.0, window)
+             for dx, dy in err_d / np.sqrt(2) * rng.standard_normal((1000, 2, x.size))]
+    assert np.std(draws) == pytest.approx(part, rel=0.07)
+
+
 def test_an_ambiguous_free_surface_enters_phi_err():
     # The window's top is the lowest of the 2 d columns' highest beads. A
     # bed whose column 4-6 mm has lost its top row but for one bead just

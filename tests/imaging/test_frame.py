@@ -17,7 +17,8 @@ from imaging._frame import (FABRIC_PER_WIDTH, FABRIC_STRETCH, WALL_EDGE_ERR_PX, 
                             _bed_lines, _envelope, distort, lattice_aspect, undistort)
 from imaging._load import to_grey
 from imaging import _frame, _pipeline
-from imaging._pipeline import KEYSTONE_WARN_DEG, _detached, _floating_tops, _touching_none
+from imaging._pipeline import (KEYSTONE_WARN_DEG, SILHOUETTE_WALL_ERR_RATIO, _detached,
+                               _floating_tops, _touching_none)
 
 CELL_MM = 12.0
 
@@ -381,8 +382,10 @@ def test_edges_and_the_beads_beside_them_disagreeing_on_the_scale(style, weight)
     # nothing in one photo tells which reading is off. Bright beads, fitted
     # whole, are measured halfway between the two; back-lit silhouettes,
     # whose beads beside a wall are off where the bulk is not, on the edges
-    # alone. Either way phi_err covers the difference (a warning: it is
-    # above window.phi_err_max) and phi lies within it.
+    # alone, taken to carry a quarter of the difference
+    # (SILHOUETTE_WALL_ERR_RATIO). Either way the photo is a warning (phi_err
+    # above window.phi_err_max, or the disagreement itself) and phi lies
+    # within phi_err.
     x, y, z = synthetic.dense_packing(260, CELL_MM, seed=3)
     x = 0.5 * CELL_MM + (x - 0.5 * CELL_MM) * (1 - 1e-3)
     image, truth = synthetic_rig.render_rig(x, y, 1.0, z, cell_width_mm=CELL_MM, style=style,
@@ -396,6 +399,11 @@ def test_edges_and_the_beads_beside_them_disagreeing_on_the_scale(style, weight)
     assert result.diagnostics["look_scale_applied"] == pytest.approx(weight * reading)
     assert result.status == "warning"
     assert abs(result.phi - truth["phi"]) < result.phi_err
+    # The scale's part of phi_err holds the reading kept's share of the
+    # disagreement: half of it halfway, a quarter on the edges alone.
+    carried = 0.5 if weight else 1.0 / np.hypot(1.0, SILHOUETTE_WALL_ERR_RATIO)
+    parts = result.diagnostics["phi_err_parts"]
+    assert np.hypot(parts["scale"], parts["look"]) >= 2.0 * result.phi * carried * reading
 
 
 def test_phi_err_max_is_how_sure_an_ok_photo_must_be(walls_alone_in_doubt):
