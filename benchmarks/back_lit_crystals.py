@@ -24,7 +24,9 @@ had left out, its beads then the cell's first candidates: seeds 31 and 37
 at 48 px per bead lost half the bed, recall 0.22 and 0.30, and seed 32 at
 26 px was an error); one off by more than two phi_err by a hair (seed 31 at
 26 px, -7.1e-4 against 3.5e-4: all beads found, the keystone's
-foreshortening read from a crystal's contacts). HoughCircles on the same
+foreshortening read from a crystal's contacts; none at eec5699; since
+0fb71ca, the centroids' part of phi_err one axis's, seed 33 at 48 px, -6.8e-4
+against 3.2e-4; all 16 read phi low, by 2e-5 to 6.8e-4). HoughCircles on the same
 photos: recall 0.50-0.69 at 26 px (rms 0.041-0.048 d), 0.994-1.000 at 48
 px (rms 0.017-0.021 d).
 """

@@ -56,6 +56,15 @@ near its top, what rests on nothing held up from the floor dropped, faint
 matches none, the closer hole search where a deep hole is left, and the
 contacts' stretch as uncertain as their scatter shows (commits d32288a-
 6e5f043):
+  (After phi_err took the centroids' rms error, over both axes, as one
+  axis's across each window edge, and the edges kept under back light as
+  carrying a quarter of their disagreement with the silhouettes, 0fb71ca:
+  every figure the same but phi_err's calibration, seeds 11, 0, 23 1.1x over
+  the 144 (87% within one phi_err, 100% within two; front 1.1x, back 1.1x,
+  ring 1.3x); --lens 1.9x (94%, 100%; front 1.7x, back 2.2x, ring 1.9x);
+  --packings 0.9x (75%, 100%); --camera 2.1x (92%, 100%; back 2.9x);
+  --small-cell 18 ok (14 before), none ok and wrong, none beyond two
+  phi_err. Before:)
   (After the disagreement of the beads beside the walls with the edges was
   counted once in phi_err, 4ac7548, and find_cell and the rectifying map made
   faster, c0f441e, the same runs: seeds 11, 0, 23 36 ok each, every other
