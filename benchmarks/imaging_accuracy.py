@@ -87,9 +87,10 @@ contacts' stretch as uncertain as their scatter shows (commits d32288a-
     photo (nine photos 1-3 beads off before: six with a bead the packing
     left touching nothing, one with a crystal's three beads hidden by their
     interstices, one with a top bead cut by the cell's span, one with two
-    glare spots over the bed), none ok and wrong; 1.2x, 81% within one phi_err, 100% within two; one back-lit
-    photo (sd 1%, 26 px) ok with centroid rms 0.0060 d (its beads 0.005 d
-    low on average) and phi 2.2e-4 off.
+    glare spots over the bed), none ok and wrong; 1.2x, 81% within one
+    phi_err, 100% within two; one back-lit photo (sd 1%, 26 px) ok with
+    centroid rms 0.0060 d (its beads 0.005 d low on average) and phi 2.2e-4
+    off.
   --camera: 48 of 48 measured (47 ok), recall = precision = 1, centroid rms
     <= 0.0038 d and |phi - true phi| <= 1.4e-4 on every photo; 3.7x (back
     light 6.8x).

@@ -894,8 +894,8 @@ def find_frame(grey, cell_width_mm, bead_d_mm, guesses=(), k1=None, tolerance=0.
                           angle_sigma_rad=rms / max(math.sqrt(keep.sum()) * along.std(), 1e-12))
         if name != "floor" and abs(info[name]["contrast"]) < 1e-3:
             raise PhotoError(f"no cell found: the {name} wall's inner face shows no edge")
-    pinhole = None if camera is None else (camera.camera_matrix, 0.0)
-    frame = _homography(lines, cell_width_mm, centre, bed_u, bed_v, k1, half, pinhole, lens)
+    frame = _homography(lines, cell_width_mm, centre, bed_u, bed_v, k1, half,
+                        None if camera is None else camera.camera_matrix, lens)
     # The walls' convergence: a keystone tilt of the cell (0 when square).
     cos = abs(float(np.dot(lines["left"][:2], lines["right"][:2])))
     info["walls_converge_deg"] = math.degrees(math.acos(min(1.0, cos)))
@@ -928,7 +928,8 @@ def find_frame(grey, cell_width_mm, bead_d_mm, guesses=(), k1=None, tolerance=0.
                      diagnostics=diagnostics, camera=camera), bed
 
 
-def _homography(lines, width_mm, centre, x_bed, y_bed, k1, half, pinhole=None, lens=None):
+def _homography(lines, width_mm, centre, x_bed, y_bed, k1, half, camera_matrix=None,
+                lens=None):
     # H = [h1 h2 h3] (cell mm -> undistorted px): h3 the bottom-left corner,
     # h1 along the floor to the bottom-right corner (its vanishing point at
     # infinity: no tilt about the vertical axis; three lines would read one
@@ -940,10 +941,11 @@ def _homography(lines, width_mm, centre, x_bed, y_bed, k1, half, pinhole=None, l
     #   keystone tilt);
     # - with K, as the plane's map K [r1 r2 t] is, r1 and r2 of one length:
     #   the walls' convergence and the focal length then give the tilt and
-    #   its foreshortening. K is the calibration's (``pinhole``: K and the
-    #   focal length's relative error), else a lens's nominal focal length
-    #   at the photo's centre (its principal point's offset moves the
-    #   foreshortening by ~ offset / distance to the vanishing point).
+    #   its foreshortening. K is the calibration's (``camera_matrix``,
+    #   exact), else a lens's nominal focal length at the photo's centre
+    #   (its principal point's offset moves the foreshortening by ~ offset /
+    #   distance to the vanishing point). The returned ``pinhole`` is K and
+    #   its focal length's relative error, None without either.
     bl = np.cross(lines["left"], lines["floor"])
     br = np.cross(lines["right"], lines["floor"])
     bl, br = bl[:2] / bl[2], br[:2] / br[2]
@@ -953,7 +955,10 @@ def _homography(lines, width_mm, centre, x_bed, y_bed, k1, half, pinhole=None, l
     h3 = np.r_[bl, 1.0]
     tilt = None
     s = float(np.linalg.norm(br - bl) / width_mm)
-    if pinhole is None and lens is not None:
+    pinhole = None
+    if camera_matrix is not None:
+        pinhole = (camera_matrix, 0.0)
+    elif lens is not None:
         f = lens.focal_px(s)
         pinhole = ([[f, 0.0, centre[0]], [0.0, f, centre[1]], [0.0, 0.0, 1.0]], lens.rel_err)
     if pinhole is None:

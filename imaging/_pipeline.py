@@ -459,10 +459,10 @@ def _touch_check(x_mm, y_mm, config, diagnostics):
 
 
 # The centroids' rms error (both axes, the benchmarks' figure) phi_err
-# assumes when the configuration gives none, [d]. Photos cropped to a square cell: 0.0005-0.0026 d rms on
-# the plain benchmark (every style and size), 0.0015-0.0027 d on the bundled
-# sample experiment. The whole rig in view: 0.001-0.005 d on the photos the
-# rig benchmark marks ok.
+# assumes when the configuration gives none, [d]. Photos cropped to a square
+# cell: 0.0005-0.0026 d rms on the plain benchmark (every style and size),
+# 0.0015-0.0027 d on the bundled sample experiment. The whole rig in view:
+# 0.001-0.005 d on the photos the rig benchmark marks ok.
 SQUARE_CENTROID_ERR_D = 0.0025
 RIG_CENTROID_ERR_D = 0.004
 
