@@ -115,7 +115,9 @@ def test_keystone_read_through_the_lens_the_photos_exif_states(tmp_path, keyston
     # (up to 0.5 mm of 22, 2.3%).
     assert abs(faces["focal_px"] / synthetic_rig._focal_px(truth) - 1.0) < 0.025
     assert abs(faces["tilt_deg"] - 2.0) < 3.0 * faces["tilt_sigma_deg"]
-    assert faces["foreshortening_sigma"] < 4e-4
+    # The foreshortening known: to a third of itself, a three-sigma reading
+    # (the focal length's 5% alone leaves ~6e-5 of the 6.1e-4).
+    assert faces["foreshortening_sigma"] < (1.0 - math.cos(math.radians(2.0))) / 3.0
     assert not result.diagnostics["contacts_stretch_y"]["applied"]
     assert "contacts" not in (result.error or "")
     score = synthetic_rig.score_rig(result.x_mm, result.y_mm, truth)
