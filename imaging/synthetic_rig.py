@@ -250,7 +250,7 @@ def render_rig(x_mm, y_mm, d_mm, z_mm=None, *, cell_width_mm=28.0, style="front"
                px_per_mm=26.0, rotation_deg=0.0, keystone_deg=0.0, k1=0.0, jpeg_quality=None,
                seed=0, nominal_d_mm=1.0, margin_mm=4.0, wall_mm=4.0, gap_mm=1.15,
                blur_px=None, noise=1.0, glare=True, n_specks=None, albedo_spread=0.05,
-               headroom_mm=6.0, pixel_pitch_um=4.0):
+               headroom_mm=6.0, pixel_pitch_um=4.0, noise_seed=None, view_top_mm=None):
     """Render a packing as a rig's camera photographs the whole cell.
 
     Parameters
@@ -305,6 +305,14 @@ def render_rig(x_mm, y_mm, d_mm, z_mm=None, *, cell_width_mm=28.0, style="front"
     pixel_pitch_um : float, [um]
         The sensor's pixels: with the camera's distance it sets the lens
         the photo's EXIF states (`stated_lens`).
+    noise_seed : int or None
+        Seeds the shot and read noise alone, when given: the photos of one
+        run share ``seed`` (the lamp, the looks, the specks on the plate,
+        the glare) and differ in their packing and their noise.
+    view_top_mm : float or None, [mm]
+        Height above the floor the photo shows up to; the highest bead's top
+        plus ``headroom_mm`` when None. A run's photos, taken by a camera
+        that stays put, share one (and with it their size and pose).
 
     Returns
     -------
@@ -334,7 +342,8 @@ def render_rig(x_mm, y_mm, d_mm, z_mm=None, *, cell_width_mm=28.0, style="front"
     if blur_px is None:
         blur_px = 0.7 + 0.012 * d_px
     width = float(cell_width_mm)
-    top = float((y + 0.5 * d).max(initial=0.0) + headroom_mm)
+    top = (float((y + 0.5 * d).max(initial=0.0) + headroom_mm) if view_top_mm is None
+           else float(view_top_mm))
 
     # What the camera frames: the cell, its walls and frame, and table.
     frame_mm = 3.0
@@ -408,8 +417,9 @@ def render_rig(x_mm, y_mm, d_mm, z_mm=None, *, cell_width_mm=28.0, style="front"
     img *= 1.0 + gu * u + gv * v - 0.25 * ((u - su) ** 2 + (v - sv) ** 2)
     if noise > 0:
         electrons = np.clip(img, 0, None) * _FULL_WELL_E
+        draw = rng if noise_seed is None else np.random.default_rng(noise_seed)
         img = (electrons + noise * np.sqrt(electrons + _READ_NOISE_E ** 2)
-               * rng.standard_normal(img.shape)) / _FULL_WELL_E
+               * draw.standard_normal(img.shape)) / _FULL_WELL_E
     image = np.clip(np.rint(img * 255), 0, 255).astype(np.uint8)
     if jpeg_quality is not None:
         _, buf = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, int(jpeg_quality)])
@@ -428,6 +438,7 @@ def render_rig(x_mm, y_mm, d_mm, z_mm=None, *, cell_width_mm=28.0, style="front"
                  nominal_d_mm=float(nominal_d_mm), margin_mm=float(margin_mm),
                  wall_mm=float(wall_mm), blur_px=float(blur_px), noise=float(noise),
                  jpeg_quality=None if jpeg_quality is None else int(jpeg_quality),
+                 noise_seed=None if noise_seed is None else int(noise_seed),
                  glare=bool(glare), n_specks=int(n_specks),
                  albedo_spread=float(albedo_spread), look=look,
                  image_shape=[h_px, w_px], window_mm=None if window is None else list(window),

@@ -51,3 +51,29 @@ def test_truth_window_and_score():
     # One bead a third of d off is a miss and a false detection.
     moved = synthetic_rig.score_rig(np.r_[x[:-1], x[-1] + 0.34], y, truth)
     assert moved["n_matched"] == x.size - 1
+
+
+def test_a_runs_photos_share_the_rig_and_differ_in_packing_and_noise():
+    # Two taps of one run: the same seed (lamp, looks, specks, glare) and
+    # view, other packings (the top row raised) and noise seeds. The photos
+    # have one size and one camera pose whatever the packings' heights, and
+    # where the beads are alike (the empty cell above both beds) they
+    # differ by the noise alone: mean ~0, sd of two photos' shot noise
+    # (~2 grey levels at the plate's brightness).
+    a = np.array([0.5 + k for k in range(10)] * 4, dtype=float)
+    y = np.repeat(0.5 + 0.87 * np.arange(4), 10)
+    raised = y + 0.2 * (y > 3.0)
+    kw = dict(cell_width_mm=10.0, px_per_mm=10.0, seed=4, view_top_mm=9.0)
+    one, t1 = synthetic_rig.render_rig(a, y, 1.0, None, noise_seed=1, **kw)
+    two, t2 = synthetic_rig.render_rig(a, raised, 1.0, None, noise_seed=2, **kw)
+    assert one.shape == two.shape and t1["homography"] == t2["homography"]
+    above = one.astype(float)[:20, :] - two.astype(float)[:20, :]
+    assert abs(above.mean()) < 0.2 and 0.5 < above.std() < 4.0
+    again, _ = synthetic_rig.render_rig(a, y, 1.0, None, noise_seed=1, **kw)
+    np.testing.assert_array_equal(again, one)
+    # Without a view the photo ends the headroom above the highest bead.
+    low, _ = synthetic_rig.render_rig(a, y, 1.0, None, cell_width_mm=10.0, px_per_mm=10.0,
+                                      seed=4)
+    high, _ = synthetic_rig.render_rig(a, raised, 1.0, None, cell_width_mm=10.0,
+                                       px_per_mm=10.0, seed=4)
+    assert high.shape[0] - low.shape[0] == pytest.approx(0.2 * 10.0 * 0.97, abs=1.0)
