@@ -36,8 +36,8 @@ from ._beads import CANDIDATE_SIGMA, CRYSTAL_SEPARATION_D, find_candidates, one_
 from ._camera import distort_points, undistort_points
 from ._load import PhotoError
 
-__all__ = ["CellFrame", "bead_diameters_px", "find_bed", "find_frame", "lattice_aspect",
-           "rectify"]
+__all__ = ["CellFrame", "Faces", "bead_diameters_px", "find_bed", "find_faces", "find_frame",
+           "frame_from_faces", "lattice_aspect", "rectify"]
 
 # Bead diameters the autocorrelation searches, [px]: 8 px is the detector's
 # floor; 160 px is beyond any rig's bead (20-100 px per bead in practice).
@@ -737,40 +737,40 @@ def _bed_lines(grey, d_px, expected=None, tolerance=0.06):
     return bed, left, right, floor, _width(left, right, y, d_nn)
 
 
-def find_frame(grey, cell_width_mm, bead_d_mm, guesses=(), k1=None, tolerance=0.06,
-               camera=None, lens=None):
-    """Find the cell's inner faces and the map photo -> cell.
+class Faces(NamedTuple):
+    """A photo's inner faces as edge points, and the bed they were found from (`find_faces`).
 
-    Parameters
+    Attributes
     ----------
-    grey : (H, W) float32 ndarray
-        The photo.
-    cell_width_mm, bead_d_mm : float, [mm]
-        The cell's inner width and the beads' diameter.
-    guesses : sequence of (str, float)
-        Bead diameters [px] tried in turn before the photo's texture is
-        searched for one (`bead_diameters_px`), each with where it came
-        from (the camera's scale, the photo's outermost straight edges), said
-        in the error when none makes the cell.
-    k1 : float or None
-        The lens's radial distortion if known (0 for undistorted points);
-        fitted to the faces' straightness when None.
-    tolerance : float
-        Largest relative disagreement between the width found in bead
-        diameters and ``cell_width_mm / bead_d_mm``.
-    camera : acquisition.CameraModel or None
-        A calibrated lens: the faces' points and the bed are undistorted
-        with it (``k1`` is then 0, not fitted).
-    lens : imaging.Lens or None
-        Without ``camera``, the lens's nominal focal length: a pinhole with
-        it at the photo's centre gives a keystone's foreshortening
-        (``k1`` still fitted).
+    points : dict
+        Face name (``"left"``, ``"right"``, ``"floor"``) -> (N, 2) float
+        ndarray of points on it, [px], as the photo shows them (the floor's
+        half a bead below the centres of the beads resting on it).
+    info : dict
+        Per face: the points' count, the edge's contrast and blur, or where
+        the points came from; JSON-ready.
+    bed : Bed
+    width_beads : float
+        The bed's width in bead diameters.
+    shape : tuple of 2 int, [px]
+        The photo's (height, width).
+    """
+
+    points: dict
+    info: dict
+    bed: Bed
+    width_beads: float
+    shape: tuple
+
+
+def find_faces(grey, cell_width_mm, bead_d_mm, guesses=(), tolerance=0.06):
+    """The cell's inner faces in one photo, as edge points (`find_frame` without the fit).
+
+    Parameters are `find_frame`'s.
 
     Returns
     -------
-    frame : CellFrame
-    bed : Bed
-        The bed the frame was found from (`find_bed`).
+    Faces
 
     Raises
     ------
@@ -778,8 +778,6 @@ def find_frame(grey, cell_width_mm, bead_d_mm, guesses=(), k1=None, tolerance=0.
         With what was seen, when the cell cannot be established.
     """
     h, w = grey.shape
-    centre = (0.5 * (w - 1), 0.5 * (h - 1))
-    half = 0.5 * math.hypot(w, h)
     expected = cell_width_mm / bead_d_mm
     # What each trial saw: beds of the wrong width first, they say the most.
     seen, wrong_width = [], []
@@ -864,16 +862,110 @@ def find_frame(grey, cell_width_mm, bead_d_mm, guesses=(), k1=None, tolerance=0.
         faces[name], contrast, blur_fit = got
         info[name] = {"points": int(len(faces[name])), "contrast": contrast,
                       "blur_px": blur_fit}
+    return Faces(points=faces, info=info, bed=bed, width_beads=width_beads, shape=(h, w))
+
+
+def find_frame(grey, cell_width_mm, bead_d_mm, guesses=(), k1=None, tolerance=0.06,
+               camera=None, lens=None):
+    """Find the cell's inner faces and the map photo -> cell.
+
+    Parameters
+    ----------
+    grey : (H, W) float32 ndarray
+        The photo.
+    cell_width_mm, bead_d_mm : float, [mm]
+        The cell's inner width and the beads' diameter.
+    guesses : sequence of (str, float)
+        Bead diameters [px] tried in turn before the photo's texture is
+        searched for one (`bead_diameters_px`), each with where it came
+        from (the camera's scale, the photo's outermost straight edges), said
+        in the error when none makes the cell.
+    k1 : float or None
+        The lens's radial distortion if known (0 for undistorted points);
+        fitted to the faces' straightness when None.
+    tolerance : float
+        Largest relative disagreement between the width found in bead
+        diameters and ``cell_width_mm / bead_d_mm``.
+    camera : acquisition.CameraModel or None
+        A calibrated lens: the faces' points and the bed are undistorted
+        with it (``k1`` is then 0, not fitted).
+    lens : imaging.Lens or None
+        Without ``camera``, the lens's nominal focal length: a pinhole with
+        it at the photo's centre gives a keystone's foreshortening
+        (``k1`` still fitted).
+
+    Returns
+    -------
+    frame : CellFrame
+    bed : Bed
+        The bed the frame was found from (`find_bed`).
+
+    Raises
+    ------
+    PhotoError
+        With what was seen, when the cell cannot be established.
+    """
+    found = find_faces(grey, cell_width_mm, bead_d_mm, guesses, tolerance)
+    return frame_from_faces(found, cell_width_mm, k1, camera, lens), found.bed
+
+
+def frame_from_faces(faces, cell_width_mm, k1=None, camera=None, lens=None):
+    """The cell's frame from the faces of one photo, or of several taken by a camera that stays put.
+
+    Parameters
+    ----------
+    faces : Faces or sequence of Faces
+        From `find_faces`. Several photos' points are fitted together, as
+        one photo's with more of them: the walls' and the floor's lines, the
+        lens's bow, and the tilt their convergence gives, each to the
+        square root of the photos' number better where their errors are the
+        photos' own (the noise, the JPEG blocks, the beads beside the faces;
+        not a lamp's bias they share: the faces' place keeps its floor,
+        `WALL_EDGE_ERR_PX`).
+    cell_width_mm : float, [mm]
+    k1, camera, lens :
+        As for `find_frame`.
+
+    Returns
+    -------
+    CellFrame
+        Its diagnostics say of how many ``photos``.
+
+    Raises
+    ------
+    PhotoError
+        A face shows no edge; photos of different sizes.
+    """
+    faces = [faces] if isinstance(faces, Faces) else list(faces)
+    n_photos = len(faces)
+    h, w = faces[0].shape
+    if any(f.shape != (h, w) for f in faces):
+        raise PhotoError(f"photos of different sizes cannot share a frame: "
+                         f"{sorted({f.shape[::-1] for f in faces})} (width, height) px")
+    centre = (0.5 * (w - 1), 0.5 * (h - 1))
+    half = 0.5 * math.hypot(w, h)
+    points = {name: np.vstack([f.points[name] for f in faces]) for name in faces[0].points}
+    x = np.concatenate([f.bed.x for f in faces])
+    y = np.concatenate([f.bed.y for f in faces])
+    d_px = float(np.mean([f.bed.d_px for f in faces]))
+    width_beads = float(np.mean([f.width_beads for f in faces]))
+    info = {}
+    for name, first in faces[0].info.items():
+        merged = dict(first, points=int(len(points[name])))
+        if "blur_px" in first:
+            merged["contrast"] = float(np.mean([f.info[name]["contrast"] for f in faces]))
+            merged["blur_px"] = float(np.median([f.info[name]["blur_px"] for f in faces]))
+        info[name] = merged
     # A calibrated lens (imaging._camera) replaces the fitted k1: the faces'
     # points and the bed are undistorted with it.
     bed_u, bed_v = x, y
     if camera is not None:
-        faces = {name: np.column_stack(undistort_points(camera, p[:, 0], p[:, 1]))
-                 for name, p in faces.items()}
+        points = {name: np.column_stack(undistort_points(camera, p[:, 0], p[:, 1]))
+                  for name, p in points.items()}
         bed_u, bed_v = undistort_points(camera, x, y)
         k1 = 0.0
     if k1 is None:
-        walls = [faces["left"], faces["right"]]
+        walls = [points["left"], points["right"]]
         k1, k1_sigma, straight, bowed = _fit_k1(walls, centre, half)
         # Kept only when it straightens the walls clearly: the edge points'
         # scatter alone lets a fit wander by ~1e-3.
@@ -884,7 +976,7 @@ def find_frame(grey, cell_width_mm, bead_d_mm, guesses=(), k1=None, tolerance=0.
         k1_fitted = False
         k1_sigma = 0.0
     lines = {}
-    for name, pts in faces.items():
+    for name, pts in points.items():
         u, v = undistort(pts[:, 0], pts[:, 1], k1, centre, half)
         n, c, rms, keep = _fit_line(u, v)
         lines[name] = np.array([n[0], n[1], -c])
@@ -921,11 +1013,11 @@ def find_frame(grey, cell_width_mm, bead_d_mm, guesses=(), k1=None, tolerance=0.
     blur = float(np.median([info[name]["blur_px"] for name in ("left", "right")]))
     diagnostics = {"faces": info, "k1": k1, "k1_fitted": k1_fitted, "k1_sigma": k1_sigma,
                    "bead_d_px": d_px, "bed_candidates": int(x.size),
-                   "width_in_beads": width_beads}
+                   "width_in_beads": width_beads, "photos": n_photos}
     return CellFrame(homography=frame["h"], k1=float(k1), centre_px=centre,
                      half_diagonal_px=half, px_per_mm=s, blur_px=blur,
                      scale_rel_err=scale_rel, face_err_mm=face_err,
-                     diagnostics=diagnostics, camera=camera), bed
+                     diagnostics=diagnostics, camera=camera)
 
 
 def _homography(lines, width_mm, centre, x_bed, y_bed, k1, half, camera_matrix=None,
