@@ -910,7 +910,7 @@ def find_frame(grey, cell_width_mm, bead_d_mm, guesses=(), k1=None, tolerance=0.
 
 
 def frame_from_faces(faces, cell_width_mm, k1=None, camera=None, lens=None):
-    """The cell's frame from the faces of one photo, or of several taken by a camera that stays put.
+    """The cell's frame from one photo's faces, or several photos' of a camera that stays put.
 
     Parameters
     ----------
