@@ -87,7 +87,8 @@ from ._camera import calibrate_camera, distort_points, undistort_points
 from ._lens import Lens
 from ._load import PhotoError, load_photo, to_grey
 from ._overlay import draw_overlay, write_overlay
-from ._pipeline import PhotoResult, ProcessConfig, process_image, process_photo
+from ._pipeline import PhotoResult, ProcessConfig, fit_run_frame, process_image, process_photo
+from ._run import RunFrame
 from ._setup import PhotoSetup
 from ._warm import warm_up
 from ._window import measurement_window, packing_fraction
@@ -98,9 +99,11 @@ __all__ = [
     "PhotoResult",
     "PhotoSetup",
     "ProcessConfig",
+    "RunFrame",
     "calibrate_camera",
     "distort_points",
     "draw_overlay",
+    "fit_run_frame",
     "load_photo",
     "measurement_window",
     "packing_fraction",

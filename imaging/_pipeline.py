@@ -1,5 +1,6 @@
 """One photo -> bead centroids (px and mm) -> packing fraction in the window."""
 
+import contextlib
 import math
 import time
 from dataclasses import dataclass, field, replace
@@ -15,14 +16,15 @@ from acquisition import frame_address
 from ._beads import (BEAD_SEPARATION_D, CANDIDATE_SIGMA, CRYSTAL_SEPARATION_D, SYMMETRIC_BELOW,
                      find_candidates, refine_centres, suppress_close)
 from ._cell import CellEdges, find_cell, refine_edges
-from ._frame import (LINK_D, TOUCH_HI_D, TOUCH_LO_D, find_frame, lattice_aspect, pieces,
-                     rectify)
+from ._frame import (LINK_D, TOUCH_HI_D, TOUCH_LO_D, find_faces, frame_from_faces,
+                     lattice_aspect, pieces, rectify)
 from ._lens import read_lens
 from ._load import PhotoError, load_photo, to_grey
+from ._run import RUN_FRAME_MIN_PHOTOS, RUN_FRAME_PHOTOS, place, pool_faces
 from ._setup import PhotoSetup, frame_from_corners, prepare_photo
 from ._window import SURFACE_COLUMN_D, measurement_window, packing_fraction
 
-__all__ = ["PhotoResult", "ProcessConfig", "process_image", "process_photo"]
+__all__ = ["PhotoResult", "ProcessConfig", "fit_run_frame", "process_image", "process_photo"]
 
 
 @dataclass(frozen=True)
@@ -628,8 +630,7 @@ def process_image(image, config):
     if setup.corners_px is None:
         try:
             edges = find_cell(grey)
-            guesses.append(("the photo's outermost straight edges",
-                            edges.px_per_mm(config.cell_width_mm) * config.bead_d_mm))
+            guesses.append(_edges_guess(edges, config))
             if setup.camera is None:
                 found = _square_cell(grey, edges, config, clock)
             else:
@@ -725,6 +726,13 @@ def process_image(image, config):
                        x_px=x, y_px=y, x_mm=x_mm, y_mm=y_mm, quality=quality,
                        px_per_mm=scale, window_mm=window, phi=phi, phi_err=phi_err,
                        diagnostics=diagnostics)
+
+
+def _edges_guess(edges, config):
+    # The bead size the photo's outermost straight edges give, [px], and
+    # where it came from: the walls and floor of a photo cropped to a cell.
+    return ("the photo's outermost straight edges",
+            edges.px_per_mm(config.cell_width_mm) * config.bead_d_mm)
 
 
 def _outlines(to_photo, window, width_mm, top_mm, n=24):
@@ -1159,12 +1167,29 @@ def _rig_cell(grey, guesses, config, clock):
     setup = config.setup or PhotoSetup()
     # The lens's nominal focal length serves where no calibration or corners do.
     lens = setup.lens if setup.camera is None and setup.corners_px is None else None
+    run_warning = None
     if setup.corners_px is not None:
         frame, bed = frame_from_corners(grey, setup, config.cell_width_mm, config.bead_d_mm)
     else:
-        frame, bed = find_frame(grey, config.cell_width_mm, config.bead_d_mm, guesses=guesses,
-                                tolerance=config.bead_size_tolerance, camera=setup.camera,
-                                lens=lens)
+        faces = find_faces(grey, config.cell_width_mm, config.bead_d_mm, guesses=guesses,
+                           tolerance=config.bead_size_tolerance)
+        bed, run = faces.bed, setup.run_frame
+        frame = None
+        if run is not None:
+            # Found through the run's lens bow, to map to the px the run's frame does.
+            own = frame_from_faces(faces, config.cell_width_mm,
+                                   k1=None if setup.camera is not None else run.frame.k1,
+                                   camera=setup.camera, lens=lens)
+            placed, mismatch = place(own, run)
+            if placed is not own:
+                frame = placed
+            else:
+                run_warning = (f"the cell lies {mismatch:.2f} px from where the run's frame "
+                               f"({len(run.photos)} photos, within {run.tolerance_px:.2f} px "
+                               "of theirs) puts it: the camera or the cell moved; measured "
+                               "in this photo's own frame")
+        if frame is None:
+            frame = frame_from_faces(faces, config.cell_width_mm, camera=setup.camera, lens=lens)
     s = frame.px_per_mm
     d_px = s * config.bead_d_mm
     if d_px < 8:
@@ -1389,6 +1414,8 @@ def _rig_cell(grey, guesses, config, clock):
             warnings.append(f"lens distortion k1 = {frame.k1:+.4f} fitted to the walls' bow, "
                             f"+-{frame.diagnostics['k1_sigma']:.4f}: the beads uncertain by "
                             f"{k1_move_d:.4f} d rms; a camera calibration would make it exact")
+    if run_warning:
+        warnings.append(run_warning)
     diagnostics["warnings"] = warnings
     face_err = max(frame.face_err_mm.values())
     if applied:
@@ -1427,12 +1454,7 @@ def process_photo(path, config):
     """
     try:
         grey, bit_depth = load_photo(path)
-        setup = config.setup or PhotoSetup()
-        if setup.camera is None and setup.lens is None and frame_address(path) is None:
-            lens = read_lens(path, grey.shape)
-            if lens is not None:
-                config = replace(config, setup=replace(setup, lens=lens))
-        result = process_image(grey, config)
+        result = process_image(grey, _with_stated_lens(path, grey.shape, config))
     except PhotoError as err:
         message = str(err)
         if str(path) not in message:
@@ -1440,3 +1462,96 @@ def process_photo(path, config):
         return PhotoResult(status="error", error=message)
     result.diagnostics["bit_depth"] = bit_depth
     return result
+
+
+def _with_stated_lens(path, shape, config):
+    # The config with the lens the photo's EXIF states, where its setup
+    # names neither a camera model nor a lens.
+    setup = config.setup or PhotoSetup()
+    if setup.camera is None and setup.lens is None and frame_address(path) is None:
+        lens = read_lens(path, shape)
+        if lens is not None:
+            return replace(config, setup=replace(setup, lens=lens))
+    return config
+
+
+def _faces_of(path, config):
+    # One photo's faces as the rig path finds them: through the lens its
+    # EXIF states, in its region of interest, the bead size tried first
+    # the camera's scale or the photo's outermost straight edges'. Returns
+    # them, the setup the cut sees and the photo's (height, width).
+    grey, _ = load_photo(path)
+    setup = _with_stated_lens(path, grey.shape, config).setup or PhotoSetup()
+    shape = grey.shape
+    grey, crop = prepare_photo(grey, setup)
+    if crop is not None:
+        setup = crop.setup
+    guesses = []
+    if config.px_per_mm is not None:
+        guesses = [("the camera's scale", config.px_per_mm * config.bead_d_mm)]
+    else:
+        with contextlib.suppress(PhotoError):
+            guesses = [_edges_guess(find_cell(grey), config)]
+    faces = find_faces(grey, config.cell_width_mm, config.bead_d_mm, guesses,
+                       config.bead_size_tolerance)
+    return faces, setup, shape
+
+
+def fit_run_frame(paths, config, photos=RUN_FRAME_PHOTOS):
+    """The cell's frame of a run whose camera stays put, fitted over several of its photos.
+
+    Parameters
+    ----------
+    paths : sequence of path-like
+        The run's photos in tap order; ``photos`` of them, spread evenly
+        over the run, are used.
+    config : ProcessConfig
+        The run's, its setup without a ``run_frame``; the lens each photo's
+        EXIF states where the setup names none (as `process_photo`).
+    photos : int
+        How many photos to fit together.
+
+    Returns
+    -------
+    run_frame : imaging.RunFrame or None
+        None with fewer than `imaging._run.RUN_FRAME_MIN_PHOTOS` photos
+        whose faces were found, with hand-given corners (they place every
+        photo's frame), or when the photos state different lenses.
+    problems : list of str
+        Why photos were left out, or why there is no frame.
+    """
+    if config.setup is not None and config.setup.corners_px is not None:
+        return None, ["the corners given in run.toml place every photo's frame"]
+    paths = list(paths)
+    if len(paths) > photos:
+        paths = [paths[i] for i in np.linspace(0, len(paths) - 1, photos).round().astype(int)]
+    found, names, shapes, lenses, problems = [], [], [], {}, []
+    for path in paths:
+        try:
+            faces, setup, shape = _faces_of(path, config)
+        except PhotoError as err:
+            message = str(err)
+            problems.append(message if str(path) in message else f"{path}: {message}")
+            continue
+        if shapes and shape != shapes[0]:
+            return None, problems + [
+                f"photos of different sizes cannot share a frame: {path} is {shape[1]} x "
+                f"{shape[0]} px, {names[0]} {shapes[0][1]} x {shapes[0][0]}"]
+        found.append(faces)
+        names.append(str(path))
+        shapes.append(shape)
+        # One lens stated alike by each photo (its source names the photo).
+        lens = setup.lens
+        lenses.setdefault(None if lens is None else replace(lens, source=""), lens)
+        # The camera model as the cut to the region of interest sees it.
+        camera = setup.camera
+    if len(found) < RUN_FRAME_MIN_PHOTOS:
+        return None, problems + [f"{len(found)} of {len(paths)} photos gave the cell's faces, "
+                                 f"fewer than {RUN_FRAME_MIN_PHOTOS}: each photo its own frame"]
+    if len(lenses) > 1:
+        return None, problems + ["the photos state different lenses: each photo its own frame"]
+    lens = None if camera is not None else next(iter(lenses.values()))
+    try:
+        return pool_faces(found, config.cell_width_mm, names, camera=camera, lens=lens), problems
+    except PhotoError as err:
+        return None, problems + [f"no frame from the faces of {len(found)} photos: {err}"]

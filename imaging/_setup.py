@@ -1,7 +1,7 @@
 """What a lab tells imaging about its rig beyond the cell: lens, region of interest, corners.
 
 ``PhotoSetup(camera=None, roi_px=None, corners_px=None, corners_height_mm=None,
-corners_err_px=1.0, lens=None)`` is `ProcessConfig.setup`:
+corners_err_px=1.0, lens=None, run_frame=None)`` is `ProcessConfig.setup`:
 
 - ``camera``: the calibrated lens (`acquisition.CameraModel`), applied to
   points (`imaging._camera`); the photos must have the model's size.
@@ -18,6 +18,9 @@ corners_err_px=1.0, lens=None)`` is `ProcessConfig.setup`:
   bottom-right, top-right, top-left, photo px), the top ones
   ``corners_height_mm`` above the floor: the homography comes from them
   (`frame_from_corners`) instead of from the faces found.
+- ``run_frame``: the cell's frame fitted over several photos of the run
+  (`imaging._run`), each photo placed in it at its own translation; in
+  the px of the photo cut to the region of interest, as its photos were.
 """
 
 import math
@@ -32,6 +35,7 @@ from ._camera import undistort_points
 from ._frame import CellFrame, find_bed
 from ._lens import Lens
 from ._load import PhotoError
+from ._run import RunFrame
 
 __all__ = ["Crop", "PhotoSetup", "check_inside", "frame_from_corners", "prepare_photo"]
 
@@ -71,6 +75,9 @@ class PhotoSetup:
         corner clicked on a zoomed photo); enters phi_err.
     lens : imaging.Lens or None
         The lens's nominal focal length, for a photo without ``camera``.
+    run_frame : imaging.RunFrame or None
+        The frame the run's photos share (`imaging.fit_run_frame`); not
+        with ``corners_px``, which place every photo's frame themselves.
     """
 
     camera: CameraModel | None = None
@@ -79,6 +86,7 @@ class PhotoSetup:
     corners_height_mm: float | None = None
     corners_err_px: float = 1.0
     lens: Lens | None = None
+    run_frame: RunFrame | None = None
 
     def __post_init__(self):
         if self.camera is not None and not isinstance(self.camera, CameraModel):
@@ -103,6 +111,13 @@ class PhotoSetup:
             raise TypeError(f"lens must be an imaging.Lens, got {type(self.lens).__name__}")
         if not (math.isfinite(self.corners_err_px) and self.corners_err_px > 0):
             raise ValueError(f"corners_err_px must be > 0 px, got {self.corners_err_px!r}")
+        if self.run_frame is not None:
+            if not isinstance(self.run_frame, RunFrame):
+                raise TypeError(f"run_frame must be an imaging.RunFrame, got "
+                                f"{type(self.run_frame).__name__}")
+            if self.corners_px is not None:
+                raise ValueError("run_frame and corners_px exclude each other: hand-given "
+                                 "corners place every photo's frame")
 
 
 @dataclass(frozen=True)

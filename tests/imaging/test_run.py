@@ -1,0 +1,162 @@
+"""One frame for a run's photos (imaging._run, imaging.fit_run_frame)."""
+
+import json
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from imaging import (PhotoSetup, ProcessConfig, RunFrame, fit_run_frame, process_photo,
+                     synthetic, synthetic_rig)
+from imaging._batch import _json
+from imaging._frame import find_faces, frame_from_faces
+from imaging._load import to_grey
+
+CELL_MM = 12.0
+CONFIG = ProcessConfig(cell_width_mm=CELL_MM, margin_mm=2.0, bead_count=260)
+
+
+def _tap(k, view_top_mm, **effects):
+    # Tap k of a run by one rig: a 12 mm cell of 260 beads at 24 px per
+    # bead, front light, a 2-degree keystone through JPEG 60 (the tilt a
+    # photo's own walls give is then ~0.25 degree off); the lamp, the
+    # looks and the view the rig's, the packing and the noise the tap's.
+    x, y, z = synthetic.dense_packing(260, CELL_MM, seed=3 + k)
+    kw = dict(cell_width_mm=CELL_MM, style="front", px_per_mm=24.0, keystone_deg=2.0,
+              jpeg_quality=60, seed=10, noise_seed=20 + k, view_top_mm=view_top_mm,
+              margin_mm=2.0)
+    return synthetic_rig.render_rig(x, y, 1.0, z, **{**kw, **effects})
+
+
+@pytest.fixture(scope="module")
+def run_photos(tmp_path_factory):
+    """Four taps of one rig as the camera writes them (PNG, the lens in its EXIF)."""
+    folder = tmp_path_factory.mktemp("run")
+    _, y, _ = synthetic.dense_packing(260, CELL_MM, seed=3)
+    top = float((y + 0.5).max() + 6.0)
+    photos = []
+    for k in range(4):
+        image, truth = _tap(k, top)
+        path = folder / f"tap_{k:04d}.png"
+        synthetic.write_photo(path, image, truth)
+        photos.append((path, image, truth))
+    return photos, top
+
+
+@pytest.fixture(scope="module")
+def run_frame(run_photos):
+    frame, problems = fit_run_frame([p for p, _, _ in run_photos[0]], CONFIG)
+    assert problems == [] and frame is not None
+    return frame
+
+
+def test_several_photos_faces_fit_as_one_photos_with_more_points(run_photos):
+    # A photo's faces twice over: the same lines, each wall's direction
+    # known to 1 / sqrt(2) of what one copy gives (twice the points, the
+    # same scatter), the points counted twice.
+    _, image, _ = run_photos[0][0]
+    faces = find_faces(to_grey(image), CELL_MM, 1.0)
+    one = frame_from_faces(faces, CELL_MM)
+    two = frame_from_faces([faces, faces], CELL_MM)
+    np.testing.assert_allclose(two.homography / two.homography[2, 2],
+                               one.homography / one.homography[2, 2], rtol=1e-9, atol=1e-9)
+    for wall in ("left", "right"):
+        a, b = one.diagnostics["faces"][wall], two.diagnostics["faces"][wall]
+        assert b["points"] == 2 * a["points"]
+        assert b["angle_sigma_rad"] == pytest.approx(a["angle_sigma_rad"] / math.sqrt(2),
+                                                     rel=1e-9)
+    assert two.diagnostics["photos"] == 2
+
+
+def test_a_fixed_cameras_photos_are_measured_in_the_frame_they_share(run_photos, run_frame):
+    # Each photo is placed in the frame the four fit together, within the
+    # tolerance the four's own frames set, and its beads lie nearer the
+    # truth on average than in its own frame: the tilt the JPEG blocks move
+    # in each photo is the four's mean there (here 2.18, 1.69, 1.95 and 1.71
+    # degrees alone).
+    photos, _ = run_photos
+    assert run_frame.photos == tuple(str(p) for p, _, _ in photos)
+    assert 0.0 < run_frame.spread_px < run_frame.tolerance_px
+    tilt = run_frame.frame.diagnostics["faces"]
+    assert abs(tilt["tilt_deg"] - 2.0) < 3.0 * tilt["tilt_sigma_deg"]
+    ours, own = [], []
+    for path, _, truth in photos:
+        result = process_photo(path, replace(CONFIG, setup=PhotoSetup(run_frame=run_frame)))
+        placed = result.diagnostics["frame"]["run_frame"]
+        assert placed["photos"] == 4 and placed["mismatch_px"] <= run_frame.tolerance_px
+        score = synthetic_rig.score_rig(result.x_mm, result.y_mm, truth)
+        assert score["recall"] == score["precision"] == 1.0 and score["rms_d"] < 0.005
+        assert abs(result.phi - truth["phi"]) < 2.0 * result.phi_err
+        ours.append(score["rms_d"])
+        alone = process_photo(path, CONFIG)
+        assert "run_frame" not in alone.diagnostics["frame"]
+        own.append(synthetic_rig.score_rig(alone.x_mm, alone.y_mm, truth)["rms_d"])
+    assert np.mean(ours) < np.mean(own)
+
+
+def test_a_photo_moved_in_the_cells_plane_is_placed_where_it_lies(run_photos, run_frame,
+                                                                  tmp_path):
+    # The table came to rest 3 px right and 2 px lower in the photo: the
+    # run's frame is moved there, by the walls across (to their error of a
+    # few hundredths of a px) and the floor's beads up (their candidates
+    # place it to ~1 px; the refined beads then place the floor).
+    _, image, truth = run_photos[0][0]
+    moved = np.pad(image, ((2, 0), (3, 0)), mode="edge")[:image.shape[0], :image.shape[1]]
+    path = tmp_path / "tap_0009.png"
+    synthetic.write_photo(path, moved, truth)
+    result = process_photo(path, replace(CONFIG, setup=PhotoSetup(run_frame=run_frame)))
+    shift = result.diagnostics["frame"]["run_frame"]["shift_mm"]
+    s = run_frame.frame.px_per_mm
+    assert shift[0] == pytest.approx(3.0 / s, abs=0.1 / s)
+    assert shift[1] == pytest.approx(-2.0 / s, abs=1.0 / s)
+    score = synthetic_rig.score_rig(result.x_mm, result.y_mm, truth)
+    assert score["recall"] == 1.0 and score["rms_d"] < 0.005
+
+
+def test_a_photo_whose_camera_moved_is_measured_in_its_own_frame(run_photos, run_frame,
+                                                                 tmp_path):
+    # The camera knocked: the cell turned by 0.5 degree, its top corners
+    # ~2.5 px from where the run's frame puts them.
+    _, top = run_photos
+    image, truth = _tap(4, top, rotation_deg=0.5)
+    path = tmp_path / "tap_0004.png"
+    synthetic.write_photo(path, image, truth)
+    result = process_photo(path, replace(CONFIG, setup=PhotoSetup(run_frame=run_frame)))
+    assert result.status == "warning" and "the camera or the cell moved" in result.error
+    assert "run_frame" not in result.diagnostics["frame"]
+    assert abs(result.phi - truth["phi"]) < 2.0 * result.phi_err
+
+
+def test_photos_of_different_sizes_share_no_frame(run_photos, tmp_path):
+    photos, top = run_photos
+    image, truth = _tap(5, top + 2.0)
+    path = tmp_path / "tap_0005.png"
+    synthetic.write_photo(path, image, truth)
+    frame, problems = fit_run_frame([p for p, _, _ in photos[:3]] + [path], CONFIG)
+    assert frame is None and "photos of different sizes cannot share a frame" in problems[-1]
+    assert str(path) in problems[-1]
+
+
+def test_too_few_photos_with_faces_make_no_frame(run_photos, tmp_path):
+    photos, _ = run_photos
+    bad = tmp_path / "tap_0007.png"
+    bad.write_bytes(b"\x89PNG truncated")
+    frame, problems = fit_run_frame([photos[0][0], photos[1][0], bad], CONFIG)
+    assert frame is None
+    assert str(bad) in problems[0] and "2 of 3 photos gave the cell's faces" in problems[-1]
+
+
+def test_a_run_frame_is_the_same_read_back_from_its_json(run_frame):
+    back = RunFrame.from_dict(json.loads(_json(run_frame.to_dict())))
+    assert _json(back.to_dict()) == _json(run_frame.to_dict())
+    np.testing.assert_array_equal(back.frame.homography, run_frame.frame.homography)
+    assert back.tolerance_px == run_frame.tolerance_px
+
+
+def test_a_setup_takes_a_run_frame_or_corners_not_both(run_frame):
+    with pytest.raises(TypeError, match="run_frame must be an imaging.RunFrame"):
+        PhotoSetup(run_frame={"photos": []})
+    with pytest.raises(ValueError, match="run_frame and corners_px exclude each other"):
+        PhotoSetup(run_frame=run_frame, corners_px=[(0, 10), (10, 10), (10, 0), (0, 0)],
+                   corners_height_mm=5.0)
