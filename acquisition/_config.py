@@ -5,8 +5,8 @@ A run folder's ``run.toml`` (DESIGN section 4) has these tables::
     [cell]           width_mm, height_mm, gap_mm
     [beads]          diameter_mm, count
     [pulse]          nu_hz, gamma, shape = "half-sine"
-    [camera]         px_per_mm, model, focal_length_mm, pixel_pitch_um
-                     (optional table and keys)
+    [camera]         px_per_mm, model, focal_length_mm, pixel_pitch_um,
+                     fixed = true  (optional table and keys)
     [window]         margin_mm = 4, phi_err_max = 5e-4  (optional)
     [accelerometer]  units = "g" | "m/s2" | "V", sensitivity_mv_per_g (for "V")
     [video]          settle_s, offset_s              (optional)
@@ -18,7 +18,10 @@ A run folder's ``run.toml`` (DESIGN section 4) has these tables::
 (a whole lab) may name one file. Without one, ``camera.focal_length_mm``
 and ``camera.pixel_pitch_um`` (the lens's nominal focal length and the
 photos' pixels on the sensor, from a data sheet; a photo's EXIF tags give
-them otherwise) make a keystone's foreshortening known. ``[roi]`` is in photo px (x = column, y =
+them otherwise) make a keystone's foreshortening known. ``camera.fixed``
+(default true) says the camera and the cell keep their places between taps:
+the cell's frame is then fitted once over several of the run's photos
+(`imaging.fit_run_frame`), each photo placed in it. ``[roi]`` is in photo px (x = column, y =
 row, pixel (0, 0) centred at 0): ``rect = [x0, y0, x1, y1]`` or ``polygon =
 [[x, y], ...]``, the region of interest (nothing outside it is looked at);
 ``corners = [[x, y] x 4]``, the cell's inner corners by hand (bottom-left,
@@ -39,8 +42,8 @@ from pathlib import Path
 import tomli_w
 
 from ._io import atomic_path
-from ._toml import (check_choice, check_integer, check_number, check_points, check_text,
-                    describe, read_toml, unknown_keys)
+from ._toml import (check_bool, check_choice, check_integer, check_number, check_points,
+                    check_text, describe, read_toml, unknown_keys)
 from .errors import InputError
 
 __all__ = [
@@ -84,6 +87,7 @@ _SPEC = {
                                           "relative to the run folder"), False, None),
         "focal_length_mm": (lambda v: check_number(v, "mm", 0, lo_open=True), False, None),
         "pixel_pitch_um": (lambda v: check_number(v, "um", 0, lo_open=True), False, None),
+        "fixed": (check_bool, False, True),
     },
     "window": {
         "margin_mm": (lambda v: check_number(v, "mm", 0), False, 4.0),
@@ -289,12 +293,15 @@ class CameraConfig:
     ``model``, the path of a camera model file (`read_camera_model`) relative
     to the run folder, or None; without one, ``focal_length_mm`` (> 0, mm) and
     ``pixel_pitch_um`` (> 0, um), the lens's nominal focal length and the
-    photos' pixels on the sensor, or None (the photos' EXIF tags then)."""
+    photos' pixels on the sensor, or None (the photos' EXIF tags then);
+    ``fixed``, whether the camera and the cell stay put between taps (the
+    cell's frame is then the run's, fitted over several photos)."""
 
     px_per_mm: float | None = None
     model: str | None = None
     focal_length_mm: float | None = None
     pixel_pitch_um: float | None = None
+    fixed: bool = True
 
     def __post_init__(self):
         _validate("camera", self)

@@ -171,6 +171,13 @@ def check_choice(value, choices):
     return value, None
 
 
+def check_bool(value):
+    """``true`` or ``false``; see `check_number`."""
+    if not isinstance(value, bool):
+        return None, f"expected true or false, got {describe(value)}"
+    return value, None
+
+
 def check_text(value, what="a string"):
     """A non-empty string; see `check_number`."""
     if not isinstance(value, str) or not value.strip():

@@ -61,6 +61,7 @@ import tempfile
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
+from dataclasses import replace
 from pathlib import Path
 
 import cv2
@@ -83,8 +84,9 @@ PHOTO_SETTINGS = {"cell.width_mm": "cell_width_mm", "beads.diameter_mm": "bead_d
                   "beads.count": "bead_count", "window.phi_err_max": "phi_err_max"}
 # run.toml keys that make a run's `imaging._setup.PhotoSetup`: part of the
 # key too (the camera model as its file's digest, beside its path).
-SETUP_SETTINGS = ("camera.model", "camera.focal_length_mm", "camera.pixel_pitch_um", "roi.rect",
-                  "roi.polygon", "roi.corners", "roi.corners_height_mm", "roi.corners_err_px")
+SETUP_SETTINGS = ("camera.model", "camera.focal_length_mm", "camera.pixel_pitch_um",
+                  "camera.fixed", "roi.rect", "roi.polygon", "roi.corners",
+                  "roi.corners_height_mm", "roi.corners_err_px")
 
 
 def _stamp(path):
@@ -183,6 +185,56 @@ def _run_setup(run):
     return setup, sha
 
 
+def _run_frame(run, setup, settings, out, taps):
+    """The cell's frame a run's photos share, or None where each photo takes its own.
+
+    Fitted (`imaging.fit_run_frame`) over up to `imaging._run.RUN_FRAME_PHOTOS`
+    of ``taps``, spread over them, where run.toml's ``camera.fixed`` holds
+    and no corners are given; kept in ``OUT/frames/<run>.json`` with the
+    settings and the photos it was fitted to, and fitted again only when
+    those change. Returns ``(frame, problems)``.
+    """
+    from ._run import RUN_FRAME_MIN_PHOTOS, RUN_FRAME_PHOTOS, RunFrame
+
+    camera = None if setup is None else setup.camera
+    if (not run.config.camera.fixed or (setup is not None and setup.corners_px is not None)
+            or len(taps) < RUN_FRAME_MIN_PHOTOS):
+        return None, []
+    images = [run.images[taps[i]] for i in
+              np.unique(np.linspace(0, len(taps) - 1, min(RUN_FRAME_PHOTOS, len(taps)))
+                        .round().astype(int))]
+    path = out / "frames" / f"{run.name}.json"
+    record = _read_record(path)
+    stamps = [[str(image), _stamp(image)] for image in images]
+    if record is not None and record.get("settings") == settings:
+        kept = record.get("stamps", [])
+        # Kept while the photos it was fitted to are: a run followed as it is
+        # written (tapbed watch) keeps the frame its first photos gave.
+        try:
+            valid = bool(kept) and all(_stamp(_image(run, name)) == stamp
+                                       for name, stamp in kept)
+        except (OSError, KeyError):
+            valid = False
+        if valid:
+            frame = record.get("frame")
+            return (None if frame is None else RunFrame.from_dict(frame, camera),
+                    record.get("problems", []))
+    config = _process_config(settings, setup)
+    frame, problems = imaging.fit_run_frame([str(image) for image in images], config,
+                                            photos=len(images))
+    _atomic_write(path, _json({"settings": settings, "stamps": stamps, "problems": problems,
+                               "frame": None if frame is None else frame.to_dict()}, indent=1))
+    return frame, problems
+
+
+def _image(run, name):
+    # The run's photo (a file, or a frame of a stack or video) by its name.
+    for image in run.images.values():
+        if str(image) == name:
+            return image
+    raise KeyError(name)
+
+
 def _changed(old, new):
     """The settings that differ between two `_photo_settings`, as ``key old -> new``."""
     if not isinstance(old, dict):
@@ -193,6 +245,8 @@ def _changed(old, new):
         diff.append("tapbed's imaging code changed")
     if old.get("camera_model_sha256") != new["camera_model_sha256"]:
         diff.append("the camera model file changed")
+    if old.get("run_frame_sha256") != new.get("run_frame_sha256"):
+        diff.append("the run's frame changed")
     before = old.get("run.toml") if isinstance(old.get("run.toml"), dict) else {}
     diff += [f"{key} {before.get(key)} -> {value}" for key, value in new["run.toml"].items()
              if before.get(key) != value]
@@ -427,12 +481,24 @@ def process_runs(run_paths, output, *, workers=1, overlays=3, progress=True, onl
     setups = {r.name: _run_setup(r) for r in runs}
     out.mkdir(parents=True, exist_ok=True)
 
-    rows, tasks = [], []
+    rows, tasks, frame_problems = [], [], {}
     for r in runs:
         for problem in r.problems if report_problems else ():
             print(f"{command}: {r.path}: {problem}", file=sys.stderr)
         setup, camera_sha256 = setups[r.name]
         settings = _photo_settings(r.config, camera_sha256)
+        taps = [tap for tap in r.images if only is None or tap in only.get(r.name, ())]
+        run_frame, frame_problems[r.name] = _run_frame(r, setup, settings, out, taps)
+        if run_frame is not None:
+            setup = replace(setup or imaging.PhotoSetup(), run_frame=run_frame)
+            settings = dict(settings, run_frame_sha256=_digest(_json(run_frame.to_dict())))
+            if report_problems:
+                faces = run_frame.frame.diagnostics["faces"]
+                tilt = (f", tilt {faces['tilt_deg']:.2f} degrees" if "tilt_deg" in faces else "")
+                print(f"{command}: {r.path}: the cell's frame fitted over "
+                      f"{len(run_frame.photos)} photos (walls converge "
+                      f"{faces['walls_converge_deg']:.3f} degrees{tilt}, k1 "
+                      f"{run_frame.frame.k1:+.4f})", file=sys.stderr)
         pulses = _pulses(r)
         sample = (_overlay_taps(list(r.images), overlays) if overlay_taps is None
                   else set(overlay_taps.get(r.name, ())))
@@ -480,7 +546,8 @@ def process_runs(run_paths, output, *, workers=1, overlays=3, progress=True, onl
     meta = {
         "command": command,
         "runs": [{"path": str(r.path), "name": r.name, "config": r.config.to_dict(),
-                  "photos": len(r.images), "problems": list(r.problems)} for r in runs],
+                  "photos": len(r.images), "problems": list(r.problems),
+                  "frame_problems": frame_problems.get(r.name, [])} for r in runs],
         "settings": {"workers": workers, "overlays": overlays},
         "versions": acquisition.versions("numpy", "scipy", "cv2", "numba", "pandas"),
         "photos": len(rows), "processed": len(tasks), "skipped": len(rows) - len(tasks),

@@ -453,3 +453,46 @@ def test_a_jpeg_turned_by_its_exif_tag_is_measured_upright(make_run, tmp_path):
     # JPEG at quality 95 moves centroids by a few hundredths of a pixel: phi
     # stays within the paper's resolution, 1e-3.
     assert abs(float(row.phi) - truths[1]["phi"]) <= 1e-3
+
+
+def test_a_fixed_cameras_run_is_measured_in_one_frame(tmp_path, capsys):
+    # Four taps by one rig (a 12 mm cell at 24 px per bead, a 2-degree
+    # keystone through JPEG 60, the lens in the photos' EXIF): the cell's
+    # frame is fitted once over them, kept beside the results, and every
+    # photo placed in it; the frame stays while its photos do. With
+    # camera.fixed = false each photo takes its own, and is done again.
+    from imaging import synthetic_rig
+
+    folder = tmp_path / "run"
+    (folder / "images").mkdir(parents=True)
+    run = dict(RUN, cell=dict(RUN["cell"], width_mm=12.0), beads={"diameter_mm": 1.0,
+                                                                  "count": 260})
+    (folder / "run.toml").write_text(tomli_w.dumps(run))
+    _, y, _ = synthetic.dense_packing(260, 12.0, seed=3)
+    for k in range(4):
+        x, yk, z = synthetic.dense_packing(260, 12.0, seed=3 + k)
+        image, truth = synthetic_rig.render_rig(
+            x, yk, 1.0, z, cell_width_mm=12.0, style="front", px_per_mm=24.0, keystone_deg=2.0,
+            jpeg_quality=60, seed=10, noise_seed=20 + k, view_top_mm=float((y + 0.5).max() + 6),
+            margin_mm=2.0)
+        synthetic.write_photo(folder / "images" / f"tap_{k:04d}.png", image, truth,
+                              truth_path=tmp_path / f"truth_{k}.json")
+    out = tmp_path / "out"
+    args = parse(str(folder), "-o", str(out), "--workers", "1")
+    assert args.func(args) == 0
+    assert "the cell's frame fitted over 4 photos" in capsys.readouterr().err
+    frame = _strict_json((out / "frames" / "run.json").read_text())
+    assert len(frame["stamps"]) == 4 and frame["frame"]["photos"] == [
+        str(folder / "images" / f"tap_{k:04d}.png") for k in range(4)]
+    records = [_strict_json(p.read_text()) for p in sorted((out / "photos" / "run").glob("*"))]
+    assert [r["diagnostics"]["frame"]["run_frame"]["photos"] for r in records] == [4] * 4
+    assert args.func(args) == 0
+    assert "(0 processed, 4 already done)" in capsys.readouterr().out
+
+    (folder / "run.toml").write_text(tomli_w.dumps(dict(run, camera={"fixed": False})))
+    assert args.func(args) == 0
+    captured = capsys.readouterr()
+    assert "(4 processed, 0 already done)" in captured.out
+    assert "camera.fixed True -> False" in captured.err
+    records = [_strict_json(p.read_text()) for p in sorted((out / "photos" / "run").glob("*"))]
+    assert not any("run_frame" in r["diagnostics"]["frame"] for r in records)
