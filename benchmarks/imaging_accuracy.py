@@ -353,8 +353,8 @@ import numpy as np
 from scipy import stats
 from scipy.spatial import cKDTree
 
-from imaging import (PhotoError, PhotoSetup, ProcessConfig, measurement_window, packing_fraction,
-                     process_image, synthetic, synthetic_rig)
+from imaging import (PhotoError, PhotoSetup, ProcessConfig, fit_run_frame, measurement_window,
+                     packing_fraction, process_image, synthetic, synthetic_rig)
 from imaging._frame import WALL_EDGE_ERR_PX
 from imaging._lens import read_lens
 
@@ -535,15 +535,53 @@ RIG_EFFECTS = {
 }
 
 
-def make_rig_photo(style, px_per_bead, effects, seed):
+def make_rig_photo(style, px_per_bead, effects, seed, tap=0):
     # The paper's cell: 28 mm, 900 beads of d = 1 mm (sd 0.1% unless the
-    # effect spreads them), drawn by the second renderer.
+    # effect spreads them), drawn by the second renderer. Tap k > 0 of a
+    # run: the same rig (lamp, looks, specks, glare, the camera's pose and
+    # the photo's size: tap 0's view) over another packing, with noise of
+    # its own; tap 0 is the photo itself.
     effects = dict(effects)
     d_sd = effects.pop("d_sd", 0.001)
-    x, y, z = synthetic.dense_packing(N_BEADS, CELL_MM, seed=seed)
-    d = 1.0 + d_sd * np.random.default_rng(seed).standard_normal(N_BEADS)
+
+    def packing(packing_seed):
+        x, y, z = synthetic.dense_packing(N_BEADS, CELL_MM, seed=packing_seed)
+        return x, y, z, 1.0 + d_sd * np.random.default_rng(packing_seed).standard_normal(N_BEADS)
+
+    x, y, z, d = packing(seed)
+    if tap:
+        effects["view_top_mm"] = float((y + 0.5 * d).max() + RUN_HEADROOM_MM)
+        effects["noise_seed"] = seed + 5000 + tap
+        x, y, z, d = packing(seed + 100 * tap)
     return synthetic_rig.render_rig(x, y, d, z, cell_width_mm=CELL_MM, style=style,
-                                    px_per_mm=px_per_bead, seed=seed + 1000, **effects)
+                                    px_per_mm=px_per_bead, seed=seed + 1000,
+                                    headroom_mm=RUN_HEADROOM_MM, **effects)
+
+
+# The renderer's empty cell above a photo's highest bead, [mm].
+RUN_HEADROOM_MM = 6.0
+
+
+def rig_run_frame(style, px_per_bead, effects, seed, image, truth, n_photos, camera, lens):
+    # The frame of a run of `n_photos` taps by this photo's rig, it the
+    # first (`make_rig_photo`), fitted as tapbed process fits it
+    # (`imaging.fit_run_frame`): from the photos as files, PNG with the
+    # EXIF lens where `lens`, else plain (no lens to read).
+    config = ProcessConfig(cell_width_mm=CELL_MM, bead_count=N_BEADS,
+                           setup=rig_setup(image, truth, camera, False))
+    with tempfile.TemporaryDirectory() as tmp:
+        paths = []
+        for tap in range(n_photos):
+            tap_image, tap_truth = ((image, truth) if tap == 0 else
+                                    make_rig_photo(style, px_per_bead, effects, seed, tap))
+            path = Path(tmp) / f"tap_{tap:03d}.png"
+            if lens:
+                synthetic.write_photo(path, tap_image, tap_truth)
+            else:
+                cv2.imwrite(str(path), tap_image)
+            paths.append(path)
+        frame, problems = fit_run_frame(paths, config, photos=n_photos)
+    return frame, problems
 
 
 def rig_hough(image, truth, params):
@@ -625,7 +663,7 @@ def rig_setup(image, truth, camera=False, lens=False):
 
 
 def rig_table(sizes, seed, styles=None, effects=None, packings=False, camera=False,
-              timed=True, lens=False):
+              timed=True, lens=False, run=0):
     # One row per style, size and effect: tapbed.imaging and HoughCircles
     # (tuned on a clean rig photo of another seed) scored in the cell's
     # frame; phi in the true window. With `packings`, every photo shows a
@@ -636,7 +674,9 @@ def rig_table(sizes, seed, styles=None, effects=None, packings=False, camera=Fal
     # different beds. With `camera`, every photo is processed with the
     # renderer's camera as a lab's calibration gives it (focal length and
     # lens: synthetic_rig.camera_model); with `lens`, with the lens its
-    # EXIF states (`rig_setup`). Without `timed`, no speed passes.
+    # EXIF states (`rig_setup`). With `run` > 1, every photo is measured in
+    # the frame of a run of that many taps by its rig (`rig_run_frame`).
+    # Without `timed`, no speed passes.
     # The lab knows how many beads it poured (run.toml beads.count).
     config = ProcessConfig(cell_width_mm=CELL_MM, bead_count=N_BEADS)
     head = (f"{'effect':8} {'style':5} {'px/d':>4} {'MPix':>4} | {'status':7} {'recall':>6} "
@@ -659,6 +699,14 @@ def rig_table(sizes, seed, styles=None, effects=None, packings=False, camera=Fal
                 photo_seed = seed + 1 + len(rows) if packings else seed
                 image, truth = make_rig_photo(style, px, RIG_EFFECTS[name], photo_seed)
                 photo_config = replace(config, setup=rig_setup(image, truth, camera, lens))
+                if run > 1:
+                    frame, problems = rig_run_frame(style, px, RIG_EFFECTS[name], photo_seed,
+                                                    image, truth, run, camera, lens)
+                    if frame is None:
+                        print(f"  no run frame: {'; '.join(problems)[:200]}")
+                    else:
+                        photo_config = replace(photo_config, setup=replace(
+                            photo_config.setup or PhotoSetup(), run_frame=frame))
                 start = time.process_time()
                 try:
                     result = process_image(image, photo_config)
@@ -824,6 +872,10 @@ def main(argv=None):
     parser.add_argument("--lens", action="store_true",
                         help="with --rig: every photo with the lens its EXIF states (focal "
                              "length and pixel pitch; no calibration)")
+    parser.add_argument("--run", type=int, default=0, metavar="N",
+                        help="with --rig: every photo measured in the frame of a run of N taps "
+                             "by its rig (imaging.fit_run_frame; the rig's other photos show "
+                             "other packings with noise of their own)")
     parser.add_argument("--small-cell", action="store_true",
                         help="only the small cell's table (the sample experiment's 12 mm cell "
                              "as a rig takes it: 8 photos a lighting style)")
@@ -838,7 +890,8 @@ def main(argv=None):
             if k:
                 print(f"\n--- seed {seed}")
             rows = rig_table(tuple(args.sizes or (26.0, 48.0)), seed, args.styles, args.effects,
-                             args.packings, args.camera, timed=k == 0, lens=args.lens)
+                             args.packings, args.camera, timed=k == 0, lens=args.lens,
+                             run=args.run)
             pooled += [r for r in rows if r["status"] != "error"]
         if len(args.seed) > 1 and pooled:
             print(f"\nover the {len(pooled)} photos measured of seeds "
