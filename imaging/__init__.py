@@ -30,7 +30,7 @@ phi_err_max=5e-4)``
     number found a warning; ``phi_err_max`` the largest ``phi_err`` of a
     photo marked ok (run.toml ``window.phi_err_max``).
 ``PhotoSetup(camera=None, roi_px=None, corners_px=None, corners_height_mm=None,
-corners_err_px=1.0, lens=None)``, ``ProcessConfig(..., setup=PhotoSetup(...))``
+corners_err_px=1.0, lens=None, run_frame=None)``, ``ProcessConfig(..., setup=PhotoSetup(...))``
     A calibrated lens (`acquisition.CameraModel`, applied to points), a
     region of interest and hand-given inner corners (`imaging._setup`), or
     without a calibration the lens's nominal focal length
@@ -38,6 +38,15 @@ corners_err_px=1.0, lens=None)``, ``ProcessConfig(..., setup=PhotoSetup(...))``
     a keystone's foreshortening known); ``tapbed process`` builds it from
     run.toml's ``[camera]`` and ``[roi]``, and `process_photo` reads the lens
     from the photo's EXIF tags where the setup names none.
+``fit_run_frame(paths, config, photos=8) -> (RunFrame or None, problems)``,
+``PhotoSetup(..., run_frame=RunFrame)``
+    The cell's frame of a run whose camera stays put, fitted over several of
+    its photos' walls and floor together (`imaging._run`: a keystone's tilt,
+    which the JPEG blocks move by ~0.1 degree in each photo, is their mean),
+    and each photo measured in it, placed at its own translation; a photo
+    further from it than the run's photos lie is measured in its own frame,
+    with a warning. ``tapbed process`` does so where run.toml's
+    ``camera.fixed`` holds (the default).
 ``calibrate_camera(paths, board, pattern, square_mm) -> (CameraModel, report)``,
 ``undistort_points(model, x, y)``, ``distort_points(model, u, v)``
     OpenCV's calibration from board photos, and the model on points, [px].

@@ -31,17 +31,25 @@ columns are `acquisition.PHI_COLUMNS` and `acquisition.CENTROID_COLUMNS`):
     record matches the file, the run's current settings (run.toml's cell
     width, bead diameter, window margin, camera scale and model (the model
     file's digest: a new calibration redoes the photos) and [roi], the
-    tapbed version and a digest of the imaging code) and its centroid file
-    is done, and a second call skips it, so an
+    run's frame, the tapbed version and a digest of the imaging code) and
+    its centroid file is done, and a second call skips it, so an
     interrupted run loses nothing. Any other photo is done again, and the
     console says why (a changed setting is named). Gamma and nu are not part
     of the record: they are read from run.toml and the traces on every call.
     A photo whose processing failed inside tapbed (a bug, or an interruption,
     not a property of the photo) gets no record: its row says so, and the
     next call tries it again.
+``OUT/frames/<run>.json``
+    The cell's frame the run's photos share (`imaging.fit_run_frame`), where
+    run.toml's ``camera.fixed`` holds (the default) and no corners are given:
+    fitted over up to 8 photos spread over the run, with the settings and
+    those photos' sizes and modification times; fitted again only when one
+    of them changes. Its digest is part of every photo record's key. Where
+    no frame could be made (photos of different sizes, fewer than 3 with
+    the cell's faces found) the file says why and each photo takes its own.
 ``OUT/process.json``
     Settings, versions, timings, and the problems each run folder has (also
-    printed on the console).
+    printed on the console), with the problems its frame met.
 
 A run folder without photos (``images/`` missing or empty) is an error before
 any work, and so is a camera model (``[camera] model``) that cannot be read or

@@ -1180,14 +1180,15 @@ def _rig_cell(grey, guesses, config, clock):
             own = frame_from_faces(faces, config.cell_width_mm,
                                    k1=None if setup.camera is not None else run.frame.k1,
                                    camera=setup.camera, lens=lens)
-            placed, mismatch = place(own, run)
-            if placed is not own:
-                frame = placed
-            else:
+            frame, mismatch = place(own, run)
+            if mismatch > run.tolerance_px:
+                # The run's frame is placed by this photo's own walls and floor,
+                # which then cannot be told from a moved camera's.
+                frame = None
                 run_warning = (f"the cell lies {mismatch:.2f} px from where the run's frame "
                                f"({len(run.photos)} photos, within {run.tolerance_px:.2f} px "
-                               "of theirs) puts it: the camera or the cell moved; measured "
-                               "in this photo's own frame")
+                               "of theirs) puts it: the camera or the cell moved, or this "
+                               "photo's walls are off the faces; measured in its own frame")
         if frame is None:
             frame = frame_from_faces(faces, config.cell_width_mm, camera=setup.camera, lens=lens)
     s = frame.px_per_mm

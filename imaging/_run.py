@@ -157,15 +157,14 @@ def place(own, run):
     -------
     frame : CellFrame
         The run's, moved to where the photo's walls and floor put their
-        bottom corners; or ``own`` where the two lie further apart than
-        ``run.tolerance_px``.
+        bottom corners.
     mismatch_px : float, [px]
-        The largest distance between the two at the corners of a square
-        the cell's width high.
+        The largest distance between it and ``own`` at the corners of a
+        square the cell's width high: past ``run.tolerance_px`` the two
+        do not agree (the camera or the cell moved, or the photo's own
+        walls are off the faces, which then misplace the run's frame too).
     """
     moved, shift, mismatch = _moved(own.homography, run.frame.homography, run.cell_width_mm)
-    if mismatch > run.tolerance_px:
-        return own, mismatch
     record = {"photos": len(run.photos), "mismatch_px": mismatch,
               "tolerance_px": run.tolerance_px, "shift_mm": [float(v) for v in shift]}
     diagnostics = dict(run.frame.diagnostics, run_frame=record)
