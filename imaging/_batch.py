@@ -42,9 +42,9 @@ columns are `acquisition.PHI_COLUMNS` and `acquisition.CENTROID_COLUMNS`):
 ``OUT/frames/<run>.json``
     The cell's frame the run's photos share (`imaging.fit_run_frame`), where
     run.toml's ``camera.fixed`` holds (the default) and no corners are given:
-    fitted over up to 8 photos spread over the run, with the settings and
-    those photos' sizes and modification times; fitted again only when one
-    of them changes. Its digest is part of every photo record's key. Where
+    fitted over the run's first 8 photos, with the settings and those
+    photos' sizes and modification times; fitted again only when they
+    change (or, while a run is written, until it has 8). Its digest is part of every photo record's key. Where
     no frame could be made (photos of different sizes, fewer than 3 with
     the cell's faces found) the file says why and each photo takes its own.
 ``OUT/process.json``
@@ -196,11 +196,14 @@ def _run_setup(run):
 def _run_frame(run, setup, settings, out, taps):
     """The cell's frame a run's photos share, or None where each photo takes its own.
 
-    Fitted (`imaging.fit_run_frame`) over up to `imaging._run.RUN_FRAME_PHOTOS`
-    of ``taps``, spread over them, where run.toml's ``camera.fixed`` holds
-    and no corners are given; kept in ``OUT/frames/<run>.json`` with the
-    settings and the photos it was fitted to, and fitted again only when
-    those change. Returns ``(frame, problems)``.
+    Fitted (`imaging.fit_run_frame`) over the first
+    `imaging._run.RUN_FRAME_PHOTOS` of ``taps`` (the first, so that a run
+    followed as it is written, ``tapbed watch``, ends with the frame the
+    finished run gives: until it has them the frame is fitted again as
+    photos come, and the photos done in the last one are done again), where
+    run.toml's ``camera.fixed`` holds and no corners are given; kept in
+    ``OUT/frames/<run>.json`` with the settings and those photos' stamps.
+    Returns ``(frame, problems)``.
     """
     from ._run import RUN_FRAME_MIN_PHOTOS, RUN_FRAME_PHOTOS, RunFrame
 
@@ -208,39 +211,21 @@ def _run_frame(run, setup, settings, out, taps):
     if (not run.config.camera.fixed or (setup is not None and setup.corners_px is not None)
             or len(taps) < RUN_FRAME_MIN_PHOTOS):
         return None, []
-    images = [run.images[taps[i]] for i in
-              np.unique(np.linspace(0, len(taps) - 1, min(RUN_FRAME_PHOTOS, len(taps)))
-                        .round().astype(int))]
+    images = [run.images[tap] for tap in sorted(taps)[:RUN_FRAME_PHOTOS]]
     path = out / "frames" / f"{run.name}.json"
-    record = _read_record(path)
     stamps = [[str(image), _stamp(image)] for image in images]
-    if record is not None and record.get("settings") == settings:
-        kept = record.get("stamps", [])
-        # Kept while the photos it was fitted to are: a run followed as it is
-        # written (tapbed watch) keeps the frame its first photos gave.
-        try:
-            valid = bool(kept) and all(_stamp(_image(run, name)) == stamp
-                                       for name, stamp in kept)
-        except (OSError, KeyError):
-            valid = False
-        if valid:
-            frame = record.get("frame")
-            return (None if frame is None else RunFrame.from_dict(frame, camera),
-                    record.get("problems", []))
+    record = _read_record(path)
+    if (record is not None and record.get("settings") == settings
+            and record.get("stamps") == stamps):
+        frame = record.get("frame")
+        return (None if frame is None else RunFrame.from_dict(frame, camera),
+                record.get("problems", []))
     config = _process_config(settings, setup)
     frame, problems = imaging.fit_run_frame([str(image) for image in images], config,
                                             photos=len(images))
     _atomic_write(path, _json({"settings": settings, "stamps": stamps, "problems": problems,
                                "frame": None if frame is None else frame.to_dict()}, indent=1))
     return frame, problems
-
-
-def _image(run, name):
-    # The run's photo (a file, or a frame of a stack or video) by its name.
-    for image in run.images.values():
-        if str(image) == name:
-            return image
-    raise KeyError(name)
 
 
 def _changed(old, new):
