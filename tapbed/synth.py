@@ -101,15 +101,22 @@ exact positions, the imaging window rule), ``phi_sim`` the DEM's own."""
 
 # Streams of SeedSequence([seed, tap, stream]); tap 0 holds the run-wide draws.
 _PHOTO, _TRACE, _JITTER = 1, 2, 3
-# Monolayer packing fraction used only to size the default cell height [-].
+# Monolayer packing fraction used only to size the default cell height and
+# the rig renderer's view [-].
 _PHI_GUESS = 0.80
+# The rig renderer's view above the bed's height at _PHI_GUESS, [mm]: a bed
+# tapped loose to phi 0.75 stands 7% higher (1.0 mm in the sample's 12 mm
+# cells of 180 beads), its free surface a bead or two rough.
+RIG_HEADROOM_MM = 6.0
 
 
 RENDERERS = ("plain", "rig")
 """Photo renderers of `synth_run`: ``"plain"``, `imaging.synthetic.render` (the photo
 cropped to the cell's inner faces, square to the camera); ``"rig"``,
 `imaging.synthetic_rig.render_rig` (the whole rig in view: walls with their
-outer faces, frame, clamps, table, glare and specks; square to the camera)."""
+outer faces, frame, clamps, table, glare and specks; square to the camera; one
+rig for the run: its lamp, looks, specks and view shared by the taps' photos,
+their noise each one's own)."""
 
 PHOTO_KEYS = ("renderer", "style", "px_per_mm", "jpeg_quality", "margin_mm", "phi_err_max")
 """`synth_run` settings only the photos and their run.toml depend on, not the DEM:
@@ -441,9 +448,16 @@ def render_photo(sim_dir, config, settings, tap):
     scale = config.beads.diameter_mm
     seed = _seed_int(settings["seed"], tap, _PHOTO)
     if settings.get("renderer", "plain") == "rig":
+        # One rig for the run, as a lab's camera stays put: the lamp, the
+        # beads' looks, the specks, the pose and the view the run's (tap 0's
+        # stream), the noise the tap's; the view up to the bed's height at
+        # _PHI_GUESS and a loose bed's room above it.
+        count, width = config.beads.count, config.cell.width_mm
+        top = count * math.pi / 4 * scale ** 2 / (_PHI_GUESS * width) + RIG_HEADROOM_MM
         image, truth = imaging.synthetic_rig.render_rig(
-            x * scale, y * scale, d * scale, cell_width_mm=config.cell.width_mm,
-            style=settings["style"], px_per_mm=config.camera.px_per_mm, seed=seed,
+            x * scale, y * scale, d * scale, cell_width_mm=width, style=settings["style"],
+            px_per_mm=config.camera.px_per_mm, seed=_seed_int(settings["seed"], 0, _PHOTO),
+            noise_seed=seed, view_top_mm=min(top, config.cell.height_mm),
             margin_mm=config.window.margin_mm, nominal_d_mm=scale, gap_mm=config.cell.gap_mm)
     else:
         image, truth = imaging.synthetic.render(

@@ -228,8 +228,10 @@ def test_rig_renderer_photographs_the_whole_rig(tmp_path):
     assert truth["homography"] and truth["k1"] == 0.0 and truth["n_beads"] == 180
     from imaging import load_photo
 
-    width_px = load_photo(acquisition.load_run(folder).images[3])[0].shape[1]
-    assert width_px > 1.5 * 10.0 * 26.0  # walls, frame and table beside the 10 mm cell
+    shapes = [load_photo(p)[0].shape for p in acquisition.load_run(folder).images.values()]
+    assert shapes[1][1] > 1.5 * 10.0 * 26.0  # walls, frame and table beside the 10 mm cell
+    # One camera for the run: its photos have one size (a frame to share).
+    assert len(shapes) == 2 and shapes[0] == shapes[1]
     args = parse("process", str(folder), "-o", str(tmp_path / "out"), "--workers", "1",
                  "--overlays", "0", "--quiet")
     assert args.func(args) == 0

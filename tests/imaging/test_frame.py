@@ -1,8 +1,9 @@
 """The cell found in photos of the whole rig (imaging._frame and the rig path)."""
 
 import dataclasses
-import re
 import functools
+import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -679,17 +680,30 @@ def test_a_wall_lined_by_beads_the_candidates_miss_is_placed_beside_them():
     assert abs(result.phi - truth["phi"]) < 1e-3
 
 
-def test_a_match_under_the_bottom_row_neither_tilts_the_floor_nor_counts():
-    # The bundled sample's frozen crystal (nu50hz_g03.0, tap 26): a glint a
-    # bead under its bottom row was matched as a bead, fitted with the row
+def test_a_match_under_the_bottom_row_neither_tilts_the_floor_nor_counts(tmp_path):
+    # The bundled sample's frozen crystal (nu50hz_g03.0, tap 26) as the
+    # sample once drew it, a lamp and looks of its own for every tap (the
+    # tap's seed for the whole rig; the photo the same to the byte): a glint
+    # a bead under its bottom row was matched as a bead, fitted with the row
     # for the floor, which came out tilted, and the photo was an error ("the
     # floor found is not the face the beads touch", -1.04 d). The floor is
     # fitted trimmed, what lies under it dropped: every bead of the 180 and
     # phi within the run's phi_err_max of the truth. The glints (two, of 0.1
     # a bead's contrast) now go before the floor's fit, as faint matches.
+    from tapbed.synth import _PHOTO, _seed_int
+
     root = Path(__file__).resolve().parents[2] / "sample_data" / "experiment" / "nu50hz_g03.0"
     truth = pd.read_csv(root / "truth" / "phi.csv").set_index("tap")["phi"]
-    result = process_photo(root / "images" / "tap_000026.jpg", ProcessConfig(
+    seed = json.loads((root / "truth" / "synth.json").read_text())["settings"]["seed"]
+    with np.load(root / "truth" / "sim" / "snapshots" / "tap_000026.npz") as snap:
+        x, y, d = snap["x"], snap["y"], snap["d"]
+    image, drawn = synthetic_rig.render_rig(x, y, d, cell_width_mm=CELL_MM, style="front",
+                                            px_per_mm=26.0, seed=_seed_int(seed, 26, _PHOTO),
+                                            margin_mm=2.0, nominal_d_mm=1.0, gap_mm=1.15)
+    drawn["jpeg_quality"] = 90
+    path = tmp_path / "tap_000026.jpg"
+    synthetic.write_photo(path, image, drawn)
+    result = process_photo(path, ProcessConfig(
         cell_width_mm=CELL_MM, margin_mm=2.0, bead_count=180, px_per_mm=26.0,
         phi_err_max=1e-3))
     assert result.status != "error", result.error
