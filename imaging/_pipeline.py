@@ -20,7 +20,7 @@ from ._frame import (LINK_D, TOUCH_HI_D, TOUCH_LO_D, find_faces, frame_from_face
                      lattice_aspect, pieces, rectify)
 from ._lens import read_lens
 from ._load import PhotoError, load_photo, to_grey
-from ._run import RUN_FRAME_MIN_PHOTOS, RUN_FRAME_PHOTOS, place, pool_faces
+from ._run import RUN_FRAME_MIN_PHOTOS, RUN_FRAME_PHOTOS, RUN_FRAME_SIGMAS, place, pool_faces
 from ._setup import PhotoSetup, frame_from_corners, prepare_photo
 from ._window import SURFACE_COLUMN_D, measurement_window, packing_fraction
 
@@ -1181,14 +1181,15 @@ def _rig_cell(grey, guesses, config, clock):
                                    k1=None if setup.camera is not None else run.frame.k1,
                                    camera=setup.camera, lens=lens)
             frame, mismatch = place(own, run)
-            if mismatch > run.tolerance_px:
+            if mismatch["sigmas"] > RUN_FRAME_SIGMAS:
                 # The run's frame is placed by this photo's own walls and floor,
                 # which then cannot be told from a moved camera's.
                 frame = None
-                run_warning = (f"the cell lies {mismatch:.2f} px from where the run's frame "
-                               f"({len(run.photos)} photos, within {run.tolerance_px:.2f} px "
-                               "of theirs) puts it: the camera or the cell moved, or this "
-                               "photo's walls are off the faces; measured in its own frame")
+                run_warning = (f"the cell lies {mismatch['px']:.2f} px from where the run's "
+                               f"frame puts it, {mismatch['sigmas']:.1f} times as far as the "
+                               f"{len(run.photos)} photos it was fitted to lie: the camera or "
+                               "the cell moved, or this photo's walls are off the faces; "
+                               "measured in its own frame")
         if frame is None:
             frame = frame_from_faces(faces, config.cell_width_mm, camera=setup.camera, lens=lens)
     s = frame.px_per_mm

@@ -10,8 +10,8 @@ lines, its lens's bow and its tilt are then the photos' mean. Each photo is
 placed in it at its own translation (a shaker's table comes to rest a few
 um from where it was), which its own walls and floor give; a photo whose own
 frame lies further from the run's than those of the photos it was fitted
-to do (the camera knocked, the cell moved) is measured in its own frame,
-with a warning.
+to do (the camera knocked, the cell moved, or its own walls misread) is
+measured in its own frame, with a warning.
 """
 
 import math
@@ -19,7 +19,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ._frame import CellFrame, _apply, frame_from_faces
+from ._frame import WALL_EDGE_ERR_PX, CellFrame, _apply, frame_from_faces
 
 __all__ = ["RunFrame", "place", "pool_faces"]
 
@@ -29,16 +29,20 @@ __all__ = ["RunFrame", "place", "pool_faces"]
 RUN_FRAME_PHOTOS = 8
 RUN_FRAME_MIN_PHOTOS = 3
 
-# A photo's own frame and the run's placed at it lie apart by the noise of
-# its walls (at the corners of a square the cell's width high: 0.04-0.16 px
-# on a 28 mm cell at 26 px per bead through JPEG 60, 0.09-0.37 px on a
-# 12 mm one at 24): beyond RUN_FRAME_SIGMAS times the rms distance of the
-# photos the frame was fitted to, never less than MISMATCH_FLOOR_PX (a wall's
-# edge error, `_frame.WALL_EDGE_ERR_PX`, each way), the photo is measured in
-# its own frame. A largest distance of four corners from its rms: beyond
-# four of it, about one photo in 10^4 of a rig that stayed put.
-RUN_FRAME_SIGMAS = 4.0
-MISMATCH_FLOOR_PX = 0.08
+# A photo's own frame and the run's placed at it lie apart, at the corners
+# of a square the cell's width high, by the noise of the photo's walls: each
+# corner's offset across and along has its own (the heights at the top, which
+# the walls' convergence gives, the most), measured as its rms over the
+# photos the frame was fitted to, never less than a wall's edge error
+# (`_frame.WALL_EDGE_ERR_PX`). A photo with an offset beyond RUN_FRAME_SIGMAS
+# of those is measured in its own frame, with a warning. The offsets' tails
+# are long: on the bundled sample (each run's frame from its first 8 photos)
+# 146 of the 149 photos with a frame lie within 4.7 rms; two, whose own walls
+# read a tilt of 0.3-0.4 degree for none, put the top 0.8 px off, at 7.8 and
+# 8.1 (phi 2e-4 apart in the two frames, and a warning); a wall misread on
+# another edge came to 104. A camera turned by 0.1 degree (tests' 12 mm
+# cell at 24 px per bead) reads 8.4, its phi 5.6e-4 off in the run's frame.
+RUN_FRAME_SIGMAS = 6.0
 
 
 @dataclass(frozen=True)
@@ -53,29 +57,33 @@ class RunFrame:
     cell_width_mm : float, [mm]
     photos : tuple of str
         The photos it was fitted to.
-    spread_px : float, [px]
-        The rms distance of those photos' own frames from it (`place`).
+    spread_px : tuple of 8 float, [px]
+        The rms over those photos of their own frames' offsets from it,
+        across and along at each corner of a square the cell's width high
+        (bottom-left, bottom-right, top-left, top-right; `place`).
     """
 
     frame: CellFrame
     cell_width_mm: float
     photos: tuple
-    spread_px: float
+    spread_px: tuple
 
     def __post_init__(self):
         if not isinstance(self.frame, CellFrame):
             raise TypeError(f"frame must be an imaging CellFrame, got {type(self.frame).__name__}")
         if not (math.isfinite(self.cell_width_mm) and self.cell_width_mm > 0):
             raise ValueError(f"cell_width_mm must be > 0 mm, got {self.cell_width_mm!r}")
-        if not (math.isfinite(self.spread_px) and self.spread_px >= 0):
-            raise ValueError(f"spread_px must be >= 0 px, got {self.spread_px!r}")
+        spread = tuple(float(v) for v in self.spread_px)
+        if len(spread) != 8 or not all(math.isfinite(v) and v >= 0 for v in spread):
+            raise ValueError(f"spread_px must be 8 numbers >= 0 px, got {self.spread_px!r}")
+        object.__setattr__(self, "spread_px", spread)
         object.__setattr__(self, "photos", tuple(str(p) for p in self.photos))
 
     def to_dict(self):
         """JSON-ready (the camera model is the setup's, not written)."""
         f = self.frame
         return {"cell_width_mm": self.cell_width_mm, "photos": list(self.photos),
-                "spread_px": self.spread_px,
+                "spread_px": list(self.spread_px),
                 "homography": f.homography.tolist(), "k1": f.k1,
                 "centre_px": list(f.centre_px), "half_diagonal_px": f.half_diagonal_px,
                 "px_per_mm": f.px_per_mm, "blur_px": f.blur_px,
@@ -93,12 +101,12 @@ class RunFrame:
                           face_err_mm=dict(data["face_err_mm"]),
                           diagnostics=data["diagnostics"], camera=camera)
         return cls(frame=frame, cell_width_mm=float(data["cell_width_mm"]),
-                   photos=tuple(data["photos"]), spread_px=float(data["spread_px"]))
+                   photos=tuple(data["photos"]), spread_px=tuple(data["spread_px"]))
 
-    @property
-    def tolerance_px(self):
-        """How far a photo's own frame may lie from the run's, [px] (`place`)."""
-        return RUN_FRAME_SIGMAS * max(self.spread_px, MISMATCH_FLOOR_PX)
+    def sigmas(self, apart_px):
+        """A photo's own frame's offsets from this one (`place`) in their rms, the largest."""
+        floor = np.maximum(self.spread_px, WALL_EDGE_ERR_PX)
+        return float(np.max(np.abs(apart_px) / floor))
 
 
 def pool_faces(faces, cell_width_mm, photos, camera=None, lens=None):
@@ -117,21 +125,21 @@ def pool_faces(faces, cell_width_mm, photos, camera=None, lens=None):
     Returns
     -------
     RunFrame
-        With the photos' own frames' rms distance from it.
+        With the rms offsets of the photos' own frames from it.
     """
     frame = frame_from_faces(faces, cell_width_mm, camera=camera, lens=lens)
     k1 = None if camera is not None else frame.k1
     apart = [_moved(frame_from_faces(f, cell_width_mm, k1=k1, camera=camera, lens=lens).homography,
                     frame.homography, cell_width_mm)[2] for f in faces]
     return RunFrame(frame=frame, cell_width_mm=float(cell_width_mm), photos=tuple(photos),
-                    spread_px=float(np.sqrt(np.mean(np.square(apart)))))
+                    spread_px=tuple(np.sqrt(np.mean(np.square(apart), axis=0))))
 
 
 def _moved(own, run, width):
     # The run's homography `run` moved in the cell's plane to where the
     # photo's own `own` puts the bottom corners (cell mm -> undistorted
-    # px, both): it, the move [mm], and the largest distance of the two at
-    # the corners of a square `width` high [px].
+    # px, both): it, the move [mm], and its offsets from `own` at the
+    # corners of a square `width` high, across and along each [px].
     bottom = np.array([[0.0, 0.0], [width, 0.0]])
     ox, oy = _apply(own, bottom[:, 0], bottom[:, 1])
     bx, by = _apply(np.linalg.inv(run), ox, oy)
@@ -140,7 +148,7 @@ def _moved(own, run, width):
     square = np.array([[0.0, 0.0], [width, 0.0], [0.0, width], [width, width]])
     ux, uy = _apply(moved, square[:, 0], square[:, 1])
     vx, vy = _apply(own, square[:, 0], square[:, 1])
-    return moved, shift, float(np.max(np.hypot(ux - vx, uy - vy)))
+    return moved, shift, np.column_stack([ux - vx, uy - vy]).reshape(-1)
 
 
 def place(own, run):
@@ -158,15 +166,17 @@ def place(own, run):
     frame : CellFrame
         The run's, moved to where the photo's walls and floor put their
         bottom corners.
-    mismatch_px : float, [px]
-        The largest distance between it and ``own`` at the corners of a
-        square the cell's width high: past ``run.tolerance_px`` the two
-        do not agree (the camera or the cell moved, or the photo's own
-        walls are off the faces, which then misplace the run's frame too).
+    mismatch : dict
+        Its largest offset from ``own`` at the corners of a square the
+        cell's width high, ``px``, and in the rms of the run's photos'
+        offsets, ``sigmas``: past `RUN_FRAME_SIGMAS` the two do not agree
+        (the camera or the cell moved, or the photo's own walls are off the
+        faces, which then misplace the run's frame too).
     """
-    moved, shift, mismatch = _moved(own.homography, run.frame.homography, run.cell_width_mm)
-    record = {"photos": len(run.photos), "mismatch_px": mismatch,
-              "tolerance_px": run.tolerance_px, "shift_mm": [float(v) for v in shift]}
+    moved, shift, apart = _moved(own.homography, run.frame.homography, run.cell_width_mm)
+    mismatch = {"px": float(np.max(np.abs(apart))), "sigmas": run.sigmas(apart)}
+    record = {"photos": len(run.photos), "mismatch_px": mismatch["px"],
+              "mismatch_sigmas": mismatch["sigmas"], "shift_mm": [float(v) for v in shift]}
     diagnostics = dict(run.frame.diagnostics, run_frame=record)
     return replace(run.frame, homography=moved, blur_px=own.blur_px,
                    diagnostics=diagnostics, camera=own.camera), mismatch

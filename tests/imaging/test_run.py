@@ -12,6 +12,7 @@ from imaging import (PhotoSetup, ProcessConfig, RunFrame, fit_run_frame, process
 from imaging._batch import _json
 from imaging._frame import find_faces, frame_from_faces
 from imaging._load import to_grey
+from imaging._run import RUN_FRAME_SIGMAS
 
 CELL_MM = 12.0
 CONFIG = ProcessConfig(cell_width_mm=CELL_MM, margin_mm=2.0, bead_count=260)
@@ -70,21 +71,22 @@ def test_several_photos_faces_fit_as_one_photos_with_more_points(run_photos):
 
 
 def test_a_fixed_cameras_photos_are_measured_in_the_frame_they_share(run_photos, run_frame):
-    # Each photo is placed in the frame the four fit together, within the
-    # tolerance the four's own frames set, and its beads lie nearer the
+    # Each photo is placed in the frame the four fit together, its own
+    # frame within RUN_FRAME_SIGMAS of the four's offsets from it (each
+    # under a px here), and its beads lie nearer the
     # truth on average than in its own frame: the tilt the JPEG blocks move
     # in each photo is the four's mean there (here 2.18, 1.69, 1.95 and 1.71
     # degrees alone).
     photos, _ = run_photos
     assert run_frame.photos == tuple(str(p) for p, _, _ in photos)
-    assert 0.0 < run_frame.spread_px < run_frame.tolerance_px
+    assert len(run_frame.spread_px) == 8 and max(run_frame.spread_px) < 1.0
     tilt = run_frame.frame.diagnostics["faces"]
     assert abs(tilt["tilt_deg"] - 2.0) < 3.0 * tilt["tilt_sigma_deg"]
     ours, own = [], []
     for path, _, truth in photos:
         result = process_photo(path, replace(CONFIG, setup=PhotoSetup(run_frame=run_frame)))
         placed = result.diagnostics["frame"]["run_frame"]
-        assert placed["photos"] == 4 and placed["mismatch_px"] <= run_frame.tolerance_px
+        assert placed["photos"] == 4 and placed["mismatch_sigmas"] <= RUN_FRAME_SIGMAS
         score = synthetic_rig.score_rig(result.x_mm, result.y_mm, truth)
         assert score["recall"] == score["precision"] == 1.0 and score["rms_d"] < 0.005
         assert abs(result.phi - truth["phi"]) < 2.0 * result.phi_err
@@ -151,7 +153,7 @@ def test_a_run_frame_is_the_same_read_back_from_its_json(run_frame):
     back = RunFrame.from_dict(json.loads(_json(run_frame.to_dict())))
     assert _json(back.to_dict()) == _json(run_frame.to_dict())
     np.testing.assert_array_equal(back.frame.homography, run_frame.frame.homography)
-    assert back.tolerance_px == run_frame.tolerance_px
+    assert back.spread_px == run_frame.spread_px
 
 
 def test_a_setup_takes_a_run_frame_or_corners_not_both(run_frame):
