@@ -2,10 +2,11 @@
 
 A photo's own walls place the cell to a few hundredths of a px, but the
 tilt their convergence gives, and with it the heights' foreshortening, only
-to ~0.1 degree at 26 px per bead through JPEG 60 (each 8 x 8 block's
-quantisation moves the edge in it by ~0.13 px). Between taps a rig's
-camera and cell keep their places, so the walls' edge points of several
-of the run's photos fit one frame (`imaging._frame.frame_from_faces`): its
+to ~0.07 degree at 26 px per bead through JPEG 60: each 8 x 8 block keeps
+its mean to a step of 1.6 grey levels (0.47 rms), which moves the edge of a
+wall 30 levels brighter than the plate by ~0.13 px. Between taps a rig's
+camera and cell keep their places, so the walls' edge points of several of
+the run's photos fit one frame (`imaging._frame.frame_from_faces`): its
 lines, its lens's bow and its tilt are then the photos' mean. Each photo is
 placed in it at its own translation (a shaker's table comes to rest a few
 um from where it was), which its own walls and floor give; a photo whose own
@@ -24,8 +25,9 @@ from ._frame import WALL_EDGE_ERR_PX, CellFrame, _apply, frame_from_faces
 __all__ = ["RunFrame", "place", "pool_faces"]
 
 # Photos of a run pooled into its frame, and the fewest that make one: the
-# tilt's noise falls as 1 / sqrt(photos), and eight take it from ~0.1
-# degree (26 px per bead, JPEG 60) to that of an uncompressed photo.
+# tilt's noise falls as 1 / sqrt(photos), and eight take it from 0.074
+# degree rms (eight packings at 26 px per bead through JPEG 60) to 0.026,
+# that of one uncompressed photo (0.03).
 RUN_FRAME_PHOTOS = 8
 RUN_FRAME_MIN_PHOTOS = 3
 
