@@ -29,6 +29,9 @@ Run:  python benchmarks/imaging_accuracy.py            (~4 min on one core)
                                                        (through the camera's model)
       python benchmarks/imaging_accuracy.py --rig --lens --seed 11 0 23
                                                        (with the lens the EXIF states)
+      python benchmarks/imaging_accuracy.py --rig --lens --seed 11 0 23 --run 8
+                                                       (~45 min: each photo in the frame
+                                                        of a run of 8 taps by its rig)
       python benchmarks/imaging_accuracy.py --small-cell [--sizes 48]
                                                        (~1 min: a 12 mm cell's photos)
 
@@ -48,6 +51,18 @@ camera). Then the counts of photos measured, of photos marked ok with
 Before the rig path (commit 6923b29) every one of the 48 photos ended in
 status error (walls found on outer faces or the frame: "beads look 0.75 mm
 across", "no cell walls found", "no room for a window").
+
+In the frame of a run (`--rig --lens --seed 11 0 23 --run 8`, ~45 min): every
+photo measured in the frame `imaging.fit_run_frame` fits over it and 7 more
+taps by its rig (tapbed process's way for a camera that stays put): 144 of
+144 ok, recall = precision = 1, centroid rms <= 0.0039 d (pooled per effect
+0.0020-0.0026 d), |phi - true phi| <= 1.9e-4, none beyond 1.2 phi_err;
+phi_err 2.2x the rms phi error (97% within one phi_err, 100% within two;
+front 1.8x, back 2.7x, ring 2.0x); the walls 0.081-0.103 px rms too far or
+too near apart over each seed's 36 photos square to the camera, as alone.
+Without the lens (`--run 8`): 108 ok (rms <= 0.0036 d, |phi error| <=
+1.9e-4), the 36 keystone photos warnings as alone (rms up to 0.019 d,
+|phi error| up to 9.1e-4, within 1.9 phi_err), none ok and wrong, 1.1x.
 
 Last rig runs (`OMP_NUM_THREADS=1 python benchmarks/imaging_accuracy.py --rig
 --seed 11 0 23`, ~13 min, then `--packings`, `--camera`; 2 cores), with the
