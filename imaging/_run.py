@@ -21,6 +21,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ._frame import WALL_EDGE_ERR_PX, CellFrame, _apply, frame_from_faces
+from ._load import PhotoError
 
 __all__ = ["RunFrame", "place", "pool_faces"]
 
@@ -45,6 +46,15 @@ RUN_FRAME_MIN_PHOTOS = 3
 # another edge came to 104. A camera turned by 0.1 degree (tests' 12 mm
 # cell at 24 px per bead) reads 8.4, its phi 5.6e-4 off in the run's frame.
 RUN_FRAME_SIGMAS = 6.0
+
+# How much more a wall's edge points may scatter about the line fitted to
+# the photos together than one photo's about its own, for the photos to
+# share a frame: a camera that stays put puts them on one line (0.97-1.14 on
+# the bundled sample's runs, their first 8 photos; 0.97-1.05 on four rig
+# benchmark runs of 8 at 26 and 48 px per bead). Photos of a camera moved by
+# 2 px after the fourth give 8-11; their mean frame would put every photo
+# ~1 px off, within the offsets they themselves set.
+CONSISTENT_SCATTER = 1.5
 
 
 @dataclass(frozen=True)
@@ -128,11 +138,24 @@ def pool_faces(faces, cell_width_mm, photos, camera=None, lens=None):
     -------
     RunFrame
         With the rms offsets of the photos' own frames from it.
+
+    Raises
+    ------
+    PhotoError
+        The photos' walls lie on no one line (`CONSISTENT_SCATTER`).
     """
     frame = frame_from_faces(faces, cell_width_mm, camera=camera, lens=lens)
     k1 = None if camera is not None else frame.k1
-    apart = [_moved(frame_from_faces(f, cell_width_mm, k1=k1, camera=camera, lens=lens).homography,
-                    frame.homography, cell_width_mm)[2] for f in faces]
+    own = [frame_from_faces(f, cell_width_mm, k1=k1, camera=camera, lens=lens) for f in faces]
+    for wall in ("left", "right"):
+        alone = float(np.median([o.diagnostics["faces"][wall]["rms_px"] for o in own]))
+        together = frame.diagnostics["faces"][wall]["rms_px"]
+        if together > CONSISTENT_SCATTER * alone:
+            raise PhotoError(
+                f"the {len(own)} photos' {wall} walls lie on no one line: their edge points "
+                f"scatter {together:.2f} px about it, one photo's {alone:.2f} about its own; "
+                "the camera or the cell moved among them")
+    apart = [_moved(o.homography, frame.homography, cell_width_mm)[2] for o in own]
     return RunFrame(frame=frame, cell_width_mm=float(cell_width_mm), photos=tuple(photos),
                     spread_px=tuple(np.sqrt(np.mean(np.square(apart), axis=0))))
 

@@ -140,6 +140,21 @@ def test_photos_of_different_sizes_share_no_frame(run_photos, tmp_path):
     assert str(path) in problems[-1]
 
 
+def test_photos_of_a_camera_moved_among_them_share_no_frame(run_photos, tmp_path):
+    # The camera moved by 2 px after the second of four photos: their mean
+    # frame would be ~1 px off for each of them and, its photos' offsets that
+    # large, let them all be placed in it. Their walls' points lie on no one
+    # line: no frame, each photo its own.
+    photos, _ = run_photos
+    paths = [photos[0][0], photos[1][0]]
+    for path, image, truth in photos[2:]:
+        moved = tmp_path / path.name
+        synthetic.write_photo(moved, np.roll(image, 2, axis=1), truth)
+        paths.append(moved)
+    frame, problems = fit_run_frame(paths, CONFIG)
+    assert frame is None and "walls lie on no one line" in problems[-1], problems
+
+
 def test_too_few_photos_with_faces_make_no_frame(run_photos, tmp_path):
     photos, _ = run_photos
     bad = tmp_path / "tap_0007.png"
