@@ -728,6 +728,11 @@ def process_image(image, config):
                        diagnostics=diagnostics)
 
 
+def _camera_guess(config):
+    # The bead size run.toml's camera.px_per_mm gives, [px], and its source.
+    return ("the camera's scale", config.px_per_mm * config.bead_d_mm)
+
+
 def _edges_guess(edges, config):
     # The bead size the photo's outermost straight edges give, [px], and
     # where it came from: the walls and floor of a photo cropped to a cell.
@@ -1163,7 +1168,7 @@ def _rig_cell(grey, guesses, config, clock):
     # `guesses` tried first), the photo resampled onto the cell's frame, the
     # beads found there.
     if config.px_per_mm is not None:
-        guesses = [("the camera's scale", config.px_per_mm * config.bead_d_mm)]
+        guesses = [_camera_guess(config)]
     setup = config.setup or PhotoSetup()
     # The lens's nominal focal length serves where no calibration or corners do.
     lens = setup.lens if setup.camera is None and setup.corners_px is None else None
@@ -1174,24 +1179,25 @@ def _rig_cell(grey, guesses, config, clock):
         faces = find_faces(grey, config.cell_width_mm, config.bead_d_mm, guesses=guesses,
                            tolerance=config.bead_size_tolerance)
         bed, run = faces.bed, setup.run_frame
-        frame = None
+        # With a run's frame, found through its lens bow, to map to the px it does.
+        run_k1 = None if run is None or setup.camera is not None else run.frame.k1
+        frame = frame_from_faces(faces, config.cell_width_mm, k1=run_k1, camera=setup.camera,
+                                 lens=lens)
         if run is not None:
-            # Found through the run's lens bow, to map to the px the run's frame does.
-            own = frame_from_faces(faces, config.cell_width_mm,
-                                   k1=None if setup.camera is not None else run.frame.k1,
-                                   camera=setup.camera, lens=lens)
-            frame, mismatch = place(own, run)
-            if mismatch["sigmas"] > RUN_FRAME_SIGMAS:
+            placed, mismatch = place(frame, run)
+            if mismatch["sigmas"] <= RUN_FRAME_SIGMAS:
+                frame = placed
+            else:
                 # The run's frame is placed by this photo's own walls and floor,
                 # which then cannot be told from a moved camera's.
-                frame = None
                 run_warning = (f"the cell lies {mismatch['px']:.2f} px from where the run's "
                                f"frame puts it, {mismatch['sigmas']:.1f} times as far as the "
                                f"{len(run.photos)} photos it was fitted to lie: the camera or "
                                "the cell moved, or this photo's walls are off the faces; "
                                "measured in its own frame")
-        if frame is None:
-            frame = frame_from_faces(faces, config.cell_width_mm, camera=setup.camera, lens=lens)
+                if run_k1 is not None:
+                    # Its own lens bow, as alone.
+                    frame = frame_from_faces(faces, config.cell_width_mm, lens=lens)
     s = frame.px_per_mm
     d_px = s * config.bead_d_mm
     if d_px < 8:
@@ -1490,7 +1496,7 @@ def _faces_of(path, config):
         setup = crop.setup
     guesses = []
     if config.px_per_mm is not None:
-        guesses = [("the camera's scale", config.px_per_mm * config.bead_d_mm)]
+        guesses = [_camera_guess(config)]
     else:
         with contextlib.suppress(PhotoError):
             guesses = [_edges_guess(find_cell(grey), config)]
