@@ -44,8 +44,9 @@ columns are `acquisition.PHI_COLUMNS` and `acquisition.CENTROID_COLUMNS`):
     run.toml's ``camera.fixed`` holds (the default) and no corners are given:
     fitted over the run's first 8 photos, with the settings and those
     photos' sizes and modification times; fitted again only when they
-    change (or, while a run is written, until it has 8). Its digest is part of every photo record's key. Where
-    no frame could be made (photos of different sizes, fewer than 3 with
+    change (or, while a run is written, until it has 8). Its digest is part
+    of every photo record's key. Where no frame could be made (photos of
+    different sizes or whose walls lie on no one line, fewer than 3 with
     the cell's faces found) the file says why and each photo takes its own.
 ``OUT/process.json``
     Settings, versions, timings, and the problems each run folder has (also
@@ -82,6 +83,8 @@ import acquisition
 import imaging
 from acquisition import (CENTROID_COLUMNS, PHI_COLUMNS, InputError,
                          ignore_sigint_and_watch_parent)
+
+from ._run import RUN_FRAME_MIN_PHOTOS, RUN_FRAME_PHOTOS, RunFrame
 
 __all__ = ["PHOTO_SETTINGS", "process_run", "process_runs"]
 
@@ -205,8 +208,6 @@ def _run_frame(run, setup, settings, out, taps):
     ``OUT/frames/<run>.json`` with the settings and those photos' stamps.
     Returns ``(frame, problems)``.
     """
-    from ._run import RUN_FRAME_MIN_PHOTOS, RUN_FRAME_PHOTOS, RunFrame
-
     camera = None if setup is None else setup.camera
     if (not run.config.camera.fixed or (setup is not None and setup.corners_px is not None)
             or len(taps) < RUN_FRAME_MIN_PHOTOS):
