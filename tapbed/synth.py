@@ -123,6 +123,11 @@ PHOTO_KEYS = ("renderer", "style", "px_per_mm", "jpeg_quality", "margin_mm", "ph
 they may change on a resume, and a photo made with others is made again."""
 
 
+def _bed_height_mm(count, diameter_mm, width_mm):
+    # A bed of `count` discs in a cell `width_mm` wide at _PHI_GUESS, [mm].
+    return count * math.pi / 4 * diameter_mm ** 2 / (_PHI_GUESS * width_mm)
+
+
 def _seed_int(seed, tap, stream):
     return int(np.random.SeedSequence([seed, tap, stream]).generate_state(1)[0])
 
@@ -263,7 +268,7 @@ def synth_run(out_dir, *, gamma, nu_hz, taps, photos=None, seed=1, width_mm=12.0
         require(check_integer(jpeg_quality, lo=1, hi=100, what="a JPEG quality"),
                 "--jpeg-quality", None)
     if height_mm is None:
-        bed_mm = count * math.pi / 4 * diameter_mm ** 2 / (_PHI_GUESS * width_mm)
+        bed_mm = _bed_height_mm(count, diameter_mm, width_mm)
         height_mm = 10.0 * math.ceil(3.0 * bed_mm / 10.0)
     config = RunConfig(
         cell=CellConfig(width_mm=float(width_mm), height_mm=float(height_mm),
@@ -452,8 +457,8 @@ def render_photo(sim_dir, config, settings, tap):
         # beads' looks, the specks, the pose and the view the run's (tap 0's
         # stream), the noise the tap's; the view up to the bed's height at
         # _PHI_GUESS and a loose bed's room above it.
-        count, width = config.beads.count, config.cell.width_mm
-        top = count * math.pi / 4 * scale ** 2 / (_PHI_GUESS * width) + RIG_HEADROOM_MM
+        width = config.cell.width_mm
+        top = _bed_height_mm(config.beads.count, scale, width) + RIG_HEADROOM_MM
         image, truth = imaging.synthetic_rig.render_rig(
             x * scale, y * scale, d * scale, cell_width_mm=width, style=settings["style"],
             px_per_mm=config.camera.px_per_mm, seed=_seed_int(settings["seed"], 0, _PHOTO),
