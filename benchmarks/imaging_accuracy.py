@@ -550,31 +550,21 @@ RIG_EFFECTS = {
 }
 
 
-def make_rig_photo(style, px_per_bead, effects, seed, tap=0):
+def make_rig_photo(style, px_per_bead, effects, seed, tap=0, view_top_mm=None):
     # The paper's cell: 28 mm, 900 beads of d = 1 mm (sd 0.1% unless the
     # effect spreads them), drawn by the second renderer. Tap k > 0 of a
     # run: the same rig (lamp, looks, specks, glare, the camera's pose and
-    # the photo's size: tap 0's view) over another packing, with noise of
-    # its own; tap 0 is the photo itself.
+    # the photo's size: tap 0's view, `view_top_mm` from its truth) over
+    # another packing, with noise of its own; tap 0 is the photo itself.
     effects = dict(effects)
     d_sd = effects.pop("d_sd", 0.001)
-
-    def packing(packing_seed):
-        x, y, z = synthetic.dense_packing(N_BEADS, CELL_MM, seed=packing_seed)
-        return x, y, z, 1.0 + d_sd * np.random.default_rng(packing_seed).standard_normal(N_BEADS)
-
-    x, y, z, d = packing(seed)
+    packing_seed = seed + 100 * tap
     if tap:
-        effects["view_top_mm"] = float((y + 0.5 * d).max() + RUN_HEADROOM_MM)
-        effects["noise_seed"] = seed + 5000 + tap
-        x, y, z, d = packing(seed + 100 * tap)
+        effects.update(view_top_mm=view_top_mm, noise_seed=seed + 5000 + tap)
+    x, y, z = synthetic.dense_packing(N_BEADS, CELL_MM, seed=packing_seed)
+    d = 1.0 + d_sd * np.random.default_rng(packing_seed).standard_normal(N_BEADS)
     return synthetic_rig.render_rig(x, y, d, z, cell_width_mm=CELL_MM, style=style,
-                                    px_per_mm=px_per_bead, seed=seed + 1000,
-                                    headroom_mm=RUN_HEADROOM_MM, **effects)
-
-
-# The renderer's empty cell above a photo's highest bead, [mm].
-RUN_HEADROOM_MM = 6.0
+                                    px_per_mm=px_per_bead, seed=seed + 1000, **effects)
 
 
 def rig_run_frame(style, px_per_bead, effects, seed, image, truth, n_photos, camera, lens):
@@ -588,7 +578,8 @@ def rig_run_frame(style, px_per_bead, effects, seed, image, truth, n_photos, cam
         paths = []
         for tap in range(n_photos):
             tap_image, tap_truth = ((image, truth) if tap == 0 else
-                                    make_rig_photo(style, px_per_bead, effects, seed, tap))
+                                    make_rig_photo(style, px_per_bead, effects, seed, tap,
+                                                   truth["view_top_mm"]))
             path = Path(tmp) / f"tap_{tap:03d}.png"
             if lens:
                 synthetic.write_photo(path, tap_image, tap_truth)

@@ -324,7 +324,7 @@ def render_rig(x_mm, y_mm, d_mm, z_mm=None, *, cell_width_mm=28.0, style="front"
         ``homography`` (cell mm -> undistorted px), ``k1``,
         ``principal_px``, ``half_diagonal_px``, ``corners_px`` (the inner
         faces' bottom corners and their points at the top of the photo),
-        and every setting.
+        ``view_top_mm`` (the view's top, given or not), and every setting.
     """
     if style not in RIG_STYLES:
         raise ValueError(f"style must be one of {RIG_STYLES}, got {style!r}")
@@ -439,6 +439,7 @@ def render_rig(x_mm, y_mm, d_mm, z_mm=None, *, cell_width_mm=28.0, style="front"
                  wall_mm=float(wall_mm), blur_px=float(blur_px), noise=float(noise),
                  jpeg_quality=None if jpeg_quality is None else int(jpeg_quality),
                  noise_seed=None if noise_seed is None else int(noise_seed),
+                 view_top_mm=top,
                  glare=bool(glare), n_specks=int(n_specks),
                  albedo_spread=float(albedo_spread), look=look,
                  image_shape=[h_px, w_px], window_mm=None if window is None else list(window),
