@@ -73,7 +73,9 @@ def test_several_photos_faces_fit_as_one_photos_with_more_points(run_photos):
 def test_a_fixed_cameras_photos_are_measured_in_the_frame_they_share(run_photos, run_frame):
     # Each photo is placed in the frame the four fit together, its own
     # frame within RUN_FRAME_SIGMAS of the four's offsets from it (each
-    # under a px here), and its beads lie nearer the
+    # under a px: the walls place a corner across to ~0.06 px and the
+    # heights at the top, from their convergence over ~290 px, to a few
+    # tenths), and its beads lie nearer the
     # truth on average than in its own frame: the tilt the JPEG blocks move
     # in each photo is the four's mean there (here 2.18, 1.69, 1.95 and 1.71
     # degrees alone).

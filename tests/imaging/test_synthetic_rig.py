@@ -58,8 +58,10 @@ def test_a_runs_photos_share_the_rig_and_differ_in_packing_and_noise():
     # view, other packings (the top row raised) and noise seeds. The photos
     # have one size and one camera pose whatever the packings' heights, and
     # where the beads are alike (the empty cell above both beds) they
-    # differ by the noise alone: mean ~0, sd of two photos' shot noise
-    # (~2 grey levels at the plate's brightness).
+    # differ by the noise alone: mean ~0 (0.2 is six standard errors of a
+    # mean over its ~5800 px), sd that of two photos' shot noise, sqrt(2)
+    # times ~2 grey levels at the plate's brightness (0.5-4: neither none,
+    # as one noise field twice would give, nor a scene of its own).
     a = np.array([0.5 + k for k in range(10)] * 4, dtype=float)
     y = np.repeat(0.5 + 0.87 * np.arange(4), 10)
     raised = y + 0.2 * (y > 3.0)
