@@ -50,8 +50,8 @@ RUN_FRAME_SIGMAS = 6.0
 # How much more a wall's edge points may scatter about the line fitted to
 # the photos together than one photo's about its own, for the photos to
 # share a frame: a camera that stays put puts them on one line (0.97-1.14 on
-# the bundled sample's runs, their first 8 photos; 0.97-1.05 on four rig
-# benchmark runs of 8 at 26 and 48 px per bead). Photos of a camera moved by
+# the bundled sample's runs, their first 8 photos; at most 1.09 on the rig
+# benchmark's 48 runs of 8 of seed 23, every light, size and effect). Photos of a camera moved by
 # 2 px after the fourth give 8-11; their mean frame would put every photo
 # ~1 px off, within the offsets they themselves set.
 CONSISTENT_SCATTER = 1.5
