@@ -46,8 +46,9 @@ columns are `acquisition.PHI_COLUMNS` and `acquisition.CENTROID_COLUMNS`):
     photos' sizes and modification times; fitted again only when they
     change (or, while a run is written, until it has 8). Its digest is part
     of every photo record's key. Where no frame could be made (photos of
-    different sizes or whose walls lie on no one line, fewer than 3 with
-    the cell's faces found) the file says why and each photo takes its own.
+    different sizes or whose walls lie on no one line even moved back by
+    their own translations, fewer than 3 with the cell's faces found) the
+    file says why and each photo takes its own.
 ``OUT/process.json``
     Settings, versions, timings, and the problems each run folder has (also
     printed on the console), with the problems its frame met.

@@ -12,7 +12,8 @@ placed in it at its own translation (a shaker's table comes to rest a few
 um from where it was), which its own walls and floor give; a photo whose own
 frame lies further from the run's than those of the photos it was fitted
 to do (the camera knocked, the cell moved, or its own walls misread) is
-measured in its own frame, with a warning.
+measured in its own frame, with a warning. Photos of a cell shifted among
+them are fitted together moved back by their own translations.
 """
 
 import math
@@ -51,9 +52,13 @@ RUN_FRAME_SIGMAS = 6.0
 # the photos together than one photo's about its own, for the photos to
 # share a frame: a camera that stays put puts them on one line (0.97-1.14 on
 # the bundled sample's runs, their first 8 photos; at most 1.09 on the rig
-# benchmark's 48 runs of 8 of seed 23, every light, size and effect). Photos of a camera moved by
-# 2 px after the fourth give 8-11; their mean frame would put every photo
-# ~1 px off, within the offsets they themselves set.
+# benchmark's 48 runs of 8 of seed 23, every light, size and effect). On the
+# tests' 12 mm cell (four taps, front light, 24 px per bead): photos of a
+# cell shifted by 2 px after the second give 9.7-11 (their mean frame would
+# put every photo ~1 px off, within the offsets they themselves set), and
+# 1.02-1.05 moved back by their own frames' translations (1.0-1.1 for 5 px
+# across, or 1 px across and 1 down); a camera turned by 0.1 degree after
+# the second gives 2.3-2.8, and 3.6-4.6 so moved back.
 CONSISTENT_SCATTER = 1.5
 
 
@@ -137,27 +142,76 @@ def pool_faces(faces, cell_width_mm, photos, camera=None, lens=None):
     Returns
     -------
     RunFrame
-        With the rms offsets of the photos' own frames from it.
+        With the rms offsets of the photos' own frames from it. Where the
+        photos' walls lie on one line only once each photo's faces are moved
+        by the translation its own frame shows (`CONSISTENT_SCATTER`), they
+        are fitted so moved, and the frame's diagnostics hold the moves,
+        ``photo_shifts_px``.
 
     Raises
     ------
     PhotoError
-        The photos' walls lie on no one line (`CONSISTENT_SCATTER`).
+        The photos' walls lie on no one line, moved or not.
     """
-    frame = frame_from_faces(faces, cell_width_mm, camera=camera, lens=lens)
+    frame, own = _pooled(faces, cell_width_mm, camera, lens)
+    if _off_line(frame, own) is not None:
+        # A cell shifted between taps (a shaker's table at rest a px from
+        # where it was, a clamp that crept) or a camera slid parallel to it
+        # sees the same cell through the same lens: moved back, its photos'
+        # walls lie on one line again. A turn, a tilt or a refocus do not.
+        shifts = _shifts(own, cell_width_mm)
+        frame, own = _pooled([_shifted(f, -du, -dv) for f, (du, dv) in zip(faces, shifts)],
+                             cell_width_mm, camera, lens)
+        off = _off_line(frame, own)
+        if off is not None:
+            wall, together, alone = off
+            raise PhotoError(
+                f"the {len(own)} photos' {wall} walls lie on no one line: their edge points "
+                f"scatter {together:.2f} px about it, one photo's {alone:.2f} about its own, "
+                "each photo moved by its own translation or not; the camera or the cell "
+                "turned or tilted among them")
+        frame = replace(frame, diagnostics=dict(
+            frame.diagnostics, photo_shifts_px=[[float(du), float(dv)] for du, dv in shifts]))
+    apart = [_moved(o.homography, frame.homography, cell_width_mm)[2] for o in own]
+    return RunFrame(frame=frame, cell_width_mm=float(cell_width_mm), photos=tuple(photos),
+                    spread_px=tuple(np.sqrt(np.mean(np.square(apart), axis=0))))
+
+
+def _pooled(faces, width, camera, lens):
+    # The photos' faces fitted together, and each photo's alone through the
+    # lens bow they fit together.
+    frame = frame_from_faces(faces, width, camera=camera, lens=lens)
     k1 = None if camera is not None else frame.k1
-    own = [frame_from_faces(f, cell_width_mm, k1=k1, camera=camera, lens=lens) for f in faces]
+    return frame, [frame_from_faces(f, width, k1=k1, camera=camera, lens=lens) for f in faces]
+
+
+def _off_line(frame, own):
+    # The first wall whose edge points scatter about the line fitted to all
+    # the photos more than CONSISTENT_SCATTER times as much as one photo's
+    # about its own: (wall, that scatter, one photo's median) [px]; None
+    # when both lie on one line.
     for wall in ("left", "right"):
         alone = float(np.median([o.diagnostics["faces"][wall]["rms_px"] for o in own]))
         together = frame.diagnostics["faces"][wall]["rms_px"]
         if together > CONSISTENT_SCATTER * alone:
-            raise PhotoError(
-                f"the {len(own)} photos' {wall} walls lie on no one line: their edge points "
-                f"scatter {together:.2f} px about it, one photo's {alone:.2f} about its own; "
-                "the camera or the cell moved among them")
-    apart = [_moved(o.homography, frame.homography, cell_width_mm)[2] for o in own]
-    return RunFrame(frame=frame, cell_width_mm=float(cell_width_mm), photos=tuple(photos),
-                    spread_px=tuple(np.sqrt(np.mean(np.square(apart), axis=0))))
+            return wall, together, alone
+    return None
+
+
+def _shifts(own, width):
+    # Each photo's translation from the photos' mean, [px] (undistorted):
+    # where its own frame puts the floor's corners (the walls place them
+    # across to a few hundredths of a px, the floor's beads along to ~1 px).
+    corners = np.array([np.column_stack(_apply(o.homography, np.array([0.0, width]),
+                                               np.zeros(2))).mean(axis=0) for o in own])
+    return corners - corners.mean(axis=0)
+
+
+def _shifted(faces, du, dv):
+    # A photo's faces moved by (du, dv) px: its edge points and its bed.
+    points = {name: p + np.array([du, dv]) for name, p in faces.points.items()}
+    bed = faces.bed._replace(x=faces.bed.x + du, y=faces.bed.y + dv)
+    return faces._replace(points=points, bed=bed)
 
 
 def _moved(own, run, width):

@@ -142,11 +142,15 @@ def test_photos_of_different_sizes_share_no_frame(run_photos, tmp_path):
     assert str(path) in problems[-1]
 
 
-def test_photos_of_a_camera_moved_among_them_share_no_frame(run_photos, tmp_path):
-    # The camera moved by 2 px after the second of four photos: their mean
-    # frame would be ~1 px off for each of them and, its photos' offsets that
-    # large, let them all be placed in it. Their walls' points lie on no one
-    # line: no frame, each photo its own.
+def test_photos_of_a_cell_shifted_among_them_share_a_frame_moved_back(run_photos, run_frame,
+                                                                     tmp_path):
+    # The cell came to rest 2 px right after the second of four photos:
+    # their walls' points lie on no one line as they are (their scatter
+    # ~10 times one photo's), and on one moved back by the translation each
+    # photo's own frame shows, -1 px for the first two and +1 for the others
+    # (the walls place them across to a few hundredths of a px; the floor's
+    # beads along to ~1 px). The frame fitted so is the still photos' (the
+    # same tilt within its sigma), and places each photo where it lies.
     photos, _ = run_photos
     paths = [photos[0][0], photos[1][0]]
     for path, image, truth in photos[2:]:
@@ -154,7 +158,34 @@ def test_photos_of_a_camera_moved_among_them_share_no_frame(run_photos, tmp_path
         synthetic.write_photo(moved, np.roll(image, 2, axis=1), truth)
         paths.append(moved)
     frame, problems = fit_run_frame(paths, CONFIG)
+    assert problems == [] and frame is not None
+    shifts = np.array(frame.frame.diagnostics["photo_shifts_px"])
+    np.testing.assert_allclose(shifts[:, 0], [-1.0, -1.0, 1.0, 1.0], atol=0.1)
+    assert np.all(np.abs(shifts[:, 1]) < 1.0)
+    tilt, still = (f.frame.diagnostics["faces"] for f in (frame, run_frame))
+    assert abs(tilt["tilt_deg"] - still["tilt_deg"]) < tilt["tilt_sigma_deg"]
+    for path, (_, _, truth) in zip(paths, photos):
+        result = process_photo(path, replace(CONFIG, setup=PhotoSetup(run_frame=frame)))
+        assert result.diagnostics["frame"]["run_frame"]["mismatch_sigmas"] <= RUN_FRAME_SIGMAS
+        score = synthetic_rig.score_rig(result.x_mm, result.y_mm, truth)
+        assert score["recall"] == 1.0 and score["rms_d"] < 0.005
+        assert abs(result.phi - truth["phi"]) < 2.0 * result.phi_err
+
+
+def test_photos_of_a_camera_turned_among_them_share_no_frame(run_photos, tmp_path):
+    # The camera turned by 0.5 degree after the second of four photos: its
+    # walls' points lie on no one line, moved back by each photo's
+    # translation or not. No frame, each photo its own.
+    photos, top = run_photos
+    paths = [photos[0][0], photos[1][0]]
+    for k in (2, 3):
+        image, truth = _tap(k, top, rotation_deg=0.5)
+        path = tmp_path / f"tap_{k:04d}.png"
+        synthetic.write_photo(path, image, truth)
+        paths.append(path)
+    frame, problems = fit_run_frame(paths, CONFIG)
     assert frame is None and "walls lie on no one line" in problems[-1], problems
+    assert "turned or tilted" in problems[-1]
 
 
 def test_too_few_photos_with_faces_make_no_frame(run_photos, tmp_path):
