@@ -1092,33 +1092,47 @@ def _detached(x, y, d_px):
 COVER_D = 2.0
 
 
-def _floating_tops(x_mm, y_mm, d_mm):
+def _floating_tops(x_mm, y_mm, d_mm, width_mm=None):
     """Matches that rest on nothing held up, directly or through others (``(N,)`` bool).
 
-    Under gravity every bead rests on the floor or on a bead below it, one it
-    touches: 0.93-1.07 d away in projection (`_frame.TOUCH_LO_D`), its centre
-    at least a quarter bead lower. Held up are the bottom row, every match
-    resting on one held up, and every match with one held up above it
-    within COVER_D: inside the bed a bead whose support was missed still
-    holds up those above it, and a bead leaning on a wall may rest on one
-    barely below it. The rest is none: spots above the free surface, alone
-    or in a chain (two spots of a glare line 0.95 d apart, the lower 1.2 d
-    from the bed's top bead, the upper resting on it, on a front-lit rig
-    photo: 902 beads of 900). Of 46400 beads in 80 settled packings none is
-    taken for floating, 3 with 1% of them missed at random, 12 with 3%.
+    Under gravity every bead rests on the floor or on beads below it, ones it
+    touches: 0.93-1.07 d away in projection (`_frame.TOUCH_LO_D`). Held up
+    are the bottom row, every match resting on one held up, and every match
+    with one held up above it within COVER_D: inside the bed a bead whose
+    support was missed still holds up those above it, and a bead leaning on
+    a wall may rest on one barely below it. A match rests on a bead whose
+    centre is at least a quarter bead lower, or on one lower at all where
+    it is braced on its other side by another lower bead it touches or by a
+    wall (``width_mm``, [mm]; friction holds such an arch: 5 of the bundled
+    sample's 150 photos had a surface bead wedged so, its contacts 0.06-0.24
+    d lower, taken for floating). The rest is none: spots above the free
+    surface, alone or in a chain (two spots of a glare line 0.95 d apart,
+    the lower 1.2 d from the bed's top bead, the upper resting on it, on a
+    front-lit rig photo: 902 beads of 900). Of 46400 beads in 80 settled
+    packings none is taken for floating, 3 with 1% of them missed at random,
+    12 with 3%.
     """
     if x_mm.size == 0:
         return np.zeros(0, dtype=bool)
     n = x_mm.size
     pairs = cKDTree(np.column_stack([x_mm, y_mm])).query_pairs(COVER_D * d_mm,
                                                                output_type="ndarray")
-    # Both ways round: (i, j) with j's height over i's and whether they touch.
+    # Both ways round: (i, j) with j's place from i's and whether they touch.
     i, j = np.r_[pairs[:, 0], pairs[:, 1]], np.r_[pairs[:, 1], pairs[:, 0]]
-    dy = y_mm[j] - y_mm[i]
-    dist = np.hypot(x_mm[j] - x_mm[i], dy)
-    touch = (dist > TOUCH_LO_D * d_mm) & (dist < TOUCH_HI_D * d_mm)
+    dx, dy = x_mm[j] - x_mm[i], y_mm[j] - y_mm[i]
+    touch = (np.hypot(dx, dy) > TOUCH_LO_D * d_mm) & (np.hypot(dx, dy) < TOUCH_HI_D * d_mm)
+    lower = touch & (dy < 0)
+    # Braced on the left (right): a lower bead it touches there, or the wall.
+    left, right = np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)
+    left[i[lower & (dx < 0)]] = True
+    right[i[lower & (dx > 0)]] = True
+    if width_mm is not None:
+        reach = 0.5 * TOUCH_HI_D * d_mm
+        left |= x_mm < reach
+        right |= x_mm > width_mm - reach
     # j holds i up: i rests on j, or j stands above i.
-    holds = (touch & (dy < -0.25 * d_mm)) | (dy > 0.25 * d_mm)
+    holds = ((touch & (dy < -0.25 * d_mm)) | (lower & left[i] & right[i])
+             | (dy > 0.25 * d_mm))
     # On the floor: the bottom row, which the floor's fit (after this) puts
     # at half a bead; before it, the frame's floor may be 0.1 d off.
     floor = np.nonzero(y_mm < max(0.6 * d_mm, float(np.percentile(y_mm, 1)) + 0.25 * d_mm))[0]
@@ -1238,7 +1252,7 @@ def _rig_cell(grey, guesses, config, clock):
     xr, yr, quality = xr[~alone], yr[~alone], quality[~alone]
     x_mm = xr / s - guard
     y_mm = top - yr / s
-    floating = _floating_tops(x_mm, y_mm, config.bead_d_mm)
+    floating = _floating_tops(x_mm, y_mm, config.bead_d_mm, config.cell_width_mm)
     diagnostics["rejected"]["floating"] = int(floating.sum())
     xr, yr, quality = xr[~floating], yr[~floating], quality[~floating]
     x_mm, y_mm = x_mm[~floating], y_mm[~floating]

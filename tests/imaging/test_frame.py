@@ -258,12 +258,32 @@ def test_a_chain_resting_on_nothing_goes_and_beads_over_a_missed_one_stay():
     assert floating.tolist() == [False] * x.size + [True, True]
 
 
+def test_a_bead_wedged_between_lower_ones_or_on_a_wall_is_held_up():
+    # Friction holds an arch: a bead whose contacts lie barely lower than its
+    # centre, one on each side (or one and a wall), rests on them with no
+    # bead under it. Floor beads at 1..11 mm in a 12 mm cell, second-row
+    # beads in their dips; 0.1 d above the second row and 1.09 d from the
+    # floor beads under them: one wedged between two second-row beads, one
+    # between a second-row bead and the right wall (held only where the
+    # wall is known), one with a bead on its left alone (it goes).
+    floor_x = np.arange(1.0, 12.0)
+    second_x = np.array([2.5, 4.5, 5.5, 10.5])
+    row = 0.5 + np.sqrt(3) / 2
+    tops_x = np.array([3.5, 11.5, 6.5])
+    x = np.r_[floor_x, second_x, tops_x]
+    y = np.r_[np.full(floor_x.size, 0.5), np.full(second_x.size, row), np.full(3, row + 0.1)]
+    beads = floor_x.size + second_x.size
+    assert _floating_tops(x, y, 1.0, 12.0).tolist() == [False] * (beads + 2) + [True]
+    assert _floating_tops(x, y, 1.0).tolist() == [False] * (beads + 1) + [True, True]
+
+
 def test_a_frame_whose_matches_all_rest_on_nothing_is_an_error(monkeypatch):
     # Beads found in the cell's frame that all rest on nothing (a frame from a
     # wrong bead size) leave no bed to place the floor by: the rig path says
     # so as a PhotoError, not a crash on an empty array, and the photo then
     # fails with that line.
-    monkeypatch.setattr(_pipeline, "_floating_tops", lambda x, y, d: np.ones(x.size, dtype=bool))
+    monkeypatch.setattr(_pipeline, "_floating_tops",
+                        lambda x, y, d, w: np.ones(x.size, dtype=bool))
     image, _ = _rig_photo("front", 1.0)
     with pytest.raises(PhotoError, match="resting on nothing"):
         process_image(image, ProcessConfig(cell_width_mm=CELL_MM, margin_mm=2.0))
