@@ -74,10 +74,11 @@ class RunFrame:
     cell_width_mm : float, [mm]
     photos : tuple of str
         The photos it was fitted to.
-    spread_px : tuple of 8 float, [px]
-        The rms over those photos of their own frames' offsets from it,
-        across and along at each corner of a square the cell's width high
-        (bottom-left, bottom-right, top-left, top-right; `place`).
+    spread_px : tuple of 6 float, [px]
+        The rms over those photos of their own frames' offsets from it
+        (`place`): across at each corner of a square the cell's width high
+        (bottom-left, bottom-right, top-left, top-right), and that square's
+        height at the left and the right wall.
     """
 
     frame: CellFrame
@@ -91,8 +92,8 @@ class RunFrame:
         if not (math.isfinite(self.cell_width_mm) and self.cell_width_mm > 0):
             raise ValueError(f"cell_width_mm must be > 0 mm, got {self.cell_width_mm!r}")
         spread = tuple(float(v) for v in self.spread_px)
-        if len(spread) != 8 or not all(math.isfinite(v) and v >= 0 for v in spread):
-            raise ValueError(f"spread_px must be 8 numbers >= 0 px, got {self.spread_px!r}")
+        if len(spread) != 6 or not all(math.isfinite(v) and v >= 0 for v in spread):
+            raise ValueError(f"spread_px must be 6 numbers >= 0 px, got {self.spread_px!r}")
         object.__setattr__(self, "spread_px", spread)
         object.__setattr__(self, "photos", tuple(str(p) for p in self.photos))
 
@@ -217,8 +218,14 @@ def _shifted(faces, du, dv):
 def _moved(own, run, width):
     # The run's homography `run` moved in the cell's plane to where the
     # photo's own `own` puts the bottom corners (cell mm -> undistorted
-    # px, both): it, the move [mm], and its offsets from `own` at the
-    # corners of a square `width` high, across and along each [px].
+    # px, both): it, the move [mm], and its offsets from `own` [px]: across
+    # (photo x) at the corners of a square `width` high (bottom-left,
+    # bottom-right, top-left, top-right), and the square's height at the
+    # left and the right wall (photo y). The floor's own direction is left
+    # out: its line comes from the bottom row's beads, which the photo's
+    # beads place again whatever frame it is measured in (a bottom row
+    # lifted at one end turned one photo's floor by 0.26 degree, and put
+    # its bottom corners 0.7 px up and down, with walls that agreed to 0.1).
     bottom = np.array([[0.0, 0.0], [width, 0.0]])
     ox, oy = _apply(own, bottom[:, 0], bottom[:, 1])
     bx, by = _apply(np.linalg.inv(run), ox, oy)
@@ -227,7 +234,8 @@ def _moved(own, run, width):
     square = np.array([[0.0, 0.0], [width, 0.0], [0.0, width], [width, width]])
     ux, uy = _apply(moved, square[:, 0], square[:, 1])
     vx, vy = _apply(own, square[:, 0], square[:, 1])
-    return moved, shift, np.column_stack([ux - vx, uy - vy]).reshape(-1)
+    dx, dy = ux - vx, uy - vy
+    return moved, shift, np.r_[dx, dy[2:] - dy[:2]]
 
 
 def place(own, run):
@@ -246,9 +254,10 @@ def place(own, run):
         The run's, moved to where the photo's walls and floor put their
         bottom corners.
     mismatch : dict
-        Its largest offset from ``own`` at the corners of a square the
-        cell's width high, ``px``, and in the rms of the run's photos'
-        offsets, ``sigmas``: past `RUN_FRAME_SIGMAS` the two do not agree
+        Its largest offset from ``own`` (across at the corners of a square
+        the cell's width high, and that square's height at each wall),
+        ``px``, and in the rms of the run's photos' offsets, ``sigmas``:
+        past `RUN_FRAME_SIGMAS` the two do not agree
         (the camera or the cell moved, or the photo's own walls are off the
         faces, which then misplace the run's frame too).
     """

@@ -81,7 +81,7 @@ def test_a_fixed_cameras_photos_are_measured_in_the_frame_they_share(run_photos,
     # degrees alone).
     photos, _ = run_photos
     assert run_frame.photos == tuple(str(p) for p, _, _ in photos)
-    assert len(run_frame.spread_px) == 8 and max(run_frame.spread_px) < 1.0
+    assert len(run_frame.spread_px) == 6 and max(run_frame.spread_px) < 1.0
     tilt = run_frame.frame.diagnostics["faces"]
     assert abs(tilt["tilt_deg"] - 2.0) < 3.0 * tilt["tilt_sigma_deg"]
     ours, own = [], []
