@@ -16,7 +16,7 @@ from acquisition import frame_address
 from ._beads import (BEAD_SEPARATION_D, CANDIDATE_SIGMA, CRYSTAL_SEPARATION_D, SYMMETRIC_BELOW,
                      find_candidates, refine_centres, suppress_close)
 from ._cell import CellEdges, find_cell, refine_edges
-from ._frame import (LINK_D, TOUCH_HI_D, TOUCH_LO_D, find_faces, frame_from_faces,
+from ._frame import (LINK_D, TOUCH_HI_D, TOUCH_LO_D, find_bed, find_faces, frame_from_faces,
                      lattice_aspect, pieces, rectify)
 from ._lens import read_lens
 from ._load import PhotoError, load_photo, to_grey
@@ -1177,6 +1177,50 @@ def _rig_cell_unguessed(grey, guesses, config, clock):
         return None
 
 
+def _own_or_run_frame(faces, setup, config, lens):
+    # The photo's own frame from its faces or, with the run's frame, that
+    # placed where its walls and floor put the cell: (frame, warning or
+    # None).
+    run = setup.run_frame
+    # With a run's frame, found through its lens bow, to map to the px it does.
+    run_k1 = None if run is None or setup.camera is not None else run.frame.k1
+    frame = frame_from_faces(faces, config.cell_width_mm, k1=run_k1, camera=setup.camera,
+                             lens=lens)
+    if run is None:
+        return frame, None
+    placed, mismatch = place(frame, run)
+    if mismatch["sigmas"] <= RUN_FRAME_SIGMAS:
+        return placed, None
+    # The run's frame is placed by this photo's own walls and floor, which
+    # then cannot be told from a moved camera's.
+    warning = (f"the cell lies {mismatch['px']:.2f} px from where the run's frame puts it, "
+               f"{mismatch['sigmas']:.1f} times as far as the {len(run.photos)} photos it was "
+               "fitted to lie: the camera or the cell moved, or this photo's walls are off the "
+               "faces; measured in its own frame")
+    if run_k1 is not None:
+        # Its own lens bow, as alone.
+        frame = frame_from_faces(faces, config.cell_width_mm, lens=lens)
+    return frame, warning
+
+
+def _unmoved(grey, run, config, err):
+    # A photo of a run whose camera stays put, its own faces not found
+    # (`err`: a wall hidden, a glare along it): the cell lies where the run's
+    # frame puts it, unmoved, to the scatter of its photos' translations,
+    # which the faces' places (phi_err's window part) take in. The beads
+    # leaning on the walls and resting on the floor place the cell again,
+    # and a frame they do not fit is an error. Returns (frame, bed, warning).
+    frame = run.frame
+    shake_mm = run.shake_px / frame.px_per_mm
+    face_err = {name: math.hypot(err_mm, shake_mm) for name, err_mm in frame.face_err_mm.items()}
+    record = {"photos": len(run.photos), "unmoved": True, "shake_px": run.shake_px}
+    frame = replace(frame, face_err_mm=face_err,
+                    diagnostics=dict(frame.diagnostics, run_frame=record))
+    warning = (f"this photo's own cell faces were not found ({err}); measured in the run's "
+               f"frame where its {len(run.photos)} photos lie, to {run.shake_px:.2f} px rms")
+    return frame, find_bed(grey, frame.px_per_mm * config.bead_d_mm), warning
+
+
 def _rig_cell(grey, guesses, config, clock):
     # The cell found from its beads (`_frame.find_frame`, the bead sizes in
     # `guesses` tried first), the photo resampled onto the cell's frame, the
@@ -1190,28 +1234,16 @@ def _rig_cell(grey, guesses, config, clock):
     if setup.corners_px is not None:
         frame, bed = frame_from_corners(grey, setup, config.cell_width_mm, config.bead_d_mm)
     else:
-        faces = find_faces(grey, config.cell_width_mm, config.bead_d_mm, guesses=guesses,
-                           tolerance=config.bead_size_tolerance)
-        bed, run = faces.bed, setup.run_frame
-        # With a run's frame, found through its lens bow, to map to the px it does.
-        run_k1 = None if run is None or setup.camera is not None else run.frame.k1
-        frame = frame_from_faces(faces, config.cell_width_mm, k1=run_k1, camera=setup.camera,
-                                 lens=lens)
-        if run is not None:
-            placed, mismatch = place(frame, run)
-            if mismatch["sigmas"] <= RUN_FRAME_SIGMAS:
-                frame = placed
-            else:
-                # The run's frame is placed by this photo's own walls and floor,
-                # which then cannot be told from a moved camera's.
-                run_warning = (f"the cell lies {mismatch['px']:.2f} px from where the run's "
-                               f"frame puts it, {mismatch['sigmas']:.1f} times as far as the "
-                               f"{len(run.photos)} photos it was fitted to lie: the camera or "
-                               "the cell moved, or this photo's walls are off the faces; "
-                               "measured in its own frame")
-                if run_k1 is not None:
-                    # Its own lens bow, as alone.
-                    frame = frame_from_faces(faces, config.cell_width_mm, lens=lens)
+        try:
+            faces = find_faces(grey, config.cell_width_mm, config.bead_d_mm, guesses=guesses,
+                               tolerance=config.bead_size_tolerance)
+        except PhotoError as err:
+            if setup.run_frame is None:
+                raise
+            frame, bed, run_warning = _unmoved(grey, setup.run_frame, config, err)
+        else:
+            bed = faces.bed
+            frame, run_warning = _own_or_run_frame(faces, setup, config, lens)
     s = frame.px_per_mm
     d_px = s * config.bead_d_mm
     if d_px < 8:

@@ -79,12 +79,17 @@ class RunFrame:
         (`place`): across at each corner of a square the cell's width high
         (bottom-left, bottom-right, top-left, top-right), and that square's
         height at the left and the right wall.
+    shake_px : float, [px]
+        The rms distance of those photos' own frames from their mean
+        translation: how far a photo of the run lies from where the frame
+        puts it, unmoved.
     """
 
     frame: CellFrame
     cell_width_mm: float
     photos: tuple
     spread_px: tuple
+    shake_px: float = 0.0
 
     def __post_init__(self):
         if not isinstance(self.frame, CellFrame):
@@ -95,13 +100,15 @@ class RunFrame:
         if len(spread) != 6 or not all(math.isfinite(v) and v >= 0 for v in spread):
             raise ValueError(f"spread_px must be 6 numbers >= 0 px, got {self.spread_px!r}")
         object.__setattr__(self, "spread_px", spread)
+        if not (math.isfinite(self.shake_px) and self.shake_px >= 0):
+            raise ValueError(f"shake_px must be >= 0 px, got {self.shake_px!r}")
         object.__setattr__(self, "photos", tuple(str(p) for p in self.photos))
 
     def to_dict(self):
         """JSON-ready (the camera model is the setup's, not written)."""
         f = self.frame
         return {"cell_width_mm": self.cell_width_mm, "photos": list(self.photos),
-                "spread_px": list(self.spread_px),
+                "spread_px": list(self.spread_px), "shake_px": self.shake_px,
                 "homography": f.homography.tolist(), "k1": f.k1,
                 "centre_px": list(f.centre_px), "half_diagonal_px": f.half_diagonal_px,
                 "px_per_mm": f.px_per_mm, "blur_px": f.blur_px,
@@ -119,7 +126,8 @@ class RunFrame:
                           face_err_mm=dict(data["face_err_mm"]),
                           diagnostics=data["diagnostics"], camera=camera)
         return cls(frame=frame, cell_width_mm=float(data["cell_width_mm"]),
-                   photos=tuple(data["photos"]), spread_px=tuple(data["spread_px"]))
+                   photos=tuple(data["photos"]), spread_px=tuple(data["spread_px"]),
+                   shake_px=float(data["shake_px"]))
 
     def sigmas(self, apart_px):
         """A photo's own frame's offsets from this one (`place`) in their rms, the largest."""
@@ -155,12 +163,12 @@ def pool_faces(faces, cell_width_mm, photos, camera=None, lens=None):
         The photos' walls lie on no one line, moved or not.
     """
     frame, own = _pooled(faces, cell_width_mm, camera, lens)
+    shifts = _shifts(own, cell_width_mm)
     if _off_line(frame, own) is not None:
         # A cell shifted between taps (a shaker's table at rest a px from
         # where it was, a clamp that crept) or a camera slid parallel to it
         # sees the same cell through the same lens: moved back, its photos'
         # walls lie on one line again. A turn, a tilt or a refocus do not.
-        shifts = _shifts(own, cell_width_mm)
         frame, own = _pooled([_shifted(f, -du, -dv) for f, (du, dv) in zip(faces, shifts)],
                              cell_width_mm, camera, lens)
         off = _off_line(frame, own)
@@ -175,7 +183,8 @@ def pool_faces(faces, cell_width_mm, photos, camera=None, lens=None):
             frame.diagnostics, photo_shifts_px=[[float(du), float(dv)] for du, dv in shifts]))
     apart = [_moved(o.homography, frame.homography, cell_width_mm)[2] for o in own]
     return RunFrame(frame=frame, cell_width_mm=float(cell_width_mm), photos=tuple(photos),
-                    spread_px=tuple(np.sqrt(np.mean(np.square(apart), axis=0))))
+                    spread_px=tuple(np.sqrt(np.mean(np.square(apart), axis=0))),
+                    shake_px=float(np.sqrt(np.mean(np.sum(np.square(shifts), axis=1)))))
 
 
 def _pooled(faces, width, camera, lens):

@@ -9,9 +9,10 @@ import pytest
 
 from imaging import (PhotoSetup, ProcessConfig, RunFrame, fit_run_frame, process_photo,
                      synthetic, synthetic_rig)
+from imaging import _pipeline
 from imaging._batch import _json
 from imaging._frame import find_faces, frame_from_faces
-from imaging._load import to_grey
+from imaging._load import PhotoError, to_grey
 from imaging._run import RUN_FRAME_SIGMAS
 
 CELL_MM = 12.0
@@ -129,6 +130,34 @@ def test_a_photo_whose_camera_moved_is_measured_in_its_own_frame(run_photos, run
     result = process_photo(path, replace(CONFIG, setup=PhotoSetup(run_frame=run_frame)))
     assert result.status == "warning" and "the camera or the cell moved" in result.error
     assert "run_frame" not in result.diagnostics["frame"]
+    assert abs(result.phi - truth["phi"]) < 2.0 * result.phi_err
+
+
+def test_a_photo_whose_own_faces_are_not_found_is_measured_where_the_run_lies(
+        run_photos, run_frame, tmp_path, monkeypatch):
+    # A wall hidden in one photo of a fixed camera's run (on the bundled
+    # sample a bottom row that lined up along no left wall): alone, no cell;
+    # with the run's frame, measured in it unmoved, a warning that says so,
+    # every bead found and phi within its error bar (the run's photos lie
+    # within 0.05 px rms of their mean translation).
+    _, top = run_photos
+    image, truth = _tap(4, top)
+    path = tmp_path / "tap_0004.png"
+    synthetic.write_photo(path, image, truth)
+
+    def hidden(*args, **kwargs):
+        raise PhotoError("no cell found: the bed's beads do not line up along a left wall")
+
+    monkeypatch.setattr(_pipeline, "find_faces", hidden)
+    alone = process_photo(path, CONFIG)
+    assert alone.status == "error" and "no cell found" in alone.error
+    result = process_photo(path, replace(CONFIG, setup=PhotoSetup(run_frame=run_frame)))
+    assert result.status == "warning"
+    assert "own cell faces were not found (no cell found" in result.error
+    assert result.diagnostics["frame"]["run_frame"]["unmoved"]
+    assert 0 < run_frame.shake_px < 0.2
+    score = synthetic_rig.score_rig(result.x_mm, result.y_mm, truth)
+    assert score["recall"] == score["precision"] == 1.0 and score["rms_d"] < 0.005
     assert abs(result.phi - truth["phi"]) < 2.0 * result.phi_err
 
 
