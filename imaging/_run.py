@@ -33,19 +33,18 @@ __all__ = ["RunFrame", "place", "pool_faces"]
 RUN_FRAME_PHOTOS = 8
 RUN_FRAME_MIN_PHOTOS = 3
 
-# A photo's own frame and the run's placed at it lie apart, at the corners
-# of a square the cell's width high, by the noise of the photo's walls: each
-# corner's offset across and along has its own (the heights at the top, which
-# the walls' convergence gives, the most), measured as its rms over the
+# A photo's own frame and the run's placed at it lie apart by the noise of
+# the photo's walls (`_moved`: across at the corners of a square the cell's
+# width high, and that square's height at each wall, which the walls'
+# convergence gives, the most), each offset measured as its rms over the
 # photos the frame was fitted to, never less than a wall's edge error
 # (`_frame.WALL_EDGE_ERR_PX`). A photo with an offset beyond RUN_FRAME_SIGMAS
-# of those is measured in its own frame, with a warning. The offsets' tails
-# are long: on the bundled sample (each run's frame from its first 8 photos)
-# 146 of the 149 photos with a frame lie within 4.7 rms; two, whose own walls
-# read a tilt of 0.3-0.4 degree for none, put the top 0.8 px off, at 7.8 and
-# 8.1 (phi 2e-4 apart in the two frames, and a warning); a wall misread on
-# another edge came to 104. A camera turned by 0.1 degree (tests' 12 mm
-# cell at 24 px per bead) reads 8.4, its phi 5.6e-4 off in the run's frame.
+# of those is measured in its own frame, with a warning. On the bundled
+# sample (each run's frame from its first 8 photos) 148 of the 149 photos
+# whose own faces are found lie within 3.1 rms; a wall misread on another
+# edge comes to 353. A camera turned by 0.1 degree (tests' 12 mm cell at 24
+# px per bead) reads 8.4, its phi 5.6e-4 off in the run's frame, and one
+# turned by 0.05 degree 4.2.
 RUN_FRAME_SIGMAS = 6.0
 
 # How much more a wall's edge points may scatter about the line fitted to
