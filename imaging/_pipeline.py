@@ -656,6 +656,8 @@ def process_image(image, config):
         except PhotoError as rig_err:
             found = _rig_cell_unguessed(grey, guesses, config, clock)
             if found is None:
+                found = _rig_cell_unmoved(grey, config, clock, rig_err)
+            if found is None:
                 if square_err is None:
                     raise
                 raise PhotoError(f"{rig_err} (as a photo cropped to the cell: {square_err})") from None
@@ -1177,6 +1179,19 @@ def _rig_cell_unguessed(grey, guesses, config, clock):
         return None
 
 
+def _rig_cell_unmoved(grey, config, clock, err):
+    # The rig path again in the run's frame, unmoved (`_unmoved`), where the
+    # photo's own faces failed (`err`: none found, or a wall found on another
+    # edge and the beads then not touching it), or None without a run's
+    # frame or where that fails too.
+    if config.setup is None or config.setup.run_frame is None:
+        return None
+    try:
+        return _rig_cell(grey, [], config, clock, unmoved=err)
+    except PhotoError:
+        return None
+
+
 def _own_or_run_frame(faces, setup, config, lens):
     # The photo's own frame from its faces or, with the run's frame, that
     # placed where its walls and floor put the cell: (frame, warning or
@@ -1197,15 +1212,13 @@ def _own_or_run_frame(faces, setup, config, lens):
                f"{mismatch['sigmas']:.1f} times as far as the {len(run.photos)} photos it was "
                "fitted to lie: the camera or the cell moved, or this photo's walls are off the "
                "faces; measured in its own frame")
-    if run_k1 is not None:
-        # Its own lens bow, as alone.
-        frame = frame_from_faces(faces, config.cell_width_mm, lens=lens)
     return frame, warning
 
 
 def _unmoved(grey, run, config, err):
-    # A photo of a run whose camera stays put, its own faces not found
-    # (`err`: a wall hidden, a glare along it): the cell lies where the run's
+    # A photo of a run whose camera stays put, its own faces not found or
+    # not the cell's (`err`: a wall hidden, a glare along it, a wall found
+    # on another edge): the cell lies where the run's
     # frame puts it, unmoved, to the scatter of its photos' translations,
     # which the faces' places (phi_err's window part) take in. The beads
     # leaning on the walls and resting on the floor place the cell again,
@@ -1216,15 +1229,16 @@ def _unmoved(grey, run, config, err):
     record = {"photos": len(run.photos), "unmoved": True, "shake_px": run.shake_px}
     frame = replace(frame, face_err_mm=face_err,
                     diagnostics=dict(frame.diagnostics, run_frame=record))
-    warning = (f"this photo's own cell faces were not found ({err}); measured in the run's "
-               f"frame where its {len(run.photos)} photos lie, to {run.shake_px:.2f} px rms")
+    warning = (f"this photo's own cell faces were not established ({err}); measured in the "
+               f"run's frame where its {len(run.photos)} photos lie, to {run.shake_px:.2f} px rms")
     return frame, find_bed(grey, frame.px_per_mm * config.bead_d_mm), warning
 
 
-def _rig_cell(grey, guesses, config, clock):
+def _rig_cell(grey, guesses, config, clock, unmoved=None):
     # The cell found from its beads (`_frame.find_frame`, the bead sizes in
     # `guesses` tried first), the photo resampled onto the cell's frame, the
-    # beads found there.
+    # beads found there. With `unmoved` (why the photo's own faces failed),
+    # in the run's frame as the run's photos lie.
     if config.px_per_mm is not None:
         guesses = [_camera_guess(config)]
     setup = config.setup or PhotoSetup()
@@ -1233,17 +1247,13 @@ def _rig_cell(grey, guesses, config, clock):
     run_warning = None
     if setup.corners_px is not None:
         frame, bed = frame_from_corners(grey, setup, config.cell_width_mm, config.bead_d_mm)
+    elif unmoved is not None:
+        frame, bed, run_warning = _unmoved(grey, setup.run_frame, config, unmoved)
     else:
-        try:
-            faces = find_faces(grey, config.cell_width_mm, config.bead_d_mm, guesses=guesses,
-                               tolerance=config.bead_size_tolerance)
-        except PhotoError as err:
-            if setup.run_frame is None:
-                raise
-            frame, bed, run_warning = _unmoved(grey, setup.run_frame, config, err)
-        else:
-            bed = faces.bed
-            frame, run_warning = _own_or_run_frame(faces, setup, config, lens)
+        faces = find_faces(grey, config.cell_width_mm, config.bead_d_mm, guesses=guesses,
+                           tolerance=config.bead_size_tolerance)
+        bed = faces.bed
+        frame, run_warning = _own_or_run_frame(faces, setup, config, lens)
     s = frame.px_per_mm
     d_px = s * config.bead_d_mm
     if d_px < 8:

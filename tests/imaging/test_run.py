@@ -1,8 +1,10 @@
 """One frame for a run's photos (imaging._run, imaging.fit_run_frame)."""
 
+import csv
 import json
 import math
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -153,12 +155,37 @@ def test_a_photo_whose_own_faces_are_not_found_is_measured_where_the_run_lies(
     assert alone.status == "error" and "no cell found" in alone.error
     result = process_photo(path, replace(CONFIG, setup=PhotoSetup(run_frame=run_frame)))
     assert result.status == "warning"
-    assert "own cell faces were not found (no cell found" in result.error
+    assert "own cell faces were not established (no cell found" in result.error
     assert result.diagnostics["frame"]["run_frame"]["unmoved"]
     assert 0 < run_frame.shake_px < 0.2
     score = synthetic_rig.score_rig(result.x_mm, result.y_mm, truth)
     assert score["recall"] == score["precision"] == 1.0 and score["rms_d"] < 0.005
     assert abs(result.phi - truth["phi"]) < 2.0 * result.phi_err
+
+
+def test_a_photo_whose_own_wall_is_found_on_another_edge_is_measured_where_the_run_lies():
+    # The bundled sample's nu50hz_g30.0, tap 27: its own left wall is found
+    # on another edge. Alone, a lens bow fitted to it (k1 = +0.096) bends its
+    # frame onto the beads: a warning, phi 3.8e-3 off. Through the run's
+    # lens bow that wall lies 0.89 d from the beads that touch the face, and
+    # the photo is measured in the frame of the run's first 8 photos,
+    # unmoved: a warning that says so, every bead, phi within its error bar.
+    root = Path(__file__).resolve().parents[2] / "sample_data" / "experiment" / "nu50hz_g30.0"
+    config = ProcessConfig(cell_width_mm=CELL_MM, margin_mm=2.0, px_per_mm=26.0,
+                           bead_count=180, phi_err_max=1e-3)
+    photos = sorted((root / "images").glob("tap_*.jpg"))
+    frame, problems = fit_run_frame(photos[:8], config)
+    assert problems == [] and frame is not None
+    photo = root / "images" / "tap_000027.jpg"
+    alone = process_photo(photo, config)
+    assert alone.status == "warning" and "lens distortion k1 = +0.09" in alone.error
+    result = process_photo(photo, replace(config, setup=PhotoSetup(run_frame=frame)))
+    assert result.status == "warning" and "not established (the left wall found" in result.error
+    assert result.n_beads == 180
+    with open(root / "truth" / "phi.csv") as table:
+        true_phi = {int(row["tap"]): float(row["phi"]) for row in csv.DictReader(table)}[27]
+    assert abs(alone.phi - true_phi) > 1e-3
+    assert abs(result.phi - true_phi) < 2.0 * result.phi_err
 
 
 def test_photos_of_different_sizes_share_no_frame(run_photos, tmp_path):
