@@ -1616,6 +1616,10 @@ def fit_run_frame(paths, config, photos=RUN_FRAME_PHOTOS):
         return None, problems + ["the photos state different lenses: each photo its own frame"]
     lens = None if camera is not None else next(iter(lenses.values()))
     try:
-        return pool_faces(found, config.cell_width_mm, names, camera=camera, lens=lens), problems
+        frame = pool_faces(found, config.cell_width_mm, names, camera=camera, lens=lens)
     except PhotoError as err:
         return None, problems + [f"no frame from the faces of {len(found)} photos: {err}"]
+    left_out = frame.frame.diagnostics.get("photos_left_out", [])
+    return frame, problems + [f"{path}: left out of the run's frame, its walls off the line of "
+                              f"the other {len(frame.photos)} photos' (a wall found on another "
+                              "edge, or the camera moved)" for path in left_out]

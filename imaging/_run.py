@@ -47,6 +47,15 @@ RUN_FRAME_MIN_PHOTOS = 3
 # turned by 0.05 degree 4.2.
 RUN_FRAME_SIGMAS = 6.0
 
+# A photo left out of the run's frame: its own frame's largest offset from
+# the frame the photos fit together, in the rms of the other photos'
+# offsets (`_outlying`), past this. A wall found on another edge lies
+# hundreds off (tap 27 of the bundled sample's nu50hz_g30.0 with the run's
+# first 7: 349); the photos of a still camera's runs up to 5.8 (the rig
+# benchmark's 48 runs of 8 of seed 11, without a lens; back light at 26 px
+# per bead the most) and 3.6 (the bundled sample's runs, their first 8).
+LEAVE_OUT_SIGMAS = 20.0
+
 # How much more a wall's edge points may scatter about the line fitted to
 # the photos together than one photo's about its own, for the photos to
 # share a frame: a camera that stays put puts them on one line (0.97-1.14 on
@@ -151,39 +160,76 @@ def pool_faces(faces, cell_width_mm, photos, camera=None, lens=None):
     -------
     RunFrame
         With the rms offsets of the photos' own frames from it. Where the
-        photos' walls lie on one line only once each photo's faces are moved
-        by the translation its own frame shows (`CONSISTENT_SCATTER`), they
-        are fitted so moved, and the frame's diagnostics hold the moves,
-        ``photo_shifts_px``.
+        photos' walls lie on no one line (`CONSISTENT_SCATTER`), each photo's
+        faces are moved back by the translation its own frame shows from the
+        photos' mean, and the frame's diagnostics hold the moves,
+        ``photo_shifts_px``. Where they still do, or a photo's own frame
+        lies further off than LEAVE_OUT_SIGMAS times the others' rms offsets,
+        the photo lying furthest off is left out, one at a time, while more
+        than `RUN_FRAME_MIN_PHOTOS` remain (``photos_left_out``).
 
     Raises
     ------
     PhotoError
-        The photos' walls lie on no one line, moved or not.
+        The photos' walls lie on no one line, moved or not, however many are
+        left out.
     """
+    faces = list(faces)
     frame, own = _pooled(faces, cell_width_mm, camera, lens)
     shifts = _shifts(own, cell_width_mm)
-    if _off_line(frame, own) is not None:
-        # A cell shifted between taps (a shaker's table at rest a px from
-        # where it was, a clamp that crept) or a camera slid parallel to it
-        # sees the same cell through the same lens: moved back, its photos'
-        # walls lie on one line again. A turn, a tilt or a refocus do not.
-        frame, own = _pooled([_shifted(f, -du, -dv) for f, (du, dv) in zip(faces, shifts)],
-                             cell_width_mm, camera, lens)
+    kept, moved_back = list(range(len(faces))), False
+    while True:
         off = _off_line(frame, own)
-        if off is not None:
+        apart = np.array([_moved(o.homography, frame.homography, cell_width_mm)[2]
+                          for o in own])
+        far = _outlying(apart)
+        if off is None and (far.max() <= LEAVE_OUT_SIGMAS or len(kept) <= RUN_FRAME_MIN_PHOTOS):
+            break
+        if off is not None and not moved_back:
+            # A cell shifted between taps (a shaker's table at rest a px from
+            # where it was, a clamp that crept) or a camera slid parallel to
+            # it sees the same cell through the same lens: moved back, its
+            # photos' walls lie on one line again. A photo whose wall was
+            # found on another edge does not, nor a turn, a tilt or a
+            # refocus among them.
+            moved_back = True
+        elif len(kept) > RUN_FRAME_MIN_PHOTOS:
+            del kept[int(np.argmax(far))]
+        else:
             wall, together, alone = off
             raise PhotoError(
                 f"the {len(own)} photos' {wall} walls lie on no one line: their edge points "
                 f"scatter {together:.2f} px about it, one photo's {alone:.2f} about its own, "
-                "each photo moved by its own translation or not; the camera or the cell "
-                "turned or tilted among them")
-        frame = replace(frame, diagnostics=dict(
-            frame.diagnostics, photo_shifts_px=[[float(du), float(dv)] for du, dv in shifts]))
-    apart = [_moved(o.homography, frame.homography, cell_width_mm)[2] for o in own]
-    return RunFrame(frame=frame, cell_width_mm=float(cell_width_mm), photos=tuple(photos),
+                f"each photo moved by its own translation or not, and with "
+                f"{len(faces) - len(kept)} left out; the camera or the cell turned or tilted "
+                "among them")
+        mean = shifts[kept].mean(axis=0) if moved_back else np.zeros(2)
+        frame, own = _pooled([_shifted(faces[i], *(mean - shifts[i])) if moved_back
+                              else faces[i] for i in kept], cell_width_mm, camera, lens)
+    shifts = shifts[kept] - shifts[kept].mean(axis=0)
+    left_out = [str(photos[i]) for i in range(len(faces)) if i not in kept]
+    record = {**({"photo_shifts_px": shifts.tolist()} if moved_back else {}),
+              **({"photos_left_out": left_out} if left_out else {})}
+    frame = replace(frame, diagnostics={**frame.diagnostics, **record})
+    return RunFrame(frame=frame, cell_width_mm=float(cell_width_mm),
+                    photos=tuple(photos[i] for i in kept),
                     spread_px=tuple(np.sqrt(np.mean(np.square(apart), axis=0))),
                     shake_px=float(np.sqrt(np.mean(np.sum(np.square(shifts), axis=1)))))
+
+
+def _outlying(apart):
+    # Each photo's largest offset from the frame (`_moved`, one row per
+    # photo) in the rms of the other photos' offsets, never less than a
+    # wall's edge error (`LEAVE_OUT_SIGMAS`): a photo whose wall was found
+    # on another edge pulls the frame and the spread its way (with it, the
+    # bundled sample's nu50hz_g30.0 has a spread of 10 px in the square's
+    # height).
+    n = len(apart)
+    if n < 2:
+        return np.zeros(n)
+    square = np.square(apart)
+    others = (square.sum(axis=0)[None, :] - square) / (n - 1)
+    return np.max(np.abs(apart) / np.maximum(np.sqrt(others), WALL_EDGE_ERR_PX), axis=1)
 
 
 def _pooled(faces, width, camera, lens):

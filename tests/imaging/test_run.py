@@ -188,6 +188,28 @@ def test_a_photo_whose_own_wall_is_found_on_another_edge_is_measured_where_the_r
     assert abs(result.phi - true_phi) < 2.0 * result.phi_err
 
 
+def test_a_photo_whose_wall_is_found_on_another_edge_is_left_out_of_the_runs_frame():
+    # The bundled sample's nu50hz_g30.0: tap 27's own left wall lies on
+    # another edge. Fitted with the run's first 7 photos, its own frame lies
+    # 349 times the others' rms offsets off theirs (the square's height at
+    # the walls 29 px off; the others within 0.2): it is left out and said
+    # to be, and the frame of the other 7 is the frame of those 7 alone.
+    root = Path(__file__).resolve().parents[2] / "sample_data" / "experiment" / "nu50hz_g30.0"
+    config = ProcessConfig(cell_width_mm=CELL_MM, margin_mm=2.0, px_per_mm=26.0,
+                           bead_count=180, phi_err_max=1e-3)
+    photos = sorted((root / "images").glob("tap_*.jpg"))[:7]
+    misread = root / "images" / "tap_000027.jpg"
+    frame, problems = fit_run_frame(photos + [misread], config)
+    assert frame is not None and frame.photos == tuple(str(p) for p in photos)
+    assert len(problems) == 1 and problems[0].startswith(f"{misread}: left out")
+    assert frame.frame.diagnostics["photos_left_out"] == [str(misread)]
+    seven, none = fit_run_frame(photos, config)
+    assert none == []
+    np.testing.assert_allclose(frame.frame.homography / frame.frame.homography[2, 2],
+                               seven.frame.homography / seven.frame.homography[2, 2],
+                               rtol=0, atol=1e-6)
+
+
 def test_photos_of_different_sizes_share_no_frame(run_photos, tmp_path):
     photos, top = run_photos
     image, truth = _tap(5, top + 2.0)
