@@ -48,7 +48,8 @@ columns are `acquisition.PHI_COLUMNS` and `acquisition.CENTROID_COLUMNS`):
     of every photo record's key. Where no frame could be made (photos of
     different sizes or whose walls lie on no one line even moved back by
     their own translations, fewer than 3 with the cell's faces found) the
-    file says why and each photo takes its own.
+    file says why and each photo takes its own; a photo left out of the
+    frame (its own far off the others') is among its problems.
 ``OUT/process.json``
     Settings, versions, timings, and the problems each run folder has (also
     printed on the console), with the problems its frame met.
