@@ -13,7 +13,8 @@ um from where it was), which its own walls and floor give; a photo whose own
 frame lies further from the run's than those of the photos it was fitted
 to do (the camera knocked, the cell moved, or its own walls misread) is
 measured in its own frame, with a warning. Photos of a cell shifted among
-them are fitted together moved back by their own translations.
+them are fitted together moved back by their own translations, and one
+whose own frame lies far off the others' is left out of the fit.
 """
 
 import math
@@ -220,10 +221,11 @@ def pool_faces(faces, cell_width_mm, photos, camera=None, lens=None):
 def _outlying(apart):
     # Each photo's largest offset from the frame (`_moved`, one row per
     # photo) in the rms of the other photos' offsets, never less than a
-    # wall's edge error (`LEAVE_OUT_SIGMAS`): a photo whose wall was found
-    # on another edge pulls the frame and the spread its way (with it, the
-    # bundled sample's nu50hz_g30.0 has a spread of 10 px in the square's
-    # height).
+    # wall's edge error; past LEAVE_OUT_SIGMAS the photo is left out. In the
+    # rms of all the photos' offsets a photo whose wall was found on another
+    # edge would hide itself: it pulls the frame and the spread its way
+    # (with it, the bundled sample's nu50hz_g30.0 has a spread of 10 px in
+    # the square's height), and no photo lies further than sqrt(n) of it.
     n = len(apart)
     if n < 2:
         return np.zeros(n)
