@@ -1218,11 +1218,11 @@ def _own_or_run_frame(faces, setup, config, lens):
 def _unmoved(grey, run, config, err):
     # A photo of a run whose camera stays put, its own faces not found or
     # not the cell's (`err`: a wall hidden, a glare along it, a wall found
-    # on another edge): the cell lies where the run's
-    # frame puts it, unmoved, to the scatter of its photos' translations,
-    # which the faces' places (phi_err's window part) take in. The beads
-    # leaning on the walls and resting on the floor place the cell again,
-    # and a frame they do not fit is an error. Returns (frame, bed, warning).
+    # on another edge): the cell lies where the run's frame puts it,
+    # unmoved, to the scatter of its photos' translations, which the faces'
+    # places (phi_err's window part) take in. The beads leaning on the walls
+    # and resting on the floor place the cell again, and a frame they do not
+    # fit is an error. Returns (frame, bed, warning).
     frame = run.frame
     shake_mm = run.shake_px / frame.px_per_mm
     face_err = {name: math.hypot(err_mm, shake_mm) for name, err_mm in frame.face_err_mm.items()}
