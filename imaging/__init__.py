@@ -45,8 +45,11 @@ corners_err_px=1.0, lens=None, run_frame=None)``, ``ProcessConfig(..., setup=Pho
     which the JPEG blocks move by ~0.1 degree in each photo, is their mean),
     and each photo measured in it, placed at its own translation; a photo
     further from it than the run's photos lie is measured in its own frame,
-    with a warning. ``tapbed process`` does so where run.toml's
-    ``camera.fixed`` holds (the default).
+    with a warning, and one whose own faces are not found or not the cell's
+    in the run's frame, unmoved, with a warning. Photos of a cell shifted
+    among them are fitted moved back; one far off the others is left out.
+    ``tapbed process`` does so where run.toml's ``camera.fixed`` holds (the
+    default).
 ``calibrate_camera(paths, board, pattern, square_mm) -> (CameraModel, report)``,
 ``undistort_points(model, x, y)``, ``distort_points(model, u, v)``
     OpenCV's calibration from board photos, and the model on points, [px].

@@ -1567,8 +1567,9 @@ def fit_run_frame(paths, config, photos=RUN_FRAME_PHOTOS):
     Parameters
     ----------
     paths : sequence of path-like
-        The run's photos in tap order; ``photos`` of them, spread evenly
-        over the run, are used.
+        The run's photos in tap order; the first ``photos`` of them are used
+        (as ``tapbed process`` does: a run followed as it is written then
+        ends with the frame the finished run gives).
     config : ProcessConfig
         The run's, its setup without a ``run_frame``; the lens each photo's
         EXIF states where the setup names none (as `process_photo`).
@@ -1586,9 +1587,7 @@ def fit_run_frame(paths, config, photos=RUN_FRAME_PHOTOS):
     """
     if config.setup is not None and config.setup.corners_px is not None:
         return None, ["the corners given in run.toml place every photo's frame"]
-    paths = list(paths)
-    if len(paths) > photos:
-        paths = [paths[i] for i in np.linspace(0, len(paths) - 1, photos).round().astype(int)]
+    paths = list(paths)[:photos]
     found, names, shapes, lenses, problems = [], [], [], {}, []
     for path in paths:
         try:
