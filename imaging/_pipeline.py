@@ -973,6 +973,8 @@ def _square_cell(grey, cell, config, clock):
     if abs(tilt) > SQUARE_SLOPE:
         raise PhotoError(f"the beads resting on the floor are not square to the photo "
                          f"(slope {tilt:+.4f})")
+    y_mm, below = _floor_from_beads(x_mm, y_mm, config, diagnostics)
+    x, y, x_mm, y_mm, quality = (v[~below] for v in (x, y, x_mm, y_mm, quality))
     # On the benchmark's photos (every style, 26 px per bead) the walls come
     # out within 0.006-0.019 px of the truth (scale within 1.5e-5) and the
     # floor within 0.08-0.11 px: 0.02 px a wall for the scale, 0.1 px for
@@ -985,6 +987,36 @@ def _square_cell(grey, cell, config, clock):
 
     return (x, y, x_mm, y_mm, quality, scale, diagnostics, scale_rel_err, face_err_mm,
             to_photo)
+
+
+def _floor_from_beads(x_mm, y_mm, config, diagnostics):
+    # The floor from the beads resting on it: their centres (to ~0.003 d)
+    # lie half a bead above it, where the floor's edge places it to ~0.1 px
+    # (a cropped sample photo's 0.23 px low put phi 5.0e-4 off, 2.6 of its
+    # phi_err). Returns the heights from it [mm] and the matches under it.
+    # The bottom row: beads within 0.1 d of the lowest.
+    d = config.bead_d_mm
+    low = y_mm < np.percentile(y_mm, 1) + 0.1 * d
+    t, gap = x_mm[low], y_mm[low] - 0.5 * d
+    diagnostics["rejected"]["below_floor"] = 0
+    if t.size < 4:
+        return y_mm, np.zeros(y_mm.size, dtype=bool)
+    # Trimmed at 0.1 d: a match a bead under the bottom row (a glint in the
+    # floor bar below a frozen crystal, sample nu50hz_g03.0) tilted the
+    # floor and the cell was an error.
+    keep = np.ones(t.size, dtype=bool)
+    for _ in range(3):
+        coef = np.polyfit(t[keep], gap[keep], 1 if np.ptp(t[keep]) > 5 * d else 0)
+        near = np.abs(gap - np.polyval(coef, t)) < 0.1 * d
+        if near.sum() < 4 or np.array_equal(near, keep):
+            break
+        keep = near
+    y_mm = y_mm - np.polyval(coef, x_mm)
+    diagnostics["floor_from_beads_mm"] = [float(c) for c in coef]
+    # Under the floor lies no bead.
+    below = y_mm < (0.5 - config.touch_tolerance_d) * d
+    diagnostics["rejected"]["below_floor"] = int(below.sum())
+    return y_mm, below
 
 
 def _lining(x_mm, y_mm, config):
@@ -1304,30 +1336,9 @@ def _rig_cell(grey, guesses, config, clock, unmoved=None):
         raise PhotoError(f"no beads found in the cell's frame: {int(alone.sum())} matches apart "
                          f"from the bed, {int(floating.sum())} resting on nothing")
     x_px, y_px = frame.to_photo(x_mm, y_mm)
-    # The floor from the beads resting on it, refined: their centres (to
-    # ~0.003 d) lie half a bead above it.
-    # The bottom row: beads within 0.1 d of the lowest.
+    y_mm, below = _floor_from_beads(x_mm, y_mm, config, diagnostics)
+    x_px, y_px, x_mm, y_mm, quality = (v[~below] for v in (x_px, y_px, x_mm, y_mm, quality))
     d = config.bead_d_mm
-    low = y_mm < np.percentile(y_mm, 1) + 0.1 * d
-    t, gap = x_mm[low], y_mm[low] - 0.5 * d
-    diagnostics["rejected"]["below_floor"] = 0
-    if t.size >= 4:
-        # Trimmed at 0.1 d: a match a bead under the bottom row (a glint in
-        # the floor bar below a frozen crystal, sample nu50hz_g03.0) tilted
-        # the floor and the cell was an error.
-        keep = np.ones(t.size, dtype=bool)
-        for _ in range(3):
-            coef = np.polyfit(t[keep], gap[keep], 1 if np.ptp(t[keep]) > 5 * d else 0)
-            near = np.abs(gap - np.polyval(coef, t)) < 0.1 * d
-            if near.sum() < 4 or np.array_equal(near, keep):
-                break
-            keep = near
-        y_mm = y_mm - np.polyval(coef, x_mm)
-        diagnostics["floor_from_beads_mm"] = [float(c) for c in coef]
-        # Under the floor lies no bead.
-        below = y_mm < (0.5 - config.touch_tolerance_d) * d
-        diagnostics["rejected"]["below_floor"] = int(below.sum())
-        x_px, y_px, x_mm, y_mm, quality = (v[~below] for v in (x_px, y_px, x_mm, y_mm, quality))
     # A look's centring bias across, from the beads leaning on the walls,
     # whose faces the edges placed: a touching sphere's centre lies half a
     # bead from the face at any depth. A lamp to one side draws every bead's
