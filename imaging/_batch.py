@@ -52,7 +52,7 @@ columns are `acquisition.PHI_COLUMNS` and `acquisition.CENTROID_COLUMNS`):
     frame (its own far off the others') is among its problems.
 ``OUT/process.json``
     Settings, versions, timings, and the problems each run folder has (also
-    printed on the console), with the problems its frame met.
+    printed on the console), with the problems its frame met (printed too).
 
 A run folder without photos (``images/`` missing or empty) is an error before
 any work, and so is a camera model (``[camera] model``) that cannot be read or
@@ -485,6 +485,8 @@ def process_runs(run_paths, output, *, workers=1, overlays=3, progress=True, onl
         settings = _photo_settings(r.config, camera_sha256)
         taps = [tap for tap in r.images if only is None or tap in only.get(r.name, ())]
         run_frame, frame_problems[r.name] = _run_frame(r, setup, settings, out, taps)
+        for problem in frame_problems[r.name] if report_problems else ():
+            print(f"{command}: {r.path}: the cell's frame: {problem}", file=sys.stderr)
         if run_frame is not None:
             setup = replace(setup or imaging.PhotoSetup(), run_frame=run_frame)
             settings = dict(settings, run_frame_sha256=_digest(_json(run_frame.to_dict())))
