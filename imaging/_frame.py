@@ -36,7 +36,7 @@ from ._beads import CANDIDATE_SIGMA, CRYSTAL_SEPARATION_D, find_candidates, one_
 from ._camera import distort_points, undistort_points
 from ._load import PhotoError
 
-__all__ = ["CellFrame", "Faces", "bead_diameters_px", "find_bed", "find_faces", "find_frame",
+__all__ = ["CellFrame", "Faces", "bead_diameters_px", "find_bed", "find_faces",
            "frame_from_faces", "lattice_aspect", "rectify"]
 
 # Bead diameters the autocorrelation searches, [px]: 8 px is the detector's
@@ -197,7 +197,7 @@ def bead_diameters_px(grey):
     (`find_bed` refines it). The ranking alone can be fooled: under back
     light a crystal's bright interstices and the beads' bright centres form
     a lattice d / sqrt(3) apart that outscores the beads; the cell's width
-    in beads tells them apart (`find_frame`).
+    in beads tells them apart (`find_faces`).
     """
     h, w = grey.shape
     ranked = []
@@ -764,9 +764,22 @@ class Faces(NamedTuple):
 
 
 def find_faces(grey, cell_width_mm, bead_d_mm, guesses=(), tolerance=0.06):
-    """The cell's inner faces in one photo, as edge points (`find_frame` without the fit).
+    """The cell's inner faces in one photo, as edge points (`frame_from_faces` fits them).
 
-    Parameters are `find_frame`'s.
+    Parameters
+    ----------
+    grey : (H, W) float32 ndarray
+        The photo.
+    cell_width_mm, bead_d_mm : float, [mm]
+        The cell's inner width and the beads' diameter.
+    guesses : sequence of (str, float)
+        Bead diameters [px] tried in turn before the photo's texture is
+        searched for one (`bead_diameters_px`), each with where it came
+        from (the camera's scale, the photo's outermost straight edges), said
+        in the error when none makes the cell.
+    tolerance : float
+        Largest relative disagreement between the width found in bead
+        diameters and ``cell_width_mm / bead_d_mm``.
 
     Returns
     -------
@@ -865,50 +878,6 @@ def find_faces(grey, cell_width_mm, bead_d_mm, guesses=(), tolerance=0.06):
     return Faces(points=faces, info=info, bed=bed, width_beads=width_beads, shape=(h, w))
 
 
-def find_frame(grey, cell_width_mm, bead_d_mm, guesses=(), k1=None, tolerance=0.06,
-               camera=None, lens=None):
-    """Find the cell's inner faces and the map photo -> cell.
-
-    Parameters
-    ----------
-    grey : (H, W) float32 ndarray
-        The photo.
-    cell_width_mm, bead_d_mm : float, [mm]
-        The cell's inner width and the beads' diameter.
-    guesses : sequence of (str, float)
-        Bead diameters [px] tried in turn before the photo's texture is
-        searched for one (`bead_diameters_px`), each with where it came
-        from (the camera's scale, the photo's outermost straight edges), said
-        in the error when none makes the cell.
-    k1 : float or None
-        The lens's radial distortion if known (0 for undistorted points);
-        fitted to the faces' straightness when None.
-    tolerance : float
-        Largest relative disagreement between the width found in bead
-        diameters and ``cell_width_mm / bead_d_mm``.
-    camera : acquisition.CameraModel or None
-        A calibrated lens: the faces' points and the bed are undistorted
-        with it (``k1`` is then 0, not fitted).
-    lens : imaging.Lens or None
-        Without ``camera``, the lens's nominal focal length: a pinhole with
-        it at the photo's centre gives a keystone's foreshortening
-        (``k1`` still fitted).
-
-    Returns
-    -------
-    frame : CellFrame
-    bed : Bed
-        The bed the frame was found from (`find_bed`).
-
-    Raises
-    ------
-    PhotoError
-        With what was seen, when the cell cannot be established.
-    """
-    found = find_faces(grey, cell_width_mm, bead_d_mm, guesses, tolerance)
-    return frame_from_faces(found, cell_width_mm, k1, camera, lens), found.bed
-
-
 def frame_from_faces(faces, cell_width_mm, k1=None, camera=None, lens=None):
     """The cell's frame from one photo's faces, or several photos' of a camera that stays put.
 
@@ -923,8 +892,16 @@ def frame_from_faces(faces, cell_width_mm, k1=None, camera=None, lens=None):
         not a lamp's bias they share: the faces' place keeps its floor,
         `WALL_EDGE_ERR_PX`).
     cell_width_mm : float, [mm]
-    k1, camera, lens :
-        As for `find_frame`.
+    k1 : float or None
+        The lens's radial distortion if known (0 for undistorted points);
+        fitted to the faces' straightness when None.
+    camera : acquisition.CameraModel or None
+        A calibrated lens: the faces' points and the bed are undistorted
+        with it (``k1`` is then 0, not fitted).
+    lens : imaging.Lens or None
+        Without ``camera``, the lens's nominal focal length: a pinhole with
+        it at the photo's centre gives a keystone's foreshortening
+        (``k1`` still fitted).
 
     Returns
     -------

@@ -1154,7 +1154,8 @@ def _floating_tops(x_mm, y_mm, d_mm, width_mm=None):
     # Both ways round: (i, j) with j's place from i's and whether they touch.
     i, j = np.r_[pairs[:, 0], pairs[:, 1]], np.r_[pairs[:, 1], pairs[:, 0]]
     dx, dy = x_mm[j] - x_mm[i], y_mm[j] - y_mm[i]
-    touch = (np.hypot(dx, dy) > TOUCH_LO_D * d_mm) & (np.hypot(dx, dy) < TOUCH_HI_D * d_mm)
+    dist = np.hypot(dx, dy)
+    touch = (dist > TOUCH_LO_D * d_mm) & (dist < TOUCH_HI_D * d_mm)
     lower = touch & (dy < 0)
     # Braced on the left (right): a lower bead it touches there, or the wall.
     left, right = np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)
@@ -1267,7 +1268,7 @@ def _unmoved(grey, run, config, err):
 
 
 def _rig_cell(grey, guesses, config, clock, unmoved=None):
-    # The cell found from its beads (`_frame.find_frame`, the bead sizes in
+    # The cell found from its beads (`_frame.find_faces`, the bead sizes in
     # `guesses` tried first), the photo resampled onto the cell's frame, the
     # beads found there. With `unmoved` (why the photo's own faces failed),
     # in the run's frame as the run's photos lie.

@@ -155,7 +155,7 @@ def pool_faces(faces, cell_width_mm, photos, camera=None, lens=None):
     photos : sequence of str
         What the faces came from (said in the frame's record).
     camera, lens :
-        The run's calibration or lens (`imaging._frame.find_frame`).
+        The run's calibration or lens (`imaging._frame.frame_from_faces`).
 
     Returns
     -------
