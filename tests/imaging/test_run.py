@@ -157,7 +157,10 @@ def test_a_photo_whose_own_faces_are_not_found_is_measured_where_the_run_lies(
     assert result.status == "warning"
     assert "own cell faces were not established (no cell found" in result.error
     assert result.diagnostics["frame"]["run_frame"]["unmoved"]
-    assert 0 < run_frame.shake_px < 0.2
+    # Four renders of one pose: their translations differ by what the own
+    # frames misplace, across a few hundredths of a px (the walls), along
+    # under a px (the bottom row's candidates place the floor to ~1 px).
+    assert 0 < run_frame.shake_px < 1.0
     score = synthetic_rig.score_rig(result.x_mm, result.y_mm, truth)
     assert score["recall"] == score["precision"] == 1.0 and score["rms_d"] < 0.005
     assert abs(result.phi - truth["phi"]) < 2.0 * result.phi_err
@@ -178,12 +181,16 @@ def test_a_photo_whose_own_wall_is_found_on_another_edge_is_measured_where_the_r
     assert problems == [] and frame is not None
     photo = root / "images" / "tap_000027.jpg"
     alone = process_photo(photo, config)
-    assert alone.status == "warning" and "lens distortion k1 = +0.09" in alone.error
+    # The run's photos fit no bow; alone, this one fits one larger than the
+    # benchmark's barrel lens (k1 = -0.02), a sign its faces are not the cell's.
+    assert alone.status == "warning" and "lens distortion k1" in alone.error
+    assert frame.frame.k1 == 0.0 and abs(alone.diagnostics["k1"]) > 0.02
     result = process_photo(photo, replace(config, setup=PhotoSetup(run_frame=frame)))
     assert result.status == "warning" and "not established (the left wall found" in result.error
     assert result.n_beads == 180
     with open(root / "truth" / "phi.csv") as table:
         true_phi = {int(row["tap"]): float(row["phi"]) for row in csv.DictReader(table)}[27]
+    # Alone, wrong by more than the paper's resolution of phi, 1e-3.
     assert abs(alone.phi - true_phi) > 1e-3
     assert abs(result.phi - true_phi) < 2.0 * result.phi_err
 
@@ -205,6 +212,7 @@ def test_a_photo_whose_wall_is_found_on_another_edge_is_left_out_of_the_runs_fra
     assert frame.frame.diagnostics["photos_left_out"] == [str(misread)]
     seven, none = fit_run_frame(photos, config)
     assert none == []
+    # The same points fitted in the same order: equal to rounding.
     np.testing.assert_allclose(frame.frame.homography / frame.frame.homography[2, 2],
                                seven.frame.homography / seven.frame.homography[2, 2],
                                rtol=0, atol=1e-6)
