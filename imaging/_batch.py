@@ -224,7 +224,9 @@ def _run_frame(run, setup, settings, out, taps):
         return (None if frame is None else RunFrame.from_dict(frame, camera),
                 record.get("problems", []))
     config = _process_config(settings, setup)
-    frame, problems = imaging.fit_run_frame([str(image) for image in images], config)
+    with _single_threaded():
+        imaging.warm_up()  # the fit runs the kernels; a Ctrl-C while they load is held
+        frame, problems = imaging.fit_run_frame([str(image) for image in images], config)
     _atomic_write(path, _json({"settings": settings, "stamps": stamps, "problems": problems,
                                "frame": None if frame is None else frame.to_dict()}, indent=1))
     return frame, problems
