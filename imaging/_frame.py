@@ -280,9 +280,26 @@ def find_bed(grey, d_px):
         grey, d_px, (0.0, w - 1.0, 0.0, h - 1.0),
         judge=(0.25 * w, 0.75 * w, 0.25 * h, 0.75 * h), separation_d=CRYSTAL_SEPARATION_D)
     clear = significance > CANDIDATE_SIGMA
-    spots_x, spots_y = x[clear], y[clear]
+    # A bead's mirror image in a wall's or the floor bar's face rings as
+    # coherently as the bead when the photo's noise is low (coherence does
+    # not weigh contrast): ring-lit 12 mm cells at half the rig renderer's
+    # shot noise had 26 such spots join the bed, 13 beads wide. Its contrast
+    # is a few percent of the bead's (Plexiglass reflects 4% of the light at
+    # normal incidence): 6-11% on those photos, where the beads' lay at
+    # 0.66-1.2 of the median clear spot's. Such spots are left out after the
+    # clear spots' coherence has set the bar below (they are counted in it,
+    # as the photos it was set on had them).
+    seen = np.ones(x.size, dtype=bool)
+    if clear.any():
+        contrast = np.full(x.size, np.nan)
+        contrast[clear] = _spot_contrast(grey, x[clear], y[clear], d_px)
+        jl, jr, jt, jb = 0.25 * w, 0.75 * w, 0.25 * h, 0.75 * h
+        judged = clear & (x >= jl) & (x <= jr) & (y >= jt) & (y <= jb)
+        typical = float(np.median(contrast[judged if judged.any() else clear]))
+        seen[clear] = contrast[clear] >= SPOT_CONTRAST_MIN * typical
+    spots_x, spots_y = x[clear & seen], y[clear & seen]
     one = one_per_bead(x, y, d_px)
-    x, y, strength, clear = x[one], y[one], strength[one], clear[one]
+    x, y, strength, clear, seen = x[one], y[one], strength[one], clear[one], seen[one]
     # Spots that ring like a bead but less coherently (a bead's shadow or
     # reflection on the floor bar, the gaps under the bottom row): on the
     # rig renderer's photos beads score >= 0.54-0.61 (5th percentile) and
@@ -290,6 +307,7 @@ def find_bed(grey, d_px):
     # of all clear spots.
     if clear.any():
         clear &= strength >= 0.8 * np.percentile(strength[clear], 75)
+    clear &= seen
     x, y, strength = x[clear], y[clear], strength[clear]
     if x.size < 10:
         raise PhotoError(f"no bead bed found: {x.size} clear bead-like spots of {d_px:.1f} px")
@@ -353,6 +371,36 @@ def find_bed(grey, d_px):
                          f"{d_px:.1f} px holds {x.size}")
     nn, _ = cKDTree(np.column_stack([x, y])).query(np.column_stack([x, y]), 2)
     return Bed(x, y, polarity, np.arange(x.size) >= core, float(np.median(nn[:, 1])))
+
+
+# The least contrast of a bed's spot, in the median contrast of the clear
+# spots in the photo's central half: a bead's mirror image has a few
+# percent of it, a bead three times dimmer than the median (its albedo, the
+# light's unevenness) still a third.
+SPOT_CONTRAST_MIN = 0.3
+
+
+def _spot_contrast(grey, x, y, d_px, chunk=256):
+    # The grey's sd over a disc of 0.4 d about each spot (x, y) [px]: a
+    # bead's shading, its highlight or its transmitted spot, within its
+    # silhouette, clear of a wall's face beside a mirror image 0.4 d into
+    # it. Read on a grid of px ~d / 16 apart (100-400 px a disc: its sd to a
+    # few percent, where a mirror image and a bead differ tenfold), in
+    # chunks of spots.
+    r = 0.4 * d_px
+    k = int(math.ceil(r))
+    step = max(1, int(d_px // 16))
+    oy, ox = np.mgrid[-k:k + 1:step, -k:k + 1:step]
+    disc = oy ** 2 + ox ** 2 <= r * r
+    oy, ox = oy[disc], ox[disc]
+    h, w = grey.shape
+    rows, cols = np.rint(y).astype(int), np.rint(x).astype(int)
+    out = np.empty(x.size)
+    for i in range(0, x.size, chunk):
+        rr = np.clip(rows[i:i + chunk, None] + oy[None, :], 0, h - 1)
+        cc = np.clip(cols[i:i + chunk, None] + ox[None, :], 0, w - 1)
+        out[i:i + chunk] = grey[rr, cc].std(axis=1)
+    return out
 
 
 def _grown_down(x, y, spots_x, spots_y, d_px):

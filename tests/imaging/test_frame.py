@@ -15,7 +15,8 @@ from scipy.spatial import cKDTree
 from imaging import (PhotoError, PhotoSetup, ProcessConfig, process_image, process_photo,
                      synthetic, synthetic_rig)
 from imaging._frame import (FABRIC_PER_WIDTH, FABRIC_STRETCH, WALL_EDGE_ERR_PX, _bead_across,
-                            _bed_lines, _envelope, distort, lattice_aspect, undistort)
+                            _bed_lines, _envelope, distort, find_bed, lattice_aspect,
+                            undistort)
 from imaging._load import to_grey
 from imaging import _frame, _pipeline
 from imaging._pipeline import (KEYSTONE_WARN_DEG, SILHOUETTE_WALL_ERR_RATIO, _detached,
@@ -752,6 +753,27 @@ def test_a_stretch_applied_on_its_significance_alone_is_uncertain_by_half_of_it(
     # The same arithmetic, to its rounding.
     assert part == pytest.approx(result.phi * np.hypot(stretch["sigma"], 0.5 * stretch["value"]),
                                  rel=1e-12)
+    assert abs(result.phi - truth["phi"]) < 2 * result.phi_err
+
+
+@pytest.mark.parametrize("noise", [0.5, 0.1])
+def test_a_beads_mirror_image_in_a_face_is_no_bead_of_the_bed(noise):
+    # Ring light on a 12 mm cell turned 1 degree, photographed with half and
+    # a tenth of the rig renderer's shot noise (a camera with a larger full
+    # well): the beads' mirror images in the floor bar and the left wall
+    # ring as coherently as beads once the noise no longer blurs them, and
+    # 26 of them joined the bed, 13 beads wide: no cell found. Their
+    # contrast is a few percent of a bead's. The bed holds no spot outside
+    # the cell's faces (0.25 d: a candidate's error), and the photo is
+    # measured.
+    image, truth = _rig_photo("ring", 1.0, seed=32, noise=noise)
+    bed = find_bed(to_grey(image), 24.0)
+    x_mm, y_mm = synthetic_rig.photo_to_cell(truth, bed.x, bed.y)
+    assert np.all((x_mm > 0.25) & (x_mm < CELL_MM - 0.25) & (y_mm > 0.25))
+    result = process_image(image, ProcessConfig(cell_width_mm=CELL_MM, margin_mm=2.0,
+                                                bead_count=260))
+    score = synthetic_rig.score_rig(result.x_mm, result.y_mm, truth)
+    assert score["recall"] == 1.0 and score["precision"] == 1.0
     assert abs(result.phi - truth["phi"]) < 2 * result.phi_err
 
 
