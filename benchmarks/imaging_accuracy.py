@@ -58,7 +58,7 @@ taps by its rig (tapbed process's way for a camera that stays put): 144 of
 144 ok, recall = precision = 1, centroid rms <= 0.0039 d (pooled per effect
 0.0020-0.0026 d), |phi - true phi| <= 1.9e-4, none beyond 1.2 phi_err;
 phi_err 2.2x the rms phi error (97% within one phi_err, 100% within two;
-front 1.8x, back 2.7x, ring 2.0x); the walls 0.081-0.103 px rms too far or
+front 1.8x, back 2.7x, ring 2.1x); the walls 0.081-0.103 px rms too far or
 too near apart over each seed's 36 photos square to the camera, as alone.
 Without the lens (`--run 8`): 108 ok (rms <= 0.0036 d, |phi error| <=
 1.9e-4), the 36 keystone photos warnings as alone (rms up to 0.019 d,
