@@ -276,9 +276,10 @@ def find_bed(grey, d_px):
     # bed is: over the whole photo a table's or frame's texture may outvote
     # them. Searched closer than one per bead, for a crystal's beads beside
     # their interstices (`_grown_down`); the bed itself from one per bead.
+    judge = (0.25 * w, 0.75 * w, 0.25 * h, 0.75 * h)
     x, y, strength, significance, polarity = find_candidates(
-        grey, d_px, (0.0, w - 1.0, 0.0, h - 1.0),
-        judge=(0.25 * w, 0.75 * w, 0.25 * h, 0.75 * h), separation_d=CRYSTAL_SEPARATION_D)
+        grey, d_px, (0.0, w - 1.0, 0.0, h - 1.0), judge=judge,
+        separation_d=CRYSTAL_SEPARATION_D)
     clear = significance > CANDIDATE_SIGMA
     # A bead's mirror image in a wall's or the floor bar's face rings as
     # coherently as the bead when the photo's noise is low (coherence does
@@ -291,12 +292,11 @@ def find_bed(grey, d_px):
     # as the photos it was set on had them).
     seen = np.ones(x.size, dtype=bool)
     if clear.any():
-        contrast = np.full(x.size, np.nan)
-        contrast[clear] = _spot_contrast(grey, x[clear], y[clear], d_px)
-        jl, jr, jt, jb = 0.25 * w, 0.75 * w, 0.25 * h, 0.75 * h
-        judged = clear & (x >= jl) & (x <= jr) & (y >= jt) & (y <= jb)
-        typical = float(np.median(contrast[judged if judged.any() else clear]))
-        seen[clear] = contrast[clear] >= SPOT_CONTRAST_MIN * typical
+        cx, cy = x[clear], y[clear]
+        contrast = _spot_contrast(grey, cx, cy, d_px)
+        central = (cx >= judge[0]) & (cx <= judge[1]) & (cy >= judge[2]) & (cy <= judge[3])
+        typical = float(np.median(contrast[central] if central.any() else contrast))
+        seen[clear] = contrast >= SPOT_CONTRAST_MIN * typical
     spots_x, spots_y = x[clear & seen], y[clear & seen]
     one = one_per_bead(x, y, d_px)
     x, y, strength, clear, seen = x[one], y[one], strength[one], clear[one], seen[one]

@@ -140,8 +140,7 @@ class RunFrame:
 
     def sigmas(self, apart_px):
         """A photo's own frame's offsets from this one (`place`) in their rms, the largest."""
-        floor = np.maximum(self.spread_px, WALL_EDGE_ERR_PX)
-        return float(np.max(np.abs(apart_px) / floor))
+        return float(_in_spread(apart_px, self.spread_px))
 
 
 def pool_faces(faces, cell_width_mm, photos, camera=None, lens=None):
@@ -231,7 +230,13 @@ def _outlying(apart):
         return np.zeros(n)
     square = np.square(apart)
     others = (square.sum(axis=0)[None, :] - square) / (n - 1)
-    return np.max(np.abs(apart) / np.maximum(np.sqrt(others), WALL_EDGE_ERR_PX), axis=1)
+    return _in_spread(apart, np.sqrt(others))
+
+
+def _in_spread(apart, spread):
+    # Offsets (`_moved`, along the last axis) in their spread, never less
+    # than a wall's edge error: the largest.
+    return np.max(np.abs(apart) / np.maximum(spread, WALL_EDGE_ERR_PX), axis=-1)
 
 
 def _pooled(faces, width, camera, lens):
