@@ -380,27 +380,31 @@ def find_bed(grey, d_px):
 SPOT_CONTRAST_MIN = 0.3
 
 
-def _spot_contrast(grey, x, y, d_px, chunk=256):
-    # The grey's sd over a disc of 0.4 d about each spot (x, y) [px]: a
-    # bead's shading, its highlight or its transmitted spot, within its
-    # silhouette, clear of a wall's face beside a mirror image 0.4 d into
-    # it. Read on a grid of px ~d / 16 apart (100-400 px a disc: its sd to a
-    # few percent, where a mirror image and a bead differ tenfold), in
-    # chunks of spots.
-    r = 0.4 * d_px
-    k = int(math.ceil(r))
+def _spot_contrast(grey, x, y, d_px):
+    # The grey's sd over a square about each spot (x, y) [px], as large as
+    # a disc of 0.4 d (0.35 d from the spot to each side): a bead's shading,
+    # its highlight or its transmitted spot, within its silhouette, clear of
+    # a wall's face beside a mirror image 0.4 d into it. Read on a grid of
+    # px ~d / 16 apart (100-400 px a square: its sd to a few percent, where
+    # a mirror image and a bead differ tenfold), from integral images of
+    # the grey and its square, four look-ups a spot: reading each disc's
+    # pixels took 12-23 ms a bed search at 26 px per bead, as long as the
+    # candidates' own search.
     step = max(1, int(d_px // 16))
-    oy, ox = np.mgrid[-k:k + 1:step, -k:k + 1:step]
-    disc = oy ** 2 + ox ** 2 <= r * r
-    oy, ox = oy[disc], ox[disc]
-    h, w = grey.shape
-    rows, cols = np.rint(y).astype(int), np.rint(x).astype(int)
-    out = np.empty(x.size)
-    for i in range(0, x.size, chunk):
-        rr = np.clip(rows[i:i + chunk, None] + oy[None, :], 0, h - 1)
-        cc = np.clip(cols[i:i + chunk, None] + ox[None, :], 0, w - 1)
-        out[i:i + chunk] = grey[rr, cc].std(axis=1)
-    return out
+    grid = np.ascontiguousarray(grey[::step, ::step])
+    half = max(1, int(round(0.354 * d_px / step)))
+    h, w = grid.shape
+    sums, squares = cv2.integral2(grid, sdepth=cv2.CV_64F, sqdepth=cv2.CV_64F)
+    rows, cols = np.rint(y / step).astype(int), np.rint(x / step).astype(int)
+    r0, r1 = np.clip(rows - half, 0, h), np.clip(rows + half + 1, 0, h)
+    c0, c1 = np.clip(cols - half, 0, w), np.clip(cols + half + 1, 0, w)
+    n = np.maximum((r1 - r0) * (c1 - c0), 1)
+
+    def box(table):
+        return table[r1, c1] - table[r0, c1] - table[r1, c0] + table[r0, c0]
+
+    mean = box(sums) / n
+    return np.sqrt(np.maximum(box(squares) / n - mean * mean, 0.0))
 
 
 def _grown_down(x, y, spots_x, spots_y, d_px):

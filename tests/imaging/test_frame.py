@@ -96,6 +96,23 @@ def test_face_profiles_are_scipys_bilinear_samples():
                                        order=1, mode="nearest").reshape(coords.shape[:2])
     assert np.array_equal(_frame._profiles(grey, pts, s, inward), expected)
 
+
+@pytest.mark.parametrize("d_px", [26.0, 48.0])
+def test_spot_contrast_is_the_greys_sd_over_the_square_about_each_spot(d_px):
+    # `_frame._spot_contrast` reads the sd from integral images; it is the
+    # sd of the grid's pixels in the square (cut at the photo's edge),
+    # computed directly, to float64 rounding of sums over ~1e5 pixels.
+    rng = np.random.default_rng(8)
+    grey = rng.random((400, 500)).astype(np.float32)
+    x, y = rng.uniform(-3, 503, 200), rng.uniform(-3, 403, 200)
+    step = max(1, int(d_px // 16))
+    half = int(round(0.354 * d_px / step))
+    grid = grey[::step, ::step].astype(np.float64)
+    expected = [grid[max(r - half, 0):r + half + 1, max(c - half, 0):c + half + 1].std()
+                for r, c in zip(np.rint(y / step).astype(int), np.rint(x / step).astype(int))]
+    assert np.allclose(_frame._spot_contrast(grey, x, y, d_px), expected, rtol=0, atol=1e-9)
+
+
 def test_rectifying_map_is_bilinear_between_its_samples():
     # rectify samples the photo -> cell map every `step` px and fills the
     # two-channel map remap takes by bilinear interpolation: the samples
