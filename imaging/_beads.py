@@ -274,6 +274,79 @@ def _peaks(coherence, mask, sign, origin, f, min_dist):
     return x[idx], y[idx], values[idx]
 
 
+# A spot more threefold than this (`threefold`) is taken for a crystal's
+# interstice, not a bead's centre, where the beads are dark: on 32 back-lit
+# rig photos (seeds 0, 5, 11 and 13; 26 and 48 px per bead; clean, JPEG 60,
+# bead sd 1% and all effects) 11 of the 28 794 beads' spots scored more
+# (99% of each photo's under 0.05-0.28, the most 0.43), and 73-99% of the
+# spots 0.45-0.7 d from every bead did (medians 0.38-0.76); the first
+# renderer's back-lit beads, flat inside, 0.21 at most (26, 48 and 88 px
+# per bead). A bead whose spot is dropped is a hole the hole search fills.
+THREEFOLD_MAX = 0.3
+# The pixel noise's share of the floor under `threefold`'s amplitudes: a
+# circle's Fourier amplitudes of pure noise are ~0.18 sigma each, and a
+# flat bead interior's would score ~1/3 without it.
+THREEFOLD_NOISE = 6.0
+
+
+def pixel_noise(grey):
+    """The photo's pixel noise sigma, from the differences of neighbouring pixels.
+
+    Parameters
+    ----------
+    grey : (H, W) float ndarray
+
+    Returns
+    -------
+    float
+        1.4826 times the median absolute difference along rows, over
+        sqrt(2), on every 32nd row (~1e5 differences in a 12-megapixel
+        photo): the beads' edges, a minority of the pixels, do not move the
+        median much.
+    """
+    return float(1.4826 * np.median(np.abs(np.diff(grey[::32], axis=1))) / math.sqrt(2.0))
+
+
+def threefold(grey, x, y, d_px, noise):
+    """How threefold the grey is on a circle of 0.2 d about each spot.
+
+    Within a bead's silhouette the grey is rotationally symmetric, or
+    one-sided where a lamp or a back light's parallax moves its highlight
+    or spot; about a crystal's interstice it is threefold, its three cusps
+    bright between three beads' rims.
+
+    Parameters
+    ----------
+    grey : (H, W) float32 ndarray
+    x, y : (N,) ndarray, [px]
+        Spots.
+    d_px : float, [px]
+        Bead diameter.
+    noise : float
+        The pixel noise sigma, in grey's units (`pixel_noise`).
+
+    Returns
+    -------
+    (N,) float ndarray
+        The m = 3 Fourier amplitude of the grey round the circle (24
+        samples) over the sum of the m = 1, 2 and 3 ones and
+        `THREEFOLD_NOISE` noise sigmas over sqrt(24), in [0, 1).
+    """
+    turn = np.linspace(0.0, 2.0 * np.pi, 24, endpoint=False)
+    r = 0.2 * d_px
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    ring = np.empty((x.size, turn.size))
+    # cv2.remap, a tenth of scipy's map_coordinates' time, takes maps of
+    # fewer than 2^15 rows.
+    for i in range(0, x.size, 2 ** 14):
+        ring[i:i + 2 ** 14] = cv2.remap(
+            grey, (x[i:i + 2 ** 14, None] + r * np.cos(turn)).astype(np.float32),
+            (y[i:i + 2 ** 14, None] + r * np.sin(turn)).astype(np.float32), cv2.INTER_LINEAR,
+            borderMode=cv2.BORDER_REPLICATE)
+    a1, a2, a3 = (np.abs(ring @ np.exp(-1j * m * turn)) / turn.size for m in (1, 2, 3))
+    return a3 / (a1 + a2 + a3 + THREEFOLD_NOISE * noise / math.sqrt(turn.size) + 1e-12)
+
+
 def one_per_bead(x, y, d_px):
     """Which candidates, strongest first, lie `BEAD_SEPARATION_D` apart.
 

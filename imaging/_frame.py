@@ -32,7 +32,8 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
-from ._beads import CANDIDATE_SIGMA, CRYSTAL_SEPARATION_D, find_candidates, one_per_bead
+from ._beads import (CANDIDATE_SIGMA, CRYSTAL_SEPARATION_D, THREEFOLD_MAX, find_candidates,
+                     one_per_bead, pixel_noise, threefold)
 from ._camera import distort_points, undistort_points
 from ._load import PhotoError
 
@@ -297,6 +298,12 @@ def find_bed(grey, d_px):
         central = (cx >= judge[0]) & (cx <= judge[1]) & (cy >= judge[2]) & (cy <= judge[3])
         typical = float(np.median(contrast[central] if central.any() else contrast))
         seen[clear] = contrast >= SPOT_CONTRAST_MIN * typical
+    if polarity > 0:
+        # Dark beads before their interstices, whatever their strength
+        # (`threefold`): one per bead is then the bead.
+        interstice = threefold(grey, x, y, d_px, pixel_noise(grey)) > THREEFOLD_MAX
+        order = np.argsort(interstice, kind="stable")
+        x, y, strength, clear, seen = (v[order] for v in (x, y, strength, clear, seen))
     spots_x, spots_y = x[clear & seen], y[clear & seen]
     one = one_per_bead(x, y, d_px)
     x, y, strength, clear, seen = x[one], y[one], strength[one], clear[one], seen[one]

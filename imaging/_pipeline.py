@@ -14,7 +14,8 @@ from scipy.spatial import cKDTree
 from acquisition import frame_address
 
 from ._beads import (BEAD_SEPARATION_D, CANDIDATE_SIGMA, CRYSTAL_SEPARATION_D, SYMMETRIC_BELOW,
-                     find_candidates, refine_centres, suppress_close)
+                     THREEFOLD_MAX, find_candidates, pixel_noise, refine_centres, suppress_close,
+                     threefold)
 from ._cell import CellEdges, find_cell, refine_edges
 from ._frame import (LINK_D, TOUCH_HI_D, TOUCH_LO_D, find_bed, find_faces, frame_from_faces,
                      lattice_aspect, pieces, rectify)
@@ -286,7 +287,7 @@ def _hole_candidates(x, y, hx, hy, d_px, centre_bounds, peaks_near=None):
     # at 0.55 d from true ones, phi 0.037 low with a phi_err of 0.002).
     sources = [(hx, hy, 1.3), (pit_x, pit_y, 1.3)]
     if peaks_near is not None and pit_x.size:
-        sources.insert(1, (*peaks_near(pit_x, pit_y), 1.1))
+        sources[1:1] = [(*peaks_near(pit_x, pit_y), 1.1), (*_cradles(x, y, d_px), 1.1)]
     kept_x, kept_y = [], []
     for cx, cy, touch_d in sources:
         # Most ring peaks sit on beads found: the depth at a peak's grid
@@ -310,6 +311,21 @@ def _hole_candidates(x, y, hx, hy, d_px, centre_bounds, peaks_near=None):
     # A ring peak and a pit in one hole are one candidate, the peak first.
     keep = suppress_close(hx, hy, 0.3 * d_px)
     return hx[keep], hy[keep], deepest
+
+
+def _cradles(x, y, d_px):
+    # Where a bead touching two touching beads (x, y) [px] would sit, on
+    # either side of them: the third corner of the equilateral triangle on
+    # their bond. Every bead a crystal's patch lost at its edge sits in such
+    # a cradle, where no ring peak need be.
+    pairs = cKDTree(np.column_stack([x, y])).query_pairs(1.1 * d_px, output_type="ndarray")
+    x0, y0 = x[pairs[:, 0]], y[pairs[:, 0]]
+    bx, by = x[pairs[:, 1]] - x0, y[pairs[:, 1]] - y0
+    touching = np.hypot(bx, by) >= 0.9 * d_px
+    x0, y0, bx, by = x0[touching], y0[touching], bx[touching], by[touching]
+    tall = 0.5 * math.sqrt(3.0)
+    return (np.r_[x0 + 0.5 * bx - tall * by, x0 + 0.5 * bx + tall * by],
+            np.r_[y0 + tall * bx + 0.5 * by, y0 - tall * bx + 0.5 * by])
 
 
 def _missed_in_holes(x_mm, y_mm, config):
@@ -363,17 +379,20 @@ def _under_top(pit_y, y, d):
 
 def _rung_hole(x, y, peak_x, peak_y, d_px, centre_bounds):
     # Whether a hole deeper than a bead lies under the bed's top
-    # (`_under_top`) with a clear ring peak
-    # (peak_x, peak_y) within 0.5 d of its deepest point: a crystal's three
-    # beads round an interstice that rang for them (its peak 0.58 d from each
-    # hid theirs), not an arch's empty void against a wall. [px, y down]
-    pit_x, pit_y, _ = _deep_holes(x, y, d_px, centre_bounds)
-    under = _under_top(pit_y, y, d_px)
-    if not under.any() or peak_x.size == 0:
+    # (`_under_top`) with a clear ring peak (peak_x, peak_y) within 0.65 d
+    # of its deepest point: a crystal's three beads round an interstice that
+    # rang for them (its peak 0.58 d from each hid theirs), or seven round
+    # the middle one's interstices (0.58 d from its centre; no bead found
+    # within 1.3 d of it, as `_deep_holes` asks), not an arch's empty void
+    # against a wall, whose deepest point lies 1.1 d or more from every bead
+    # and interstice. [px, y down]
+    (pit_x, pit_y, depth), _ = _holes(x, y, d_px, centre_bounds)
+    deep = (depth >= DEEP_HOLE_D * d_px) & _under_top(pit_y, y, d_px)
+    if not deep.any() or peak_x.size == 0:
         return False
     dist, _ = cKDTree(np.column_stack([peak_x, peak_y])).query(
-        np.column_stack([pit_x[under], pit_y[under]]))
-    return bool((dist < 0.5 * d_px).any())
+        np.column_stack([pit_x[deep], pit_y[deep]]))
+    return bool((dist < 0.65 * d_px).any())
 
 
 def _inside(holes_mm, window):
@@ -819,6 +838,12 @@ def _detect(grey, cell, d_px, config, clock, spacing_check=False, interior_r=Non
     centre_bounds = _centre_bounds(cell, d_px)
     x_ring, y_ring, strength, significance, polarity = find_candidates(grey, d_px, centre_bounds,
                                                                        polarity=polarity)
+    # The clear peaks, interstices and all: those that rang for a crystal's
+    # beads say where a closer look may find them (`_rung_hole`).
+    rung = x_ring[significance > CANDIDATE_SIGMA], y_ring[significance > CANDIDATE_SIGMA]
+    noise = pixel_noise(grey) if polarity > 0 else 0.0
+    x_ring, y_ring, strength, significance = _bead_like(grey, d_px, polarity, noise, x_ring,
+                                                        y_ring, strength, significance)
     clear = significance > CANDIDATE_SIGMA
     x0, y0, strength = x_ring[clear], y_ring[clear], strength[clear]
     if seeds is not None and seeds[0].size and x0.size:
@@ -866,8 +891,8 @@ def _detect(grey, cell, d_px, config, clock, spacing_check=False, interior_r=Non
         for cx, cy in zip(px, py):
             box = (max(centre_bounds[0], cx - reach), min(centre_bounds[1], cx + reach),
                    max(centre_bounds[2], cy - reach), min(centre_bounds[3], cy + reach))
-            near = find_candidates(grey, d_px, box, polarity=polarity,
-                                   separation_d=CRYSTAL_SEPARATION_D)
+            near = _bead_like(grey, d_px, polarity, noise, *find_candidates(
+                grey, d_px, box, polarity=polarity, separation_d=CRYSTAL_SEPARATION_D)[:2])
             xs.append(near[0])
             ys.append(near[1])
         return np.concatenate(xs), np.concatenate(ys)
@@ -890,11 +915,13 @@ def _detect(grey, cell, d_px, config, clock, spacing_check=False, interior_r=Non
         x, y, quality, anchor, found = again
         recovered += found
         # After the first round, the closer look also where a crystal's
-        # beads may hide round a rung interstice (`_rung_hole`); the first
-        # round's deepest hole, which beads found only make shallower, says
-        # when there can be none.
+        # beads may hide round a rung interstice (`_rung_hole`), or where the
+        # first round found beads in a hole deeper than a bead, a patch of
+        # them it did not empty (a back-lit crystal's seven, the first round
+        # finding five); that hole, which beads found only make shallower,
+        # says when there can be none.
         if (round_ == 0 and found < HOLE_PATCH and deepest >= DEEP_HOLE_D * d_px
-                and _rung_hole(x, y, x_ring[clear], y_ring[clear], d_px, centre_bounds)):
+                and (found or _rung_hole(x, y, *rung, d_px, centre_bounds))):
             continue
         if found == 0 or (round_ == 0 and found < HOLE_PATCH):
             break
@@ -913,6 +940,18 @@ def _detect(grey, cell, d_px, config, clock, spacing_check=False, interior_r=Non
         "fit_binning": anchor["binned"],
     }
     return x, y, quality, diagnostics
+
+
+def _bead_like(grey, d_px, polarity, noise, x, y, *more):
+    # The spots (x, y) [px] and their other arrays (`more`) but those of
+    # dark beads that are a crystal's interstices (`threefold`, the pixel
+    # noise `noise`): back-lit, an interstice rings as the three beads round
+    # it do, and a match there (or on two beads' contact beside it) kept the
+    # beads it overlaps out.
+    if polarity < 0:
+        return (x, y) + more
+    keep = threefold(grey, x, y, d_px, noise) <= THREEFOLD_MAX
+    return tuple(v[keep] for v in (x, y) + more)
 
 
 def _bead_size_check(x_mm, y_mm, config, diagnostics):

@@ -202,9 +202,9 @@ def test_scale_checks(photo):
         process_image(image, wrong_camera)
     assert process_image(image, ProcessConfig(cell_width_mm=10.0, margin_mm=2.0,
                                               px_per_mm=26.0 * 1.003)).status == "ok"
-    # A cell said to be 10% wider than it is: beads look too small (by 10%, or
-    # by more where beads of the wrong size are sought and split).
-    with pytest.raises(PhotoError, match=r"beads look 0\.[0-8]\d* mm across"):
+    # A cell said to be 10% wider than it is: the scale 10% small, the beads
+    # 10% large (1.09 mm, their median neighbour distance, on this photo).
+    with pytest.raises(PhotoError, match=r"beads look 1\.(0[5-9]|1[0-4])\d* mm across"):
         process_image(image, ProcessConfig(cell_width_mm=11.0, margin_mm=2.0))
 
 

@@ -231,7 +231,8 @@ def test_crystal_beads_hidden_by_their_interstices_are_found(monkeypatch):
     result = process_image(image, config)
     score = synthetic_rig.score_rig(result.x_mm, result.y_mm, truth)
     assert score["recall"] == 1.0 and score["precision"] == 1.0
-    monkeypatch.setattr(_pipeline, "_deep_holes", lambda *a: (np.empty(0),) * 3)
+    # No hole deep enough for the closer look: the search ends after the first round.
+    monkeypatch.setattr(_pipeline, "DEEP_HOLE_D", np.inf)
     shallow = process_image(image, config)
     assert synthetic_rig.score_rig(shallow.x_mm, shallow.y_mm, truth)["recall"] < 1.0
 
@@ -610,6 +611,26 @@ def test_a_back_lit_crystal_under_a_disordered_bed_is_in_the_frame(seed, px_per_
     image, truth = synthetic_rig.render_rig(x, y, d, z, cell_width_mm=28.0, style="back",
                                             px_per_mm=px_per_mm, seed=seed + 1000,
                                             keystone_deg=2.0)
+    result = process_image(image, ProcessConfig(cell_width_mm=28.0, bead_count=900))
+    score = synthetic_rig.score_rig(result.x_mm, result.y_mm, truth)
+    assert score["recall"] == 1.0 and score["precision"] == 1.0
+    assert abs(result.phi - truth["phi"]) < 1e-3
+
+
+@pytest.mark.parametrize("seed,px_per_mm", [(13, 26.0), (5, 26.0), (21, 48.0)])
+def test_a_back_lit_crystal_is_found_on_its_beads_not_its_interstices(seed, px_per_mm):
+    # Back-lit, a crystal's interstice between three beads rings as the
+    # beads do, and its grey is threefold where a bead's is round. Clean rig
+    # photos of packings with crystals in the middle of the bed: seed 13 at
+    # 26 px per bead was an error (the bed found on the interstices, 302 of
+    # its 769 spots), seed 5 a warning with recall 0.11 (the left wall found
+    # 0.6 d inside the cell), seed 21 at 48 px a warning with a patch of 86
+    # beads missed (recall 0.90). The whole bed is found, phi within the
+    # paper's 1e-3.
+    x, y, z = synthetic.dense_packing(900, 28.0, seed=seed)
+    d = 1.0 + 0.001 * np.random.default_rng(seed).standard_normal(900)
+    image, truth = synthetic_rig.render_rig(x, y, d, z, cell_width_mm=28.0, style="back",
+                                            px_per_mm=px_per_mm, seed=seed + 1000)
     result = process_image(image, ProcessConfig(cell_width_mm=28.0, bead_count=900))
     score = synthetic_rig.score_rig(result.x_mm, result.y_mm, truth)
     assert score["recall"] == 1.0 and score["precision"] == 1.0
