@@ -1,6 +1,7 @@
 """Back-lit beds of the paper's cell, crystalline in part: the beads found, and phi.
 
     python benchmarks/back_lit_crystals.py [--seeds 30-37] [--effect "key 2"]
+    python benchmarks/back_lit_crystals.py --seeds 1-21 --effect rig   (~4 minutes)
 
 Back light makes glass beads dark rims around a bright lens spot, and in a
 crystal the interstice between three beads rings like a bead: the first
@@ -28,7 +29,18 @@ foreshortening read from a crystal's contacts; none at eec5699; since
 0fb71ca, the centroids' part of phi_err one axis's, seed 33 at 48 px, -6.8e-4
 against 3.2e-4; all 16 read phi low, by 2e-5 to 6.8e-4). HoughCircles on the same
 photos: recall 0.50-0.69 at 26 px (rms 0.041-0.048 d), 0.994-1.000 at 48
-px (rms 0.017-0.021 d).
+px (rms 0.017-0.021 d). Again after the threefold test (commit 02cfe4c): the
+same 16 of 16, one off by more than two phi_err (seed 33 at 48 px, -6.9e-4
+against 3.2e-4).
+
+Clean rig photos of 21 packings (`--seeds 1-21 --effect rig`, commit
+02cfe4c): 42 of 42 with recall = precision = 1, none ok and wrong, none off
+by more than two phi_err; 40 ok, seed 8's two photos warnings (its contacts
+lean 2e-3 from the vertical, taken for a back light's parallax: phi 1.6e-3
+low against 8-9e-4). Before the threefold test (05b9df0): 37 of 42; seed 13
+at 26 px an error (the bed found on the crystal's interstices), seeds 5 and
+9 at 26 px recall 0.11 and 0.61, seeds 13 and 21 at 48 px 0.997 and 0.90,
+each a warning. HoughCircles: recall 0.46-0.79 at 26 px, 0.98-1.00 at 48.
 """
 
 import argparse
