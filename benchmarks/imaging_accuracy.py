@@ -60,6 +60,10 @@ taps by its rig (tapbed process's way for a camera that stays put): 144 of
 phi_err 2.2x the rms phi error (97% within one phi_err, 100% within two;
 front 1.8x, back 2.7x, ring 2.1x); the walls 0.081-0.103 px rms too far or
 too near apart over each seed's 36 photos square to the camera, as alone.
+The same after the back-lit crystals' threefold test (commit 02cfe4c): 144
+ok, centroid rms <= 0.0039 d, |phi error| <= 1.9e-4, phi_err 2.2x (front
+1.8x, back 2.7x, ring 2.0x); alone (`--lens`, no `--run`) 144 ok, rms <=
+0.0046 d but one photo's 0.0060 d, |phi error| <= 2.4e-4, phi_err 1.9x.
 Without the lens (`--run 8`): 108 ok (rms <= 0.0036 d, |phi error| <=
 1.9e-4), the 36 keystone photos warnings as alone (rms up to 0.019 d,
 |phi error| up to 9.1e-4, within 1.9 phi_err), none ok and wrong, 1.1x.
