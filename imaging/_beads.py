@@ -337,11 +337,12 @@ def threefold(grey, x, y, d_px, noise):
     x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
     ring = np.empty((x.size, turn.size))
     # cv2.remap, a tenth of scipy's map_coordinates' time, takes maps of
-    # fewer than 2^15 rows.
-    for i in range(0, x.size, 2 ** 14):
-        ring[i:i + 2 ** 14] = cv2.remap(
-            grey, (x[i:i + 2 ** 14, None] + r * np.cos(turn)).astype(np.float32),
-            (y[i:i + 2 ** 14, None] + r * np.sin(turn)).astype(np.float32), cv2.INTER_LINEAR,
+    # fewer than 2^15 rows: the spots in chunks.
+    chunk = 2 ** 14
+    for i in range(0, x.size, chunk):
+        ring[i:i + chunk] = cv2.remap(
+            grey, (x[i:i + chunk, None] + r * np.cos(turn)).astype(np.float32),
+            (y[i:i + chunk, None] + r * np.sin(turn)).astype(np.float32), cv2.INTER_LINEAR,
             borderMode=cv2.BORDER_REPLICATE)
     a1, a2, a3 = (np.abs(ring @ np.exp(-1j * m * turn)) / turn.size for m in (1, 2, 3))
     return a3 / (a1 + a2 + a3 + THREEFOLD_NOISE * noise / math.sqrt(turn.size) + 1e-12)

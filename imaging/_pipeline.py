@@ -916,10 +916,12 @@ def _detect(grey, cell, d_px, config, clock, spacing_check=False, interior_r=Non
         recovered += found
         # After the first round, the closer look also where a crystal's
         # beads may hide round a rung interstice (`_rung_hole`), or where the
-        # first round found beads in a hole deeper than a bead, a patch of
-        # them it did not empty (a back-lit crystal's seven, the first round
-        # finding five); that hole, which beads found only make shallower,
-        # says when there can be none.
+        # first round found any bead while a hole deeper than a bead lay
+        # under the bed's top: a patch it may have begun and not emptied (a
+        # back-lit crystal's seven, the first round finding five). The bead
+        # found need not lie in that hole: a photo with an arch's void and a
+        # dim bead elsewhere pays one round more. The hole, which beads found
+        # only make shallower, says when there can be none.
         if (round_ == 0 and found < HOLE_PATCH and deepest >= DEEP_HOLE_D * d_px
                 and (found or _rung_hole(x, y, *rung, d_px, centre_bounds))):
             continue

@@ -203,7 +203,9 @@ def test_scale_checks(photo):
     assert process_image(image, ProcessConfig(cell_width_mm=10.0, margin_mm=2.0,
                                               px_per_mm=26.0 * 1.003)).status == "ok"
     # A cell said to be 10% wider than it is: the scale 10% small, the beads
-    # 10% large (1.09 mm, their median neighbour distance, on this photo).
+    # 10% large. Their size is read as the median neighbour distance, which
+    # in a bed of touching and near-touching beads lies within ~4% of d:
+    # 1.1 mm x (0.96-1.04), 1.05-1.14 mm.
     with pytest.raises(PhotoError, match=r"beads look 1\.(0[5-9]|1[0-4])\d* mm across"):
         process_image(image, ProcessConfig(cell_width_mm=11.0, margin_mm=2.0))
 
