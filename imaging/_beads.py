@@ -348,6 +348,44 @@ def threefold(grey, x, y, d_px, noise):
     return a3 / (a1 + a2 + a3 + THREEFOLD_NOISE * noise / math.sqrt(turn.size) + 1e-12)
 
 
+# How far from a spot, [d], `threefold_near` looks for an interstice's
+# centre, and on how fine a grid: a match the template fit left on an
+# interstice lies up to ~0.07 d off its centre (two on a back-lit 26 px
+# photo), where the share has fallen from 0.43 to 0.23; 0.025 d apart, the
+# grid comes within 0.018 d of it (0.35 and more). Within 0.1 d of the true
+# centres of 43 200 beads on back-lit rig photos (seeds 0, 5, 7, 11, 13 and
+# 23 at 26 and 48 px per bead; clean, JPEG 60, all effects, sd 1%) it is
+# over THREEFOLD_MAX for 95, up to 0.54, 91 of them through JPEG 60.
+THREEFOLD_REACH_D = 0.1
+THREEFOLD_STEPS = 9
+
+
+def threefold_near(grey, x, y, d_px, noise):
+    """The largest `threefold` share within `THREEFOLD_REACH_D` of each spot.
+
+    A fitted centre need not sit where an interstice's share peaks: the
+    share falls off within a few hundredths of d of its centre.
+
+    Parameters
+    ----------
+    grey : (H, W) float32 ndarray
+    x, y : (N,) ndarray, [px]
+    d_px : float, [px]
+    noise : float
+        The pixel noise sigma (`pixel_noise`).
+
+    Returns
+    -------
+    (N,) float ndarray
+    """
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    offsets = np.linspace(-THREEFOLD_REACH_D, THREEFOLD_REACH_D, THREEFOLD_STEPS) * d_px
+    ox, oy = (v.ravel() for v in np.meshgrid(offsets, offsets))
+    shares = threefold(grey, (x[:, None] + ox[None, :]).ravel(),
+                       (y[:, None] + oy[None, :]).ravel(), d_px, noise)
+    return shares.reshape(x.size, ox.size).max(axis=1)
+
+
 def one_per_bead(x, y, d_px):
     """Which candidates, strongest first, lie `BEAD_SEPARATION_D` apart.
 

@@ -15,7 +15,7 @@ from acquisition import frame_address
 
 from ._beads import (BEAD_SEPARATION_D, CANDIDATE_SIGMA, CRYSTAL_SEPARATION_D, SYMMETRIC_BELOW,
                      THREEFOLD_MAX, find_candidates, pixel_noise, refine_centres, suppress_close,
-                     threefold)
+                     threefold, threefold_near)
 from ._cell import CellEdges, find_cell, refine_edges
 from ._frame import (LINK_D, TOUCH_HI_D, TOUCH_LO_D, find_bed, find_faces, frame_from_faces,
                      lattice_aspect, pieces, rectify)
@@ -902,9 +902,15 @@ def _detect(grey, cell, d_px, config, clock, spacing_check=False, interior_r=Non
     # the next ones look closer, until one finds none (whose refit is not
     # kept). A few dim beads here and there, as most photos have, start none.
     recovered = 0
+    refused = np.empty((0, 2))
+    rejected["interstice"] = 0
     for round_ in range(HOLE_ROUNDS):
         hx, hy, deepest = _hole_candidates(x, y, x_ring, y_ring, d_px, centre_bounds,
                                            peaks_near if round_ else None)
+        if len(refused) and hx.size:
+            # Not tried again where a match was an interstice.
+            away = cKDTree(refused).query(np.column_stack([hx, hy]))[0] > 0.3 * d_px
+            hx, hy = hx[away], hy[away]
         if round_ and hx.size == 0:
             break
         again = _last_round(grey, x, y, hx, hy, d_px, bounds, config.min_quality,
@@ -912,7 +918,20 @@ def _detect(grey, cell, d_px, config, clock, spacing_check=False, interior_r=Non
         if round_ and again[-1] == 0:
             # Nothing more found: the beads as the round before left them.
             break
+        before = np.column_stack([x, y])
         x, y, quality, anchor, found = again
+        # A hole's match on a back-lit crystal's interstice, whose three beads
+        # were all missed, fills the hole they would be found in (it is
+        # dropped at the end as touching none: a 26 px photo lost six beads
+        # round two such). Dropped, its hole is searched again.
+        interstice = _new_interstices(grey, before, x, y, d_px, cell.floor_px, polarity, noise)
+        if interstice.any():
+            refused = np.vstack([refused, np.column_stack([x[interstice], y[interstice]])])
+            x, y, quality = x[~interstice], y[~interstice], quality[~interstice]
+            found -= int(interstice.sum())
+            rejected["interstice"] += int(interstice.sum())
+            recovered += found
+            continue
         recovered += found
         # After the first round, the closer look also where a crystal's
         # beads may hide round a rung interstice (`_rung_hole`), or where the
@@ -942,6 +961,24 @@ def _detect(grey, cell, d_px, config, clock, spacing_check=False, interior_r=Non
         "fit_binning": anchor["binned"],
     }
     return x, y, quality, diagnostics
+
+
+def _new_interstices(grey, before, x, y, d_px, floor_px, polarity, noise):
+    # Of the beads (x, y) [px, the floor at row floor_px] after a hole
+    # round, those of dark beads that are new (none of the beads before it,
+    # `before` (M, 2), within 0.3 d), touch none of the others
+    # (`_touching_none`: the three beads round an interstice were all
+    # missed) and lie at a crystal's interstice (`threefold_near`; through
+    # JPEG 60 up to 3% of back-lit beads at 48 px per bead score so too,
+    # each touching its neighbours).
+    out = np.zeros(x.size, dtype=bool)
+    if polarity < 0 or x.size < 2 or len(before) == 0:
+        return out
+    new = cKDTree(before).query(np.column_stack([x, y]))[0] > 0.3 * d_px
+    new &= _touching_none(x / d_px, (floor_px - y) / d_px, 1.0)
+    if new.any():
+        out[new] = threefold_near(grey, x[new], y[new], d_px, noise) > THREEFOLD_MAX
+    return out
 
 
 def _bead_like(grey, d_px, polarity, noise, x, y, *more):

@@ -137,3 +137,31 @@ def test_fit_recovers_a_bead_drawn_from_the_template(rng, anchor):
         assert ys[0] == pytest.approx(y_true, abs=1e-3)
         assert gain[0] == pytest.approx(0.7, rel=1e-3)
         assert quality[0] > 0.999
+
+
+def test_threefold_near_finds_an_interstice_its_spot_is_off():
+    # Three dark discs touching round a bright interstice (d = 40 px, on a
+    # 4x supersampled grid): at the interstice the grey on a circle of 0.2 d
+    # is threefold, 0.07 d off it (where a template fit left a match) much
+    # less so; within 0.1 d of that spot the grid of `threefold_near` comes
+    # within 0.018 d of the interstice, whose share it then reads to the
+    # share's fall over that distance (a tenth). Inside a disc, flat, the
+    # share is the noise floor's.
+    d, n = 40.0, 4
+    sub = (np.arange(200 * n) + 0.5) / n
+    yy, xx = np.meshgrid(sub, sub, indexing="ij")
+    centre = np.array([100.0, 100.0])
+    beads = [centre + d / math.sqrt(3) * np.array([math.cos(a), math.sin(a)])
+             for a in np.radians([90.0, 210.0, 330.0])]
+    dark = np.zeros(xx.shape, dtype=bool)
+    for bx, by in beads:
+        dark |= (xx - bx) ** 2 + (yy - by) ** 2 < (0.5 * d) ** 2
+    grey = np.where(dark, 0.2, 1.0).reshape(200, n, 200, n).mean(axis=(1, 3)).astype(np.float32)
+    noise = 0.01
+    at = _beads.threefold(grey, [centre[0]], [centre[1]], d, noise)[0]
+    off = centre + 0.07 * d * np.array([1.0, 0.0])
+    assert at > _beads.THREEFOLD_MAX
+    assert _beads.threefold(grey, [off[0]], [off[1]], d, noise)[0] < 0.8 * at
+    assert _beads.threefold_near(grey, [off[0]], [off[1]], d, noise)[0] > 0.9 * at
+    inside = _beads.threefold_near(grey, [beads[0][0]], [beads[0][1]], d, noise)[0]
+    assert inside < 0.1 * _beads.THREEFOLD_MAX

@@ -637,6 +637,30 @@ def test_a_back_lit_crystal_is_found_on_its_beads_not_its_interstices(seed, px_p
     assert abs(result.phi - truth["phi"]) < 1e-3
 
 
+@pytest.mark.parametrize("effects", [{"keystone_deg": 2.0, "glare": False}, {"k1": -0.02}])
+def test_an_interstice_matched_in_a_hole_gives_way_to_its_three_beads(monkeypatch, effects):
+    # Back-lit at 26 px per bead, a packing with a crystal near the floor:
+    # where the three beads round an interstice were all missed, the hole
+    # search matched the interstice, which filled the hole the three would
+    # be found in and went at the end as touching none (six beads missed
+    # round two such under a 2-degree keystone, three through a barrel
+    # lens). Dropped as soon as it is matched, its beads are found; kept,
+    # they are not.
+    x, y, z = synthetic.dense_packing(900, 28.0, seed=5)
+    d = 1.0 + 0.001 * np.random.default_rng(5).standard_normal(900)
+    image, truth = synthetic_rig.render_rig(x, y, d, z, cell_width_mm=28.0, style="back",
+                                            px_per_mm=26.0, seed=1005, **effects)
+    config = ProcessConfig(cell_width_mm=28.0, bead_count=900)
+    result = process_image(image, config)
+    score = synthetic_rig.score_rig(result.x_mm, result.y_mm, truth)
+    assert score["recall"] == 1.0 and score["precision"] == 1.0
+    assert result.diagnostics["rejected"]["interstice"] >= 1
+    monkeypatch.setattr(_pipeline, "_new_interstices",
+                        lambda grey, before, x, *rest: np.zeros(x.size, dtype=bool))
+    kept = process_image(image, config)
+    assert synthetic_rig.score_rig(kept.x_mm, kept.y_mm, truth)["recall"] < 1.0
+
+
 def test_a_wall_line_is_found_past_glints_a_bead_outside_it():
     # The beads against a left wall, one per band a bead tall (their centres
     # half a bead from the face), the bed's beads inward of them, and three
