@@ -67,6 +67,17 @@ ok, centroid rms <= 0.0039 d, |phi error| <= 1.9e-4, phi_err 2.2x (front
 Without the lens (`--run 8`): 108 ok (rms <= 0.0036 d, |phi error| <=
 1.9e-4), the 36 keystone photos warnings as alone (rms up to 0.019 d,
 |phi error| up to 9.1e-4, within 1.9 phi_err), none ok and wrong, 1.1x.
+With a hole's match on a back-lit interstice dropped at once (commit
+89b6181): `--lens` and `--lens --run 8` on seeds 11, 0, 23 as above. On
+two packings none of the settings were chosen on (`--rig --lens --seed 5
+7`, ~8 min): 96 of 96 with recall = precision = 1 (95 before: seed 5's
+back-lit barrel photo at 26 px a warning, three beads missed), phi_err
+1.3x (83% within one, 99% within two; front 1.6x, back 1.0x, ring 2.0x),
+|phi error| <= 3.0e-4 and rms <= 0.005 d on 95; one ok and wrong, seed 5's
+back-lit keystone photo at 26 px (phi 5.6e-4 low against phi_err 2.1e-4,
+rms 0.011 d): a glare line along the upper part of the left wall moves its
+edge 0.2-0.36 px outward, and the walls' convergence reads 0.258 degrees
+against 0.224 (0.233 with the glare lines left out of the same photo).
 
 Last rig runs (`OMP_NUM_THREADS=1 python benchmarks/imaging_accuracy.py --rig
 --seed 11 0 23`, ~13 min, then `--packings`, `--camera`; 2 cores), with the
