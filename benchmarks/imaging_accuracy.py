@@ -78,6 +78,14 @@ back-lit keystone photo at 26 px (phi 5.6e-4 low against phi_err 2.1e-4,
 rms 0.011 d): a glare line along the upper part of the left wall moves its
 edge 0.2-0.36 px outward, and the walls' convergence reads 0.258 degrees
 against 0.224 (0.233 with the glare lines left out of the same photo).
+In the frame of a run (`--rig --lens --seed 5 7 --run 8`, ~30 min): 96 of
+96 ok, recall = precision = 1, |phi error| <= 3.1e-4, rms <= 0.005 d but
+seed 5's back-lit barrel photo at 26 px (0.0051 d), none ok and wrong (the
+glare photo -2.3e-4), phi_err 1.5x (86% within one, 100% within two; front
+2.0x, back 1.1x, ring 2.8x).
+`--rig --lens --packings` (48 packings, a photo each): 48 ok, recall =
+precision = 1, rms <= 0.0049 d, |phi error| <= 2.6e-4, phi_err 1.4x (83%
+within one, 100% within two; front 1.8x, back 1.1x, ring 1.8x).
 
 Last rig runs (`OMP_NUM_THREADS=1 python benchmarks/imaging_accuracy.py --rig
 --seed 11 0 23`, ~13 min, then `--packings`, `--camera`; 2 cores), with the
