@@ -925,14 +925,13 @@ def _detect(grey, cell, d_px, config, clock, spacing_check=False, interior_r=Non
         # dropped at the end as touching none: a 26 px photo lost six beads
         # round two such). Dropped, its hole is searched again.
         interstice = _new_interstices(grey, before, x, y, d_px, cell.floor_px, polarity, noise)
-        if interstice.any():
-            refused = np.vstack([refused, np.column_stack([x[interstice], y[interstice]])])
-            x, y, quality = x[~interstice], y[~interstice], quality[~interstice]
-            found -= int(interstice.sum())
-            rejected["interstice"] += int(interstice.sum())
-            recovered += found
-            continue
+        refused = np.vstack([refused, np.column_stack([x[interstice], y[interstice]])])
+        x, y, quality = x[~interstice], y[~interstice], quality[~interstice]
+        found -= int(interstice.sum())
+        rejected["interstice"] += int(interstice.sum())
         recovered += found
+        if interstice.any():
+            continue
         # After the first round, the closer look also where a crystal's
         # beads may hide round a rung interstice (`_rung_hole`), or where the
         # first round found any bead while a hole deeper than a bead lay
@@ -975,7 +974,8 @@ def _new_interstices(grey, before, x, y, d_px, floor_px, polarity, noise):
     if polarity < 0 or x.size < 2 or len(before) == 0:
         return out
     new = cKDTree(before).query(np.column_stack([x, y]))[0] > 0.3 * d_px
-    new &= _touching_none(x / d_px, (floor_px - y) / d_px, 1.0)
+    if new.any():
+        new &= _touching_none(x / d_px, (floor_px - y) / d_px, 1.0)
     if new.any():
         out[new] = threefold_near(grey, x[new], y[new], d_px, noise) > THREEFOLD_MAX
     return out

@@ -143,10 +143,11 @@ def test_threefold_near_finds_an_interstice_its_spot_is_off():
     # Three dark discs touching round a bright interstice (d = 40 px, on a
     # 4x supersampled grid): at the interstice the grey on a circle of 0.2 d
     # is threefold, 0.07 d off it (where a template fit left a match) much
-    # less so; within 0.1 d of that spot the grid of `threefold_near` comes
-    # within 0.018 d of the interstice, whose share it then reads to the
-    # share's fall over that distance (a tenth). Inside a disc, flat, the
-    # share is the noise floor's.
+    # less so (on a rig photo 0.23 of 0.43: under 0.8 of it). The grid of
+    # `threefold_near` about that spot, 0.025 d apart, has a point 0.005 d
+    # from the interstice, where the share has fallen by a sixth of the
+    # third it falls over 0.03 d (0.43 to 0.30 on that photo): within a
+    # tenth. Inside a disc, flat, only the noise floor is left.
     d, n = 40.0, 4
     sub = (np.arange(200 * n) + 0.5) / n
     yy, xx = np.meshgrid(sub, sub, indexing="ij")
